@@ -1,0 +1,255 @@
+"""Configuration of a multi-UAV network (MUN) scenario.
+
+:class:`MUNConfig` is a frozen dataclass whose defaults are the paper's Table I.
+Every field is validated on construction, so ``dataclasses.replace`` validates too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, ClassVar, Dict, Tuple, Union
+
+import yaml
+
+from sb3_mun.io_utils import atomic_write_text
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+RB_MODELS = ("full_load", "random")
+REWARD_MODES = ("heatmap", "non_hm")
+UD_FAMILIES = ("hotspots", "uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
+
+
+@dataclass(frozen=True)
+class MUNConfig:
+    """A MUN scenario: area, UAVs, radio, users, heatmap, episode and reward.
+
+    Defaults are the paper's Table I (setting 1). Lengths are in meters, angles in
+    degrees, powers in dBm/Hz, rates in bit/s.
+
+    :param grid_cells: cells per side of the square area; UAVs sit on the
+        ``(grid_cells + 1)^2`` intersections, so the state grid is ``M = grid_cells + 1``
+    :param cell_m: side of one grid cell (m)
+    :param n_uavs: number of UAVs ``I``
+    :param altitude_m: UAV altitude ``H`` (m), the same for every UAV
+    :param aperture_deg: antenna aperture ``theta`` (degrees); coverage radius is
+        ``H * tan(theta / 2)``
+    :param carrier_mhz: carrier frequency (MHz), one for all resource blocks
+    :param eta_db: excess path loss ``eta`` of the air-to-ground channel (dB)
+    :param tx_psd_dbm_hz: UAV transmit power spectral density (dBm/Hz)
+    :param noise_psd_dbm_hz: noise power spectral density (dBm/Hz)
+    :param rb_bandwidth_hz: bandwidth of one OFDMA resource block ``W_RB`` (Hz)
+    :param n_rb: resource blocks per UAV
+    :param r_min_bps: minimum throughput of a served user (bit/s)
+    :param rb_model: ``"full_load"`` (every covering UAV interferes on every RB) or
+        ``"random"`` (the paper's random RB assignment, interference only on used RBs)
+    :param hotspot_sizes: users in each hot spot
+    :param n_scattered: users scattered uniformly over the area
+    :param hotspot_std_m: standard deviation of a hot spot's Gaussian (m)
+    :param hotspot_min_sep_m: minimum distance between hot-spot centres (m)
+    :param hotspot_margin_m: minimum distance of a hot-spot centre from the border (m)
+    :param ud_family: user-distribution generator: ``"hotspots"`` (the paper's) or a
+        generalisation family ``"uniform"``, ``"ring"``, ``"line"``, ``"many_hotspots"``,
+        ``"oversize_hotspot"`` (all with ``n_users`` users)
+    :param heatmap_n: heatmap pixels per side ``N``; ``N - 1`` must be a multiple of
+        ``grid_cells`` so it can be downsampled onto the intersections
+    :param coh_r_m: cohesion radius of Algorithm 1 (m): a pixel counts the users within it
+    :param broad_r: broadening radius of Algorithm 1 (pixels): half-width of the mean window
+    :param heatmap_iters: broadening iterations of Algorithm 1
+    :param episode_steps: moves per episode ``T``
+    :param alpha1: reward weight of the UAV's own served users
+    :param alpha2: reward weight of all served users (divided by ``I``)
+    :param alpha3: reward weight of the heatmap density covered by all UAVs
+    :param d_p: overlap penalty scale; ``p_max = d_p * U / I``
+    :param reward_mode: ``"heatmap"`` (the paper's w/ HM) or ``"non_hm"`` (the ablation:
+        user counts as state, no density term or penalty in the reward)
+    """
+
+    # area
+    grid_cells: int = 10
+    cell_m: float = 100.0
+    # UAVs
+    n_uavs: int = 3
+    altitude_m: float = 350.0
+    aperture_deg: float = 60.0
+    # radio
+    carrier_mhz: float = 2000.0
+    eta_db: float = 1.0
+    tx_psd_dbm_hz: float = -49.5
+    noise_psd_dbm_hz: float = -174.0
+    rb_bandwidth_hz: float = 180e3
+    n_rb: int = 20
+    r_min_bps: float = 250e3
+    rb_model: str = "full_load"
+    # users
+    hotspot_sizes: Tuple[int, ...] = (15, 35, 40)
+    n_scattered: int = 10
+    hotspot_std_m: float = 320.0
+    hotspot_min_sep_m: float = 250.0
+    hotspot_margin_m: float = 150.0
+    ud_family: str = "hotspots"
+    # heatmap (Algorithm 1)
+    heatmap_n: int = 101
+    coh_r_m: float = 100.0
+    broad_r: int = 5
+    heatmap_iters: int = 3
+    # episode
+    episode_steps: int = 30
+    # reward
+    alpha1: float = 1.0
+    alpha2: float = 0.5
+    alpha3: float = 1.0
+    d_p: float = 3.0
+    reward_mode: str = "heatmap"
+
+    PRESETS: ClassVar[Dict[str, Dict[str, Any]]] = {
+        # hot-spot spread and separation calibrated so the K-means baseline serves what the
+        # paper's K-means row reports (see bench/calibrate_kmeans.py and the README)
+        "setting1": dict(n_uavs=3, hotspot_sizes=(15, 35, 40), n_scattered=10,
+                         hotspot_std_m=320.0, hotspot_min_sep_m=250.0),
+        "setting2": dict(n_uavs=3, hotspot_sizes=(20, 20, 25, 25), n_scattered=10,
+                         hotspot_std_m=270.0, hotspot_min_sep_m=400.0),
+        "setting3": dict(n_uavs=5, hotspot_sizes=(25, 20, 30, 25), n_scattered=0,
+                         hotspot_std_m=35.0, hotspot_min_sep_m=250.0),
+    }
+
+    def __post_init__(self) -> None:
+        # YAML and CLIs hand lists; store the canonical tuple (a type conversion, not a fix)
+        if isinstance(self.hotspot_sizes, list):
+            object.__setattr__(self, "hotspot_sizes", tuple(self.hotspot_sizes))
+        self._validate()
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        def bad(name: str, why: str) -> None:
+            raise ValueError(f"MUNConfig.{name}={getattr(self, name)!r}: {why}")
+
+        def is_int(v: Any) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        def is_num(v: Any) -> bool:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        for name in ("grid_cells", "n_uavs", "n_rb", "heatmap_n", "broad_r", "heatmap_iters",
+                     "episode_steps", "n_scattered"):
+            if not is_int(getattr(self, name)):
+                bad(name, "must be an int")
+        for name in ("cell_m", "altitude_m", "aperture_deg", "carrier_mhz", "eta_db",
+                     "tx_psd_dbm_hz", "noise_psd_dbm_hz", "rb_bandwidth_hz", "r_min_bps",
+                     "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m",
+                     "alpha1", "alpha2", "alpha3", "d_p"):
+            if not is_num(getattr(self, name)):
+                bad(name, "must be a finite number")
+        for name in ("grid_cells", "n_uavs", "n_rb", "episode_steps"):
+            if getattr(self, name) < 1:
+                bad(name, "must be >= 1")
+        for name in ("cell_m", "altitude_m", "carrier_mhz", "rb_bandwidth_hz", "r_min_bps"):
+            if getattr(self, name) <= 0:
+                bad(name, "must be > 0")
+        for name in ("n_scattered", "broad_r", "heatmap_iters", "hotspot_std_m",
+                     "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m", "d_p",
+                     "alpha1", "alpha2", "alpha3"):
+            if getattr(self, name) < 0:
+                bad(name, "must be >= 0")
+        if not 0.0 < self.aperture_deg < 180.0:
+            bad("aperture_deg", "must lie in the open interval (0, 180) degrees")
+        if not isinstance(self.hotspot_sizes, tuple) or not all(is_int(s) for s in self.hotspot_sizes):
+            bad("hotspot_sizes", "must be a tuple of ints")
+        if any(s < 0 for s in self.hotspot_sizes):
+            bad("hotspot_sizes", "sizes must be >= 0")
+        if self.n_users < 1:
+            bad("n_scattered", f"there must be at least one user (hotspot_sizes={self.hotspot_sizes})")
+        if self.hotspot_margin_m > self.side_m / 2:
+            bad("hotspot_margin_m", f"must be <= half the area side ({self.side_m / 2} m)")
+        if self.heatmap_n < 2:
+            bad("heatmap_n", "must be >= 2")
+        if (self.heatmap_n - 1) % self.grid_cells != 0:
+            bad("heatmap_n", f"heatmap_n - 1 must be a multiple of grid_cells={self.grid_cells} "
+                             f"so the heatmap can be downsampled onto the {self.grid_m}x{self.grid_m} "
+                             f"intersections (e.g. {10 * self.grid_cells + 1})")
+        if self.rb_model not in RB_MODELS:
+            bad("rb_model", f"must be one of {RB_MODELS}")
+        if self.reward_mode not in REWARD_MODES:
+            bad("reward_mode", f"must be one of {REWARD_MODES}")
+        if self.ud_family not in UD_FAMILIES:
+            bad("ud_family", f"must be one of {UD_FAMILIES}")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def coverage_radius_m(self) -> float:
+        """Horizontal radius of a UAV's coverage footprint ``r = H tan(theta / 2)`` (m)."""
+        return self.altitude_m * math.tan(math.radians(self.aperture_deg) / 2.0)
+
+    @property
+    def side_m(self) -> float:
+        """Side of the square area (m)."""
+        return self.grid_cells * self.cell_m
+
+    @property
+    def grid_m(self) -> int:
+        """Intersections per side ``M = grid_cells + 1`` (the state grid)."""
+        return self.grid_cells + 1
+
+    @property
+    def n_users(self) -> int:
+        """Total users ``U`` (hot spots plus scattered)."""
+        return int(sum(self.hotspot_sizes)) + self.n_scattered
+
+    # ------------------------------------------------------------------ presets / YAML
+    @classmethod
+    def preset(cls, name: str, **overrides: Any) -> "MUNConfig":
+        """The configuration of one of the paper's settings.
+
+        :param name: ``"setting1"``, ``"setting2"`` or ``"setting3"``
+        :param overrides: fields to change on top of the preset
+        """
+        if name not in cls.PRESETS:
+            raise ValueError(f"preset={name!r}: unknown preset, expected one of {sorted(cls.PRESETS)}")
+        return cls(**{**cls.PRESETS[name], **overrides})
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Plain-Python dict of every field (tuples as lists, for YAML)."""
+        out = dataclasses.asdict(self)
+        out["hotspot_sizes"] = list(self.hotspot_sizes)
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Dict[str, Any]) -> "MUNConfig":
+        """Build from a dict; unknown keys raise ``ValueError``.
+
+        :param data: field name -> value
+        """
+        if not isinstance(data, dict):
+            raise ValueError(f"MUNConfig data must be a mapping, got {type(data).__name__}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"MUNConfig: unknown key(s) {unknown}; known keys are {sorted(known)}")
+        return cls(**data)
+
+    def to_yaml(self, path: PathLike | None = None) -> str:
+        """Serialise to YAML; also write it (atomically) to ``path`` if given.
+
+        :param path: optional file to write
+        :return: the YAML text
+        """
+        text = yaml.safe_dump(self.to_dict(), sort_keys=False)
+        if path is not None:
+            atomic_write_text(Path(path), text)
+        return text
+
+    @classmethod
+    def from_yaml(cls, source: PathLike | str) -> "MUNConfig":
+        """Load from a YAML file path or a YAML string.
+
+        :param source: a path to an existing file, or YAML text
+        """
+        text = str(source)
+        if isinstance(source, os.PathLike) or (("\n" not in text) and Path(text).is_file()):
+            text = Path(source).read_text()
+        data = yaml.safe_load(text)
+        return cls.from_dict(data)

@@ -1,0 +1,301 @@
+"""The multi-UAV network as a PettingZoo ``ParallelEnv``.
+
+Each UAV ``uav_i`` moves one cell per step on the ``M x M`` intersections; all UAVs act at
+once. After every move users are associated (:mod:`sb3_mun.envs.physics`) and each UAV is
+rewarded with the paper's four-part reward.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Dict, Optional, Sequence, Tuple
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import sample_ud, validate_users
+from sb3_mun.envs.heatmap import density_map, user_counts
+from sb3_mun.envs.physics import LinkModel
+from sb3_mun.envs.reward import position_channels, reward_parts
+
+#: grid moves of the five actions: 0 +y, 1 -y, 2 -x, 3 +x, 4 hover
+MOVES = np.array([[0, 1], [0, -1], [-1, 0], [1, 0], [0, 0]], dtype=np.int64)
+
+
+@functools.lru_cache(maxsize=16)
+def coverage_stencil(cfg: MUNConfig) -> np.ndarray:
+    """``(M, M, M, M)`` bool: ``[x, y]`` -> intersections within the coverage radius of it.
+
+    :param cfg: the scenario
+    """
+    m = cfg.grid_m
+    pts = np.stack(np.meshgrid(np.arange(m), np.arange(m), indexing="ij"), axis=-1) * cfg.cell_m
+    d2 = ((pts[:, :, None, None, :] - pts[None, None, :, :, :]) ** 2).sum(-1)
+    out = d2 <= cfg.coverage_radius_m**2
+    out.setflags(write=False)
+    return out
+
+
+def observation_map(users_xy: np.ndarray, cfg: MUNConfig) -> Tuple[np.ndarray, np.ndarray]:
+    """State channel 0 and the density used by the reward, for one UD.
+
+    ``"heatmap"`` mode: the density ``H2`` (:func:`density_map`, sums to ``U``); channel 0 is
+    ``H2 / max(H2)``. ``"non_hm"`` mode: users per intersection cell; channel 0 is the counts
+    divided by their maximum. Both channels lie in ``[0, 1]``, so the ablation isolates the
+    smoothing and the density reward, not the input scale.
+
+    :param users_xy: user positions ``(U, 2)`` (m)
+    :param cfg: the scenario
+    :return: ``(channel0, density)``, each ``(M, M)``
+    """
+    dens = density_map(users_xy, cfg) if cfg.reward_mode == "heatmap" else user_counts(users_xy, cfg)
+    peak = dens.max()
+    return (dens / peak if peak > 0 else dens), dens
+
+
+class MUNParallelEnv(ParallelEnv):
+    """Multi-UAV network user-connectivity environment (PettingZoo parallel API).
+
+    Observation of each UAV: ``Box(0, high, (3, M, M), float32)``, channel-first, index
+    ``[x, y]``: [0] the UD map (see :func:`observation_map`), [1] one-hot of this UAV's
+    position, [2] number of UAVs at each intersection. Action: ``Discrete(5)``,
+    0 +y, 1 -y, 2 -x, 3 +x, 4 hover; a move off the area leaves the UAV in place.
+    Episodes truncate after ``cfg.episode_steps`` steps (never terminate).
+
+    :param cfg: the scenario (default: setting 1 of the paper)
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``
+    :param ud_pool: optional ``(n, U, 2)`` UDs (m) to draw from at reset; without it a UD is
+        generated from ``cfg.ud_family``
+    :param episodes_per_ud: consecutive episodes on one UD before a new one is drawn (the
+        paper trains 150 episodes per UD; 1 draws a new UD every episode)
+    """
+
+    metadata = {"name": "mun_v0", "render_modes": ["human", "rgb_array"], "is_parallelizable": True,
+                "render_fps": 4}
+
+    def __init__(self, cfg: Optional[MUNConfig] = None, render_mode: Optional[str] = None,
+                 ud_pool: Optional[Sequence[np.ndarray] | np.ndarray] = None,
+                 episodes_per_ud: int = 1) -> None:
+        self.cfg = cfg if cfg is not None else MUNConfig()
+        if not isinstance(self.cfg, MUNConfig):
+            raise ValueError(f"cfg must be a MUNConfig, got {type(self.cfg).__name__}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}: expected None or one of "
+                             f"{self.metadata['render_modes']}")
+        if not (isinstance(episodes_per_ud, int) and episodes_per_ud >= 1):
+            raise ValueError(f"episodes_per_ud={episodes_per_ud!r}: must be an int >= 1")
+        self.render_mode = render_mode
+        self.episodes_per_ud = episodes_per_ud
+        self.ud_pool = None if ud_pool is None else np.stack([validate_users(u, self.cfg) for u in ud_pool])
+        self.possible_agents = [f"uav_{i}" for i in range(self.cfg.n_uavs)]
+        self.agents: list = []
+        self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
+        m = self.cfg.grid_m
+        high = np.ones((3, m, m), dtype=np.float32)
+        high[2] = self.cfg.n_uavs
+        self._observation_space = gymnasium.spaces.Box(0.0, high, dtype=np.float32)
+        self._observation_spaces = {a: self._observation_space for a in self.possible_agents}
+        self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
+        self._link = LinkModel(self.cfg)
+        self._stencil = coverage_stencil(self.cfg)
+        self._pool_maps: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
+        self._ud_index: Optional[int] = None
+        self._episodes_on_ud = 0
+        self.np_random, self.np_random_seed = seeding.np_random(None)
+        self._users = np.zeros((0, 2))
+        self._pos = np.zeros((self.cfg.n_uavs, 2), dtype=np.int64)
+        self._t = 0
+        self._fig = None
+
+    # ---------------------------------------------------------------- spaces
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Discrete:
+        return self._action_spaces[agent]
+
+    # ---------------------------------------------------------------- accessors
+    @property
+    def users_xy(self) -> np.ndarray:
+        """Users of the current episode ``(U, 2)`` (m)."""
+        return self._users
+
+    @property
+    def uav_positions(self) -> np.ndarray:
+        """Current UAV positions ``(I, 2)`` as grid indices ``[x, y]``."""
+        return self._pos.copy()
+
+    @property
+    def density(self) -> np.ndarray:
+        """The ``(M, M)`` density behind the reward (H2, or user counts in non-HM mode)."""
+        return self._density
+
+    @property
+    def ud_index(self) -> Optional[int]:
+        """Index in ``ud_pool`` of the current UD (``None`` if not from the pool)."""
+        return self._ud_index
+
+    # ---------------------------------------------------------------- API
+    def reset(self, seed: Optional[int] = None,
+              options: Optional[Dict[str, Any]] = None) -> Tuple[Dict[str, np.ndarray], Dict[str, dict]]:
+        """Start an episode.
+
+        :param seed: reseeds the env's generator
+        :param options: ``{"users": (U, 2) array (m), "uav_positions": (I, 2) int grid indices}``,
+            each optional; otherwise a UD from the pool / generator and random start
+            intersections. Unknown keys are ignored with a warning (PettingZoo's API test
+            passes arbitrary options).
+        """
+        if seed is not None:
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+            self._episodes_on_ud = 0
+            self._ud_index = None
+        options = dict(options or {})
+        unknown = sorted(set(options) - {"users", "uav_positions"})
+        if unknown:  # PettingZoo's API test passes arbitrary options: warn, do not fail
+            gymnasium.logger.warn(f"reset options: ignoring unknown key(s) {unknown}; "
+                                  "known: ['uav_positions', 'users']")
+        cfg = self.cfg
+        if options.get("users") is not None:
+            self._users = validate_users(options["users"], cfg)
+            self._ud_index = None
+            self._obs_map, self._density = observation_map(self._users, cfg)
+        elif self.ud_pool is not None:
+            if self._ud_index is None or self._episodes_on_ud >= self.episodes_per_ud:
+                self._ud_index = int(self.np_random.integers(len(self.ud_pool)))
+                self._episodes_on_ud = 0
+            self._users = self.ud_pool[self._ud_index]
+            if self._ud_index not in self._pool_maps:
+                self._pool_maps[self._ud_index] = observation_map(self._users, cfg)
+            self._obs_map, self._density = self._pool_maps[self._ud_index]
+        else:
+            self._users = sample_ud(cfg, self.np_random)
+            self._ud_index = None
+            self._obs_map, self._density = observation_map(self._users, cfg)
+        self._episodes_on_ud += 1
+        if options.get("uav_positions") is not None:
+            self._pos = self._check_positions(options["uav_positions"])
+        else:
+            self._pos = self.np_random.integers(0, cfg.grid_m, size=(cfg.n_uavs, 2)).astype(np.int64)
+        self._users_c = np.ascontiguousarray(self._users, dtype=np.float64)
+        self._obs_map_f32 = self._obs_map.astype(np.float32)
+        self.agents = list(self.possible_agents)
+        self._t = 0
+        self._evaluate()
+        observations = self._observations()
+        infos = self._infos()
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    def step(self, actions: Dict[str, int]):
+        """Move every UAV, associate users and reward each UAV.
+
+        :param actions: ``{agent: action}`` for every live agent
+        """
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        act = np.empty(self.cfg.n_uavs, dtype=np.int64)
+        for agent, i in self.agent_name_mapping.items():
+            try:
+                a = int(actions[agent])
+            except KeyError:
+                raise ValueError(f"actions has no action for {agent!r}") from None
+            if not 0 <= a < 5:
+                raise ValueError(f"actions[{agent!r}]={actions[agent]!r}: expected 0..4")
+            act[i] = a
+        new = self._pos + MOVES[act]
+        inside = np.all((new >= 0) & (new < self.cfg.grid_m), axis=1)
+        self._pos = np.where(inside[:, None], new, self._pos)  # C4: a move off the area is void
+        self._t += 1
+        self._evaluate()
+        observations = self._observations()
+        infos = self._infos()
+        rewards = {a: float(self._rewards[i]) for a, i in self.agent_name_mapping.items()}
+        done = self._t >= self.cfg.episode_steps
+        terminations = {a: False for a in self.agents}
+        truncations = {a: done for a in self.agents}
+        if done:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    # ---------------------------------------------------------------- internals
+    def _check_positions(self, positions: np.ndarray) -> np.ndarray:
+        pos = np.asarray(positions)
+        if pos.shape != (self.cfg.n_uavs, 2) or not np.issubdtype(pos.dtype, np.integer):
+            raise ValueError(f"uav_positions must be an int array of shape ({self.cfg.n_uavs}, 2) "
+                             f"(grid indices), got {pos.dtype} {pos.shape}")
+        if np.any((pos < 0) | (pos >= self.cfg.grid_m)):
+            raise ValueError(f"uav_positions={pos.tolist()}: indices must lie in "
+                             f"[0, {self.cfg.grid_m - 1}]")
+        return pos.astype(np.int64)
+
+    def _evaluate(self) -> None:
+        """Associate users at the current positions and compute the reward parts."""
+        cfg = self.cfg
+        self._serving, self._rbs = self._link.associate(
+            self._users_c, self._pos * cfg.cell_m, self.np_random)
+        (self._served, self._served_total, self._covered_density, self._penalty,
+         self._rewards) = reward_parts(
+            self._serving, self._pos, self._density, self._stencil, cfg.cell_m,
+            cfg.coverage_radius_m, cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.d_p,
+            cfg.reward_mode == "heatmap")
+
+    def _observations(self) -> Dict[str, np.ndarray]:
+        obs = position_channels(self._obs_map_f32, self._pos)
+        return {a: obs[i] for a, i in self.agent_name_mapping.items()}
+
+    def _infos(self) -> Dict[str, dict]:
+        total = self._served_total
+        return {a: {"served": int(self._served[i]), "served_total": int(total),
+                    "covered_density": self._covered_density, "penalty": float(self._penalty[i]),
+                    "step": self._t}
+                for a, i in self.agent_name_mapping.items()}
+
+    # ---------------------------------------------------------------- rendering
+    def render(self) -> Optional[np.ndarray]:
+        """Draw users, heatmap, UAVs and coverage circles (``"rgb_array"`` returns the image)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode at construction")
+            return None
+        import matplotlib
+
+        from sb3_mun.envs.rendering import draw_deployment, figure_to_rgb
+
+        if self.render_mode == "rgb_array":
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(5, 5), dpi=80)
+            ax = fig.add_subplot()
+            self._draw(ax, draw_deployment)
+            return figure_to_rgb(fig)
+        import matplotlib.pyplot as plt
+
+        if self._fig is None:
+            if matplotlib.get_backend().lower() == "agg":
+                gymnasium.logger.warn("render_mode='human' with the non-interactive Agg backend: "
+                                      "nothing will be shown")
+            plt.ion()
+            self._fig = plt.figure(figsize=(5, 5))
+        self._fig.clf()
+        self._draw(self._fig.add_subplot(), draw_deployment)
+        self._fig.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+        return None
+
+    def _draw(self, ax, draw_deployment) -> None:
+        draw_deployment(ax, self.cfg, self._users, self._pos * self.cfg.cell_m, self._serving,
+                        heatmap=self._density,
+                        title=f"t={self._t}  served={self._served_total}/{len(self._users)}")
+
+    def close(self) -> None:
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None

@@ -1,0 +1,67 @@
+"""Atomic file writes: a killed process leaves either the old file or the new one."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Callable, Iterator, Union
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+@contextlib.contextmanager
+def atomic_path(path: PathLike, suffix: str = "") -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    The temporary file is in the same directory, so the final ``os.replace`` is atomic.
+    On an exception the temporary file is removed and ``path`` is left untouched.
+
+    :param path: the destination
+    :param suffix: suffix of the temporary file (some writers, e.g. SB3's ``save``, append
+        ``.zip`` to a path without it)
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        with open(tmp_path, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp_path, path)
+    finally:
+        if tmp_path.exists():
+            tmp_path.unlink()
+
+
+def atomic_write_bytes(path: PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically.
+
+    :param path: the destination
+    :param data: the content
+    """
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+
+
+def atomic_write_text(path: PathLike, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` atomically.
+
+    :param path: the destination
+    :param text: the content
+    """
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_with(path: PathLike, writer: Callable[[Path], None], suffix: str = "") -> None:
+    """Let ``writer`` write a temporary file, then move it onto ``path`` atomically.
+
+    :param path: the destination
+    :param writer: called with the temporary path
+    :param suffix: suffix the temporary file needs (e.g. ``".zip"``)
+    """
+    with atomic_path(path, suffix=suffix) as tmp:
+        writer(tmp)
