@@ -2,5 +2,6 @@
 
 from sb3_mun.envs import mun_v0
 from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.envs.vec_env import make_vec_env
 
-__all__ = ["MUNParallelEnv", "mun_v0"]
+__all__ = ["MUNParallelEnv", "make_vec_env", "mun_v0"]

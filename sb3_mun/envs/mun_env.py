@@ -129,6 +129,11 @@ class MUNParallelEnv(ParallelEnv):
         return self._pos.copy()
 
     @property
+    def serving(self) -> np.ndarray:
+        """Serving UAV of each user at the current positions ``(U,)`` (-1: unserved)."""
+        return self._serving.copy()
+
+    @property
     def density(self) -> np.ndarray:
         """The ``(M, M)`` density behind the reward (H2, or user counts in non-HM mode)."""
         return self._density
@@ -254,7 +259,7 @@ class MUNParallelEnv(ParallelEnv):
         total = self._served_total
         return {a: {"served": int(self._served[i]), "served_total": int(total),
                     "covered_density": self._covered_density, "penalty": float(self._penalty[i]),
-                    "step": self._t}
+                    "step": self._t, "ud_index": self._ud_index}
                 for a, i in self.agent_name_mapping.items()}
 
     # ---------------------------------------------------------------- rendering

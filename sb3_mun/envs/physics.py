@@ -167,8 +167,9 @@ def _link(users_xy: np.ndarray, uavs_xy: np.ndarray, coverage_radius_m: float, a
     gain = np.empty((n_users, n_uavs))
     sinr = np.zeros((n_users, n_uavs))
     n_need = np.full((n_users, n_uavs), RB_INFEASIBLE, dtype=np.int64)
+    received = np.empty(n_uavs)  # covering UAVs' received PSDs, ascending
     for u in range(n_users):
-        total = 0.0
+        n_cov = 0
         for i in range(n_uavs):
             dx = users_xy[u, 0] - uavs_xy[i, 0]
             dy = users_xy[u, 1] - uavs_xy[i, 1]
@@ -176,7 +177,18 @@ def _link(users_xy: np.ndarray, uavs_xy: np.ndarray, coverage_radius_m: float, a
             gain[u, i] = gain_at_1m / (d2 + h2)
             if d2 <= r2:
                 covers[u, i] = True
-                total += tx_psd * gain[u, i]
+                p_rx = tx_psd * gain[u, i]
+                pos = n_cov
+                while pos > 0 and received[pos - 1] > p_rx:
+                    received[pos] = received[pos - 1]
+                    pos -= 1
+                received[pos] = p_rx
+                n_cov += 1
+        # summed in sorted order, so users with the same received powers (e.g. mirror images)
+        # get bit-identical SINRs and their tie is broken by user index, not by rounding
+        total = 0.0
+        for c in range(n_cov):
+            total += received[c]
         for i in range(n_uavs):
             if covers[u, i]:
                 signal = tx_psd * gain[u, i]

@@ -1,0 +1,36 @@
+# DQN hyperparameters for MA-CDQL, rl-baselines3-zoo style.
+# `default` applies to every setting; a setting's own entry overrides it (for a mixed run,
+# `--setting setting1,setting2`, the entries are merged in that order). Override any key on
+# the command line: `python train.py --setting setting1 --params learning_rate=1e-4`.
+#
+# SB3 counts timesteps in transitions over all sub-envs: one vec step of n_envs copies of
+# I UAVs is n_envs * I timesteps.
+default:
+  n_timesteps: 1500000          # ~60 min on 2 CPU cores with the cpu arch
+  policy: CnnPolicy
+  arch: cpu                     # cpu (32 ch, 1x2 blocks, 1x1 head) | paper (64 ch, 3x6 blocks)
+  n_envs: 4                     # env copies; sub-envs = n_envs * n_uavs
+  learning_rate: 3.5e-4         # Table I
+  batch_size: 128               # Table I
+  gamma: 0.95                   # Table I
+  buffer_size: 50000            # transitions; 1e6 (SB3's default) would be ~3 GB
+  learning_starts: 5000
+  train_freq: 1                 # one update per vec step (n_envs * I transitions)
+  gradient_steps: 1
+  # Table I's "target update rate 1/10" read as a soft update with rate 0.1 after every
+  # gradient step: tau = 0.1, target_update_interval = 1 (SB3 divides it by the number of
+  # sub-envs, so 1 means every vec step, i.e. every gradient step).
+  tau: 0.1
+  target_update_interval: 1
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.1    # Table I epsilon
+  exploration_fraction: 0.2     # of n_timesteps, linear decay
+  max_grad_norm: 10
+  n_steps: 1                    # n-step returns (SB3 NStepReplayBuffer when > 1)
+  # Per-step paper rewards are 30-150; with gamma 0.95 Q would be ~1000 and the Huber loss
+  # linear. 0.02 brings per-step rewards to ~1 and Q to ~20.
+  reward_scale: 0.02
+  episodes_per_ud: 1            # 1: a new UD every episode; the paper: 150
+  policy_kwargs: {}
+setting3:
+  n_envs: 3                     # 5 UAVs: 15 sub-envs, about the same batch per step

@@ -1,0 +1,276 @@
+"""SB3 callbacks: connectivity logging, evaluation on a held-out pool, atomic checkpoints.
+
+TensorBoard tags (``tensorboard --logdir runs/``):
+
+- ``connectivity/served_final``, ``connectivity/served_mean``: users served at the last step
+  of each finished training episode, and averaged over its steps (mean over the env copies
+  that finished at that step);
+- ``connectivity/kmeans``, ``connectivity/ratio_vs_kmeans``: the K-means baseline's served
+  users on the same UDs, and served_final / kmeans;
+- ``eval/served_final``, ``eval/served_mean``, ``eval/kmeans``, ``eval/ratio_vs_kmeans``,
+  ``eval/best_served_final``: deterministic greedy policy on the held-out test pool;
+- ``eval/deployment``: image of one test UD (users, heatmap, UAVs, coverage circles);
+- SB3's own ``rollout/ep_rew_mean`` (per UAV, paper reward units), ``train/loss``, ...
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Image
+
+from sb3_mun.baselines import grid_to_xy, kmeans_positions
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.physics import served_count
+from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.rollout import rollout_many
+
+
+class KMeansScores:
+    """K-means baseline's served users per UD, computed once and cached in memory.
+
+    :param cfg: the scenario
+    :param pool: the UDs ``(n, U, 2)``; ``score(k)`` is the baseline on ``pool[k]``
+    """
+
+    def __init__(self, cfg: MUNConfig, pool: np.ndarray) -> None:
+        self.cfg = cfg
+        self.pool = pool
+        self._cache: Dict[int, int] = {}
+
+    def score(self, index: int) -> int:
+        """Served users of the K-means placement on UD ``index``."""
+        if index not in self._cache:
+            users = self.pool[index]
+            pos = kmeans_positions(users, self.cfg)
+            self._cache[index] = served_count(users, grid_to_xy(pos, self.cfg), self.cfg,
+                                              np.random.default_rng(index))
+        return self._cache[index]
+
+
+class ConnectivityCallback(BaseCallback):
+    """Log served users of every finished training episode, against K-means on the same UD.
+
+    Reads ``served_total`` and ``ud_index`` from the infos of UAV 0 of each env copy.
+
+    :param n_uavs: UAVs per env copy (sub-envs ``c * n_uavs ... (c + 1) * n_uavs - 1``)
+    :param kmeans: K-means scores of the training pool (``None``: no baseline tags)
+    :param verbose: verbosity
+    """
+
+    def __init__(self, n_uavs: int, kmeans: Optional[KMeansScores] = None, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        self.n_uavs = n_uavs
+        self.kmeans = kmeans
+        self._sum: Optional[np.ndarray] = None
+        self._len: Optional[np.ndarray] = None
+        self.history: List[Dict[str, float]] = []
+
+    def _on_training_start(self) -> None:
+        n_copies = self.training_env.num_envs // self.n_uavs
+        self._sum = np.zeros(n_copies)
+        self._len = np.zeros(n_copies)
+
+    def _on_step(self) -> bool:
+        infos = self.locals["infos"]
+        dones = self.locals["dones"]
+        finals, means, kms = [], [], []
+        for c in range(len(self._sum)):
+            info = infos[c * self.n_uavs]
+            self._sum[c] += info.get("served_total", 0)
+            self._len[c] += 1
+            if dones[c * self.n_uavs]:
+                final = float(info["served_total"])
+                finals.append(final)
+                means.append(self._sum[c] / self._len[c])
+                ud = info.get("ud_index")
+                if self.kmeans is not None and ud is not None:
+                    kms.append(float(self.kmeans.score(int(ud))))
+                self._sum[c] = 0.0
+                self._len[c] = 0.0
+        if finals:
+            record = {"connectivity/served_final": float(np.mean(finals)),
+                      "connectivity/served_mean": float(np.mean(means))}
+            if kms and len(kms) == len(finals):
+                record["connectivity/kmeans"] = float(np.mean(kms))
+                record["connectivity/ratio_vs_kmeans"] = float(np.mean(finals) / max(np.mean(kms), 1e-9))
+            for key, value in record.items():
+                self.logger.record(key, value)
+            self.logger.dump(self.num_timesteps)
+            self.history.append({"timesteps": self.num_timesteps, **record})
+        return True
+
+
+class EvalConnectivityCallback(BaseCallback):
+    """Every ``eval_freq`` timesteps, play the greedy policy on a held-out pool; keep the best.
+
+    Saves ``best_model.zip`` (atomically) when the mean final served users improves, appends
+    each evaluation to ``evaluations.jsonl`` and logs a deployment image.
+
+    :param cfg: the scenario
+    :param pool: held-out UDs ``(n, U, 2)``
+    :param eval_freq: timesteps between evaluations (SB3 timesteps: transitions over all UAVs)
+    :param save_dir: folder of ``best_model.zip`` and ``evaluations.jsonl``
+    :param seed: seed of the start positions
+    :param log_image: log ``eval/deployment``
+    :param verbose: verbosity
+    """
+
+    def __init__(self, cfg: MUNConfig, pool: np.ndarray, eval_freq: int, save_dir: Path,
+                 seed: int = 0, log_image: bool = True, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not (isinstance(eval_freq, int) and eval_freq >= 1):
+            raise ValueError(f"eval_freq={eval_freq!r}: must be an int >= 1")
+        self.cfg = cfg
+        self.pool = pool
+        self.eval_freq = eval_freq
+        self.save_dir = Path(save_dir)
+        self.seed = seed
+        self.log_image = log_image
+        self.kmeans = KMeansScores(cfg, pool)
+        self.best_served = -np.inf
+        self.last_eval_step = 0
+        self.evaluations: List[Dict[str, float]] = []
+        self._t0 = time.time()
+
+    def _on_training_start(self) -> None:
+        self.last_eval_step = self.num_timesteps
+        log = self.save_dir / "evaluations.jsonl"
+        if log.exists():  # resumed run: keep the best so far
+            for line in log.read_text().splitlines():
+                try:
+                    row = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                self.evaluations.append(row)
+                self.best_served = max(self.best_served, row["served_final"])
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self.last_eval_step >= self.eval_freq:
+            self.last_eval_step = self.num_timesteps
+            self.evaluate()
+        return True
+
+    def evaluate(self) -> Dict[str, float]:
+        """Run the evaluation now, log it and save the best model."""
+        episodes = rollout_many(self.model, self.cfg, list(self.pool), seed=self.seed)
+        finals = np.array([e.final_served for e in episodes], dtype=float)
+        means = np.array([e.mean_served for e in episodes], dtype=float)
+        kms = np.array([self.kmeans.score(k) for k in range(len(self.pool))], dtype=float)
+        row = {"timesteps": int(self.num_timesteps), "wall_s": round(time.time() - self._t0, 2),
+               "served_final": float(finals.mean()), "served_mean": float(means.mean()),
+               "kmeans": float(kms.mean()), "ratio_vs_kmeans": float(finals.mean() / max(kms.mean(), 1e-9))}
+        for key in ("served_final", "served_mean", "kmeans", "ratio_vs_kmeans"):
+            self.logger.record(f"eval/{key}", row[key])
+        if row["served_final"] > self.best_served:
+            self.best_served = row["served_final"]
+            atomic_write_with(self.save_dir / "best_model.zip", lambda p: self.model.save(p), suffix=".zip")
+        self.logger.record("eval/best_served_final", float(self.best_served))
+        if self.log_image:
+            self.logger.record("eval/deployment", Image(self._deployment_image(episodes[0]), "HWC"),
+                               exclude=("stdout", "log", "json", "csv"))
+        self.logger.dump(self.num_timesteps)
+        self.evaluations.append(row)
+        log = self.save_dir / "evaluations.jsonl"
+        previous = log.read_text() if log.exists() else ""
+        atomic_write_text(log, previous + json.dumps(row) + "\n")
+        if self.verbose:
+            print(f"eval @ {row['timesteps']} steps: served {row['served_final']:.2f} "
+                  f"(K-means {row['kmeans']:.2f}, best {self.best_served:.2f})")
+        return row
+
+    def _deployment_image(self, episode) -> np.ndarray:
+        from matplotlib.figure import Figure
+
+        from sb3_mun.envs.heatmap import density_map
+        from sb3_mun.envs.rendering import draw_deployment, figure_to_rgb
+
+        fig = Figure(figsize=(4, 4), dpi=80)
+        ax = fig.add_subplot()
+        draw_deployment(ax, self.cfg, episode.users_xy, grid_to_xy(episode.positions[-1], self.cfg),
+                        episode.serving, heatmap=density_map(episode.users_xy, self.cfg),
+                        trajectories=grid_to_xy(episode.positions, self.cfg),
+                        title=f"step {self.num_timesteps}: served {episode.final_served}")
+        fig.tight_layout()
+        return figure_to_rgb(fig)
+
+
+class AtomicCheckpointCallback(BaseCallback):
+    """Every ``save_freq`` timesteps save model + replay buffer atomically; keep the last ``keep``.
+
+    Writes ``checkpoints/model_<steps>.zip`` and ``checkpoints/replay_buffer_<steps>.pkl``
+    (each via a temporary file and ``os.replace``), then ``checkpoints/latest.json`` naming
+    both: a run killed at any moment resumes from the last complete checkpoint. Only the
+    newest replay buffer is kept (they are large).
+
+    :param save_freq: timesteps between checkpoints
+    :param save_dir: the run folder
+    :param keep: checkpoints kept on disk
+    :param save_replay_buffer: also save the replay buffer
+    :param verbose: verbosity
+    """
+
+    def __init__(self, save_freq: int, save_dir: Path, keep: int = 2, save_replay_buffer: bool = True,
+                 verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not (isinstance(save_freq, int) and save_freq >= 1):
+            raise ValueError(f"save_freq={save_freq!r}: must be an int >= 1")
+        self.save_freq = save_freq
+        self.dir = Path(save_dir) / "checkpoints"
+        self.keep = keep
+        self.save_replay_buffer = save_replay_buffer
+        self._last = 0
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last >= self.save_freq:
+            self._last = self.num_timesteps
+            self.save()
+        return True
+
+    def save(self) -> Path:
+        """Write a checkpoint now; return the model path."""
+        steps = self.num_timesteps
+        model_path = self.dir / f"model_{steps}.zip"
+        atomic_write_with(model_path, lambda p: self.model.save(p), suffix=".zip")
+        entry = {"timesteps": steps, "model": model_path.name, "replay_buffer": None}
+        if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+            buffer_path = self.dir / f"replay_buffer_{steps}.pkl"
+            atomic_write_with(buffer_path, lambda p: self.model.save_replay_buffer(p), suffix=".pkl")
+            entry["replay_buffer"] = buffer_path.name
+        atomic_write_text(self.dir / "latest.json", json.dumps(entry))
+        self._prune(steps)
+        return model_path
+
+    def _prune(self, current: int) -> None:
+        # replay buffers are large (~150 MB for 50k transitions): only the latest is kept
+        for p in self.dir.glob("replay_buffer_*.pkl"):
+            if p.name != f"replay_buffer_{current}.pkl":
+                p.unlink()
+        steps = sorted({int(p.stem.split("_")[-1]) for p in self.dir.glob("model_*.zip")})
+        for old in steps[:-self.keep]:
+            if old != current:
+                (self.dir / f"model_{old}.zip").unlink(missing_ok=True)
+
+
+def latest_checkpoint(run_dir: Path) -> Optional[Dict[str, object]]:
+    """The last complete checkpoint of a run (``checkpoints/latest.json``), or ``None``.
+
+    :param run_dir: the run folder
+    """
+    path = Path(run_dir) / "checkpoints" / "latest.json"
+    if not path.exists():
+        return None
+    entry = json.loads(path.read_text())
+    entry["model"] = path.parent / entry["model"]
+    if entry.get("replay_buffer"):
+        entry["replay_buffer"] = path.parent / entry["replay_buffer"]
+    return entry
+

@@ -1,0 +1,111 @@
+"""ResNet features extractor: the body of the paper's CNN-enhanced deep Q-network (CDQN).
+
+Reusable in any SB3 algorithm over a channel-first image-like ``Box`` observation::
+
+    DQN("CnnPolicy", env, policy_kwargs=dict(
+        features_extractor_class=ResNetExtractor,
+        features_extractor_kwargs=dict(channels=32, layers=1, blocks=2)))
+
+BatchNorm and SB3's train/eval modes: SB3 calls ``policy.set_training_mode(True)`` only in
+``train()`` (gradient updates: batch statistics, running statistics updated) and
+``set_training_mode(False)`` for rollouts and ``predict`` (running statistics, so an action
+does not depend on the rest of the batch). DQN builds ``q_net_target`` in eval mode and
+never switches it; at every target update it copies BatchNorm running statistics with
+``polyak_update(batch_norm_stats, batch_norm_stats_target, 1.0)`` beside the weights.
+``tests/test_policies.py`` pins each of these.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Optional
+
+import gymnasium as gym
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+#: named architectures (keyword arguments of :class:`ResNetExtractor`)
+ARCH_PRESETS: Dict[str, Dict[str, Any]] = {
+    # the paper's CDQN body: 64 channels, 3 layers x 6 blocks = 37 conv layers
+    "paper": dict(channels=64, layers=3, blocks=6, features_dim=256, head_channels=None),
+    # trains on 2 CPU cores: 32 channels, 1 layer x 2 blocks, 1x1 head to 8 maps (small model)
+    "cpu": dict(channels=32, layers=1, blocks=2, features_dim=256, head_channels=8),
+}
+
+
+def arch_kwargs(name: str) -> Dict[str, Any]:
+    """Keyword arguments of a named architecture (``"paper"`` or ``"cpu"``).
+
+    :param name: preset name
+    """
+    if name not in ARCH_PRESETS:
+        raise ValueError(f"arch={name!r}: unknown architecture, expected one of {sorted(ARCH_PRESETS)}")
+    return dict(ARCH_PRESETS[name])
+
+
+class BasicBlock(nn.Module):
+    """Two 3x3 convs with BatchNorm and an identity skip (stride 1, padding 1).
+
+    :param channels: feature maps in and out
+    """
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(channels, channels, 3, padding=1, bias=False)
+        self.bn1 = nn.BatchNorm2d(channels)
+        self.conv2 = nn.Conv2d(channels, channels, 3, padding=1, bias=False)
+        self.bn2 = nn.BatchNorm2d(channels)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = torch.relu(self.bn1(self.conv1(x)))
+        out = self.bn2(self.conv2(out))
+        return torch.relu(out + x)
+
+
+class ResNetExtractor(BaseFeaturesExtractor):
+    """ResNet body over a channel-first ``Box(C, H, W)``; any ``H, W >= 1`` (no strides).
+
+    stem (conv3x3 + BN + ReLU to ``channels``) -> ``layers`` x ``blocks`` :class:`BasicBlock`
+    -> optional 1x1 conv head (+ BN + ReLU) to ``head_channels`` -> flatten -> linear +
+    ReLU to ``features_dim``. Defaults are the paper's (64 channels, 3 x 6 blocks).
+
+    :param observation_space: channel-first float ``Box``
+    :param features_dim: size of the output features
+    :param channels: feature maps of every residual block
+    :param layers: residual layers
+    :param blocks: basic blocks per layer
+    :param head_channels: maps of a 1x1 conv before flattening (``None``: flatten the
+        ``channels`` maps directly); shrinks the linear layer, hence the saved model
+    """
+
+    def __init__(self, observation_space: gym.spaces.Box, features_dim: int = 256,
+                 channels: int = 64, layers: int = 3, blocks: int = 6,
+                 head_channels: Optional[int] = None) -> None:
+        if not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 3:
+            raise ValueError(
+                f"ResNetExtractor needs a channel-first Box of shape (C, H, W), got {observation_space}; "
+                "for image observations stored (H, W, C) wrap the env with VecTransposeImage")
+        for name, value in (("features_dim", features_dim), ("channels", channels)):
+            if not (isinstance(value, int) and value >= 1):
+                raise ValueError(f"{name}={value!r}: must be an int >= 1")
+        for name, value in (("layers", layers), ("blocks", blocks)):
+            if not (isinstance(value, int) and value >= 0):
+                raise ValueError(f"{name}={value!r}: must be an int >= 0")
+        if head_channels is not None and not (isinstance(head_channels, int) and head_channels >= 1):
+            raise ValueError(f"head_channels={head_channels!r}: must be None or an int >= 1")
+        super().__init__(observation_space, features_dim)
+        in_channels = observation_space.shape[0]
+        modules = [nn.Conv2d(in_channels, channels, 3, padding=1, bias=False),
+                   nn.BatchNorm2d(channels), nn.ReLU()]
+        modules += [BasicBlock(channels) for _ in range(layers * blocks)]
+        if head_channels is not None:
+            modules += [nn.Conv2d(channels, head_channels, 1, bias=False),
+                        nn.BatchNorm2d(head_channels), nn.ReLU()]
+        modules.append(nn.Flatten())
+        self.cnn = nn.Sequential(*modules)
+        with torch.no_grad():  # flattened size from one dummy pass, as SB3's NatureCNN
+            n_flatten = self.cnn(torch.zeros((2, *observation_space.shape))).shape[1]
+        self.linear = nn.Sequential(nn.Linear(n_flatten, features_dim), nn.ReLU())
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.linear(self.cnn(observations))

@@ -1,0 +1,111 @@
+"""Deterministic rollouts of a trained (parameter-shared) policy on given UDs.
+
+Many UDs are played in lockstep so the policy sees one batch of ``n_uds * I`` observations
+per step (BatchNorm runs in eval mode in ``predict``, so batching does not change actions).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.mun_env import MUNParallelEnv
+
+
+@dataclass
+class Episode:
+    """One deterministic episode.
+
+    :param positions: UAV grid indices ``(T + 1, I, 2)`` (index 0: start)
+    :param served_total: users served after each step ``(T + 1,)`` (index 0: at the start)
+    :param serving: serving UAV per user at the end ``(U,)`` (-1 unserved)
+    :param users_xy: the UD ``(U, 2)`` (m)
+    """
+
+    positions: np.ndarray
+    served_total: np.ndarray
+    serving: np.ndarray
+    users_xy: np.ndarray
+
+    @property
+    def final_served(self) -> int:
+        """Users served at the last step."""
+        return int(self.served_total[-1])
+
+    @property
+    def mean_served(self) -> float:
+        """Users served, averaged over the ``T`` steps after the start."""
+        return float(self.served_total[1:].mean())
+
+
+def start_positions_for(cfg: MUNConfig, seed: int, index: int = 0) -> np.ndarray:
+    """Seeded random start intersections ``(I, 2)`` of UD ``index`` of an evaluation.
+
+    :param cfg: the scenario
+    :param seed: evaluation seed
+    :param index: UD index
+    """
+    rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(index,)))
+    return rng.integers(0, cfg.grid_m, size=(cfg.n_uavs, 2)).astype(np.int64)
+
+
+def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
+                 start_positions: Optional[Sequence[np.ndarray]] = None,
+                 seed: int = 0) -> List[Episode]:
+    """Deterministic greedy episodes of ``model`` on each UD, batched across UDs.
+
+    :param model: an SB3 model (``predict`` on ``(n, 3, M, M)`` observations)
+    :param cfg: the scenario (may differ from training in ``n_uavs`` and the UD, not the grid)
+    :param uds: UDs, each ``(U, 2)`` (m)
+    :param start_positions: per UD ``(I, 2)`` grid indices; default seeded random
+        (:func:`start_positions_for`)
+    :param seed: seed of the default start positions (and of ``rb_model="random"``)
+    """
+    expected = model.observation_space.shape
+    envs = [MUNParallelEnv(cfg) for _ in uds]
+    if envs and envs[0].observation_space("uav_0").shape != expected:
+        raise ValueError(f"cfg gives observations of shape {envs[0].observation_space('uav_0').shape} "
+                         f"but the model was trained on {expected}: the grid must match")
+    if start_positions is None:
+        start_positions = [start_positions_for(cfg, seed, k) for k in range(len(uds))]
+    if len(start_positions) != len(uds):
+        raise ValueError(f"start_positions has {len(start_positions)} entries for {len(uds)} UDs")
+    n_uavs = cfg.n_uavs
+    obs_all, pos_hist, served_hist = [], [], []
+    for k, (env, users, start) in enumerate(zip(envs, uds, start_positions)):
+        obs, infos = env.reset(seed=seed + k, options={"users": users, "uav_positions": np.asarray(start)})
+        obs_all.append(np.stack([obs[a] for a in env.possible_agents]))
+        pos_hist.append([env.uav_positions])
+        served_hist.append([infos["uav_0"]["served_total"]])
+    for _ in range(cfg.episode_steps):
+        batch = np.concatenate(obs_all, axis=0)
+        actions, _ = model.predict(batch, deterministic=True)
+        obs_all = []
+        for k, env in enumerate(envs):
+            act = actions[k * n_uavs:(k + 1) * n_uavs]
+            obs, _, _, _, infos = env.step({a: int(act[i]) for i, a in enumerate(env.possible_agents)})
+            obs_all.append(np.stack([obs[a] for a in env.possible_agents]))
+            pos_hist[k].append(env.uav_positions)
+            served_hist[k].append(infos["uav_0"]["served_total"])
+    return [Episode(positions=np.stack(p), served_total=np.asarray(s, dtype=np.int64),
+                    serving=env.serving, users_xy=np.asarray(env.users_xy))
+            for p, s, env in zip(pos_hist, served_hist, envs)]
+
+
+def rollout(model, cfg: MUNConfig, users_xy: np.ndarray, start_positions: Optional[np.ndarray] = None,
+            seed: int = 0) -> Episode:
+    """One deterministic greedy episode of ``model`` on one UD.
+
+    :param model: an SB3 model
+    :param cfg: the scenario
+    :param users_xy: the UD ``(U, 2)`` (m)
+    :param start_positions: ``(I, 2)`` grid indices; default seeded random
+    :param seed: seed of the default start positions
+    """
+    starts = None if start_positions is None else [np.asarray(start_positions)]
+    if starts is None:
+        starts = [start_positions_for(cfg, seed, 0)]
+    return rollout_many(model, cfg, [users_xy], starts, seed=seed)[0]

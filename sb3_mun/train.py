@@ -1,0 +1,301 @@
+"""Train MA-CDQL: one parameter-shared DQN over every UAV (library entry point of ``train.py``).
+
+Run layout (``runs/<settings>_<mode>_<seed>/``)::
+
+    config.yaml            MUNConfig + hyperparameters + architecture used
+    final_model.zip        model at the end of training
+    best_model.zip         best mean final served users on the held-out test pool
+    evaluations.jsonl      one line per evaluation
+    checkpoints/           model_<t>.zip + replay_buffer_<t>.pkl + latest.json (atomic)
+    events.out.tfevents.*  TensorBoard (``tensorboard --logdir runs/``)
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+import torch
+import yaml
+from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.logger import configure
+
+from sb3_mun.algorithm import MUNDQN
+from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
+                               EvalConnectivityCallback, KMeansScores, latest_checkpoint)
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import paper_pool
+from sb3_mun.envs.vec_env import make_vec_env
+from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.policies import ResNetExtractor, arch_kwargs
+
+DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams" / "dqn.yml"
+
+#: keys of the YAML that are not DQN constructor arguments
+NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_ud", "policy")
+
+
+@dataclass
+class TrainResult:
+    """What a training run left behind.
+
+    :param run_dir: the run folder
+    :param final_model: path of ``final_model.zip``
+    :param best_model: path of ``best_model.zip`` (``None`` if no evaluation ran)
+    :param timesteps: timesteps trained in total
+    :param wall_s: wall time of this call (s)
+    :param best_served: best mean final served users on the test pool
+    :param kmeans_served: K-means mean served users on the same pool
+    """
+
+    run_dir: Path
+    final_model: Path
+    best_model: Optional[Path]
+    timesteps: int
+    wall_s: float
+    best_served: Optional[float] = None
+    kmeans_served: Optional[float] = None
+    evaluations: List[Dict[str, float]] = field(default_factory=list)
+
+
+def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
+                     overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """Hyperparameters for a run: ``default``, then each setting's entry, then ``overrides``.
+
+    :param settings: preset names of the run
+    :param path: the YAML file (default ``hyperparams/dqn.yml``)
+    :param overrides: key -> value replacing the file's values
+    """
+    path = Path(path) if path is not None else DEFAULT_HYPERPARAMS
+    if not path.is_file():
+        raise FileNotFoundError(f"hyperparameter file {path} does not exist")
+    data = yaml.safe_load(path.read_text()) or {}
+    if "default" not in data:
+        raise ValueError(f"{path}: needs a 'default' entry")
+    hp = dict(data["default"])
+    for s in settings:
+        hp.update(data.get(s) or {})
+    known = set(hp)
+    for key, value in (overrides or {}).items():
+        if key not in known:
+            raise ValueError(f"hyperparameter {key!r}={value!r}: unknown key; known keys are {sorted(known)}")
+        hp[key] = value
+    return hp
+
+
+def resolve_device(device: str) -> str:
+    """Check ``device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``) and resolve ``auto``.
+
+    :param device: requested device
+    """
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cpu":
+        return device
+    if device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise ValueError(f"device={device!r}: CUDA is not available on this machine (use cpu or auto)")
+        return device
+    raise ValueError(f"device={device!r}: expected auto, cpu or cuda")
+
+
+def run_name(settings: Sequence[str], reward_mode: str, seed: int) -> str:
+    """``<settings>_<mode>_<seed>``, e.g. ``setting1-setting2_hm_0``."""
+    mode = "hm" if reward_mode == "heatmap" else "non_hm"
+    return f"{'-'.join(settings)}_{mode}_{seed}"
+
+
+def build_config(settings: Sequence[str], reward_mode: str = "heatmap",
+                 rb_model: str = "full_load") -> MUNConfig:
+    """The MUNConfig of a (possibly mixed) run: physics of the first setting.
+
+    :param settings: preset names; all must have the same UAV count and user count
+    :param reward_mode: ``heatmap`` or ``non_hm``
+    :param rb_model: ``full_load`` or ``random``
+    """
+    if not settings:
+        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3")
+    cfgs = [MUNConfig.preset(s, reward_mode=reward_mode, rb_model=rb_model) for s in settings]
+    n_uavs = {c.n_uavs for c in cfgs}
+    if len(n_uavs) != 1:
+        raise ValueError(f"settings={list(settings)} mix UAV counts {sorted(n_uavs)}; one run trains "
+                         "one UAV count (train setting3 on its own)")
+    return cfgs[0]
+
+
+def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
+          arch: Optional[str] = None, total_timesteps: Optional[int] = None, seed: int = 0,
+          n_envs: Optional[int] = None, device: str = "auto", tensorboard_log: str = "runs",
+          run_dir: Optional[Path] = None, save_freq: int = 100_000, eval_freq: int = 50_000,
+          n_eval_uds: int = 25, resume: Optional[Path] = None,
+          hyperparams: Optional[Path] = None, overrides: Optional[Dict[str, Any]] = None,
+          rb_model: str = "full_load", num_cpus: int = 0, amp: Optional[str] = None,
+          progress_bar: bool = True, overwrite: bool = False, verbose: int = 1) -> TrainResult:
+    """Train (or resume) one MA-CDQL policy.
+
+    :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
+        is the paper's training set for 3 UAVs)
+    :param reward_mode: ``heatmap`` (w/ HM) or ``non_hm`` (ablation)
+    :param arch: ``cpu`` or ``paper`` (default: the YAML's ``arch``)
+    :param total_timesteps: total timesteps of the run (default: the YAML's ``n_timesteps``);
+        on resume, training continues up to this total
+    :param seed: seed of SB3, torch and the envs
+    :param n_envs: env copies (default: the YAML's ``n_envs``)
+    :param device: ``auto``, ``cpu`` or ``cuda``
+    :param tensorboard_log: base folder of runs
+    :param run_dir: the run folder (default ``<tensorboard_log>/<run_name>``)
+    :param save_freq: timesteps between checkpoints
+    :param eval_freq: timesteps between evaluations on the test pool
+    :param n_eval_uds: test UDs per setting used by the evaluations
+    :param resume: a run folder (its last checkpoint) or a checkpoint ``.zip``
+    :param hyperparams: hyperparameter YAML (default ``hyperparams/dqn.yml``)
+    :param overrides: hyperparameters replacing the YAML's
+    :param rb_model: ``full_load`` or ``random``
+    :param num_cpus: sampling processes (0: this process)
+    :param amp: ``None`` or ``"bf16"`` (autocast of the gradient updates)
+    :param progress_bar: SB3's progress bar
+    :param overwrite: allow a fresh run into an existing run folder
+    :param verbose: 0 silent, 1 summary and evaluations
+    """
+    t0 = time.time()
+    settings = list(settings)
+    cfg = build_config(settings, reward_mode, rb_model)
+    hp = load_hyperparams(settings, hyperparams, overrides)
+    arch = arch or hp["arch"]
+    extractor_kwargs = arch_kwargs(arch)
+    n_envs = int(n_envs if n_envs is not None else hp["n_envs"])
+    total = int(total_timesteps if total_timesteps is not None else hp["n_timesteps"])
+    if total < 1:
+        raise ValueError(f"total_timesteps={total}: must be >= 1")
+    device = resolve_device(device)
+    resume_entry = _resume_entry(Path(resume)) if resume is not None else None
+    if resume_entry is not None and run_dir is None:
+        run_dir = resume_entry["run_dir"]
+    run_dir = Path(run_dir) if run_dir is not None else Path(tensorboard_log) / run_name(settings, reward_mode, seed)
+    if resume_entry is None and (run_dir / "config.yaml").exists() and not overwrite:
+        raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
+                              "--overwrite to start again, or another --seed / --run-dir")
+    run_dir.mkdir(parents=True, exist_ok=True)
+
+    train_pool = paper_pool(settings, "train", 75, seed=0)
+    test_pool = np.concatenate([paper_pool([s], "test", 75, seed=0)[:n_eval_uds] for s in settings])
+    venv = make_vec_env(cfg, n_envs=n_envs, seed=seed, num_cpus=num_cpus, ud_pool=train_pool,
+                        episodes_per_ud=int(hp["episodes_per_ud"]),
+                        reward_scale=float(hp["reward_scale"]))
+    dqn_kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS}
+    policy_kwargs = dict(dqn_kwargs.pop("policy_kwargs", None) or {})
+    policy_kwargs.update(features_extractor_class=ResNetExtractor,
+                         features_extractor_kwargs=extractor_kwargs, normalize_images=False)
+
+    if resume_entry is not None:
+        model = MUNDQN.load(resume_entry["model"], env=venv, device=device)
+        if resume_entry.get("replay_buffer"):
+            model.load_replay_buffer(resume_entry["replay_buffer"])
+        model.set_random_seed(seed + model.num_timesteps)
+    else:
+        with warnings.catch_warnings():
+            # target_update_interval=1 means "after every vec step" on purpose (see dqn.yml)
+            warnings.filterwarnings("ignore", message="The number of environments used is greater")
+            model = MUNDQN(hp["policy"], venv, seed=seed, device=device, policy_kwargs=policy_kwargs,
+                           verbose=0, **dqn_kwargs)
+    model.amp = amp
+    model.set_logger(configure(str(run_dir), ["tensorboard", "csv"]))
+    _write_run_config(run_dir, cfg, settings, hp, arch, extractor_kwargs, n_envs, seed, total, amp)
+
+    kmeans = KMeansScores(cfg, train_pool)
+    connectivity = ConnectivityCallback(cfg.n_uavs, kmeans)
+    evaluator = EvalConnectivityCallback(cfg, test_pool, eval_freq, run_dir, seed=seed,
+                                         verbose=verbose)
+    checkpoints = AtomicCheckpointCallback(save_freq, run_dir)
+    remaining = total - model.num_timesteps
+    try:
+        if remaining > 0:
+            model.learn(remaining, callback=CallbackList([connectivity, evaluator, checkpoints]),
+                        reset_num_timesteps=resume_entry is None, progress_bar=progress_bar,
+                        log_interval=10**9)
+    except KeyboardInterrupt:
+        checkpoints.save()
+        if verbose:
+            print(f"\ninterrupted: checkpoint saved, continue with --resume {run_dir}")
+        raise
+    finally:
+        venv.close()
+    evaluator.evaluate()  # final evaluation (may also update best_model.zip)
+    checkpoints.save()
+    final_path = run_dir / "final_model.zip"
+    atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
+    best = run_dir / "best_model.zip"
+    result = TrainResult(run_dir=run_dir, final_model=final_path,
+                         best_model=best if best.exists() else None,
+                         timesteps=int(model.num_timesteps), wall_s=time.time() - t0,
+                         best_served=float(evaluator.best_served),
+                         kmeans_served=evaluator.evaluations[-1]["kmeans"],
+                         evaluations=evaluator.evaluations)
+    if verbose:
+        print(summary(result))
+    return result
+
+
+def summary(result: TrainResult) -> str:
+    """The end-of-run summary printed by ``train.py``."""
+    lines = [
+        "",
+        f"run folder      {result.run_dir}",
+        f"final model     {result.final_model}",
+        f"best model      {result.best_model}",
+        f"timesteps       {result.timesteps}  ({result.wall_s / 60:.1f} min this call)",
+    ]
+    if result.best_served is not None and result.kmeans_served:
+        ratio = result.best_served / result.kmeans_served
+        lines.append(f"best test-pool served users {result.best_served:.2f} vs K-means "
+                     f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
+    lines.append(f"TensorBoard     tensorboard --logdir {result.run_dir.parent}")
+    return "\n".join(lines)
+
+
+def _resume_entry(path: Path) -> Dict[str, Any]:
+    """Model (and replay buffer) to resume from: a run folder's last checkpoint or a zip."""
+    if path.is_dir():
+        entry = latest_checkpoint(path)
+        if entry is None:
+            final = path / "final_model.zip"
+            if not final.exists():
+                raise FileNotFoundError(f"--resume {path}: no checkpoint (checkpoints/latest.json) "
+                                        "or final_model.zip in this folder")
+            entry = {"model": final, "replay_buffer": None}
+        entry["run_dir"] = path
+        return entry
+    if not path.exists():
+        raise FileNotFoundError(f"--resume {path}: no such file or folder")
+    run_dir = path.parent.parent if path.parent.name == "checkpoints" else path.parent
+    buffer = path.with_name(path.stem.replace("model_", "replay_buffer_") + ".pkl")
+    return {"model": path, "replay_buffer": buffer if buffer.exists() else None, "run_dir": run_dir}
+
+
+def _write_run_config(run_dir: Path, cfg: MUNConfig, settings: List[str], hp: Dict[str, Any],
+                      arch: str, extractor_kwargs: Dict[str, Any], n_envs: int, seed: int,
+                      total: int, amp: Optional[str]) -> None:
+    import stable_baselines3
+    import supersuit
+
+    content = {
+        "settings": settings,
+        "seed": seed,
+        "total_timesteps": total,
+        "arch": arch,
+        "extractor": extractor_kwargs,
+        "amp": amp,
+        "hyperparams": {**hp, "n_envs": n_envs, "arch": arch},
+        "mun": cfg.to_dict(),
+        "versions": {"python": platform.python_version(), "torch": torch.__version__,
+                     "stable_baselines3": stable_baselines3.__version__,
+                     "supersuit": getattr(supersuit, "__version__", "unknown"),
+                     "numpy": np.__version__},
+    }
+    atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(json.loads(json.dumps(content)), sort_keys=False))

@@ -1,0 +1,89 @@
+#!/usr/bin/env python
+"""Train MA-CDQL on the paper's settings.
+
+    python train.py --setting setting1
+    python train.py --setting setting1,setting2 --total-timesteps 2000000
+    python train.py --setting setting3 --reward-mode non_hm --arch paper --device cuda
+    python train.py --resume runs/setting1_hm_0
+
+See ``python train.py --help`` and hyperparams/dqn.yml.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Dict, List, Optional
+
+import yaml
+
+
+def parse_params(items: Optional[List[str]]) -> Dict[str, Any]:
+    """``KEY=VALUE`` pairs (values parsed as YAML scalars) -> dict."""
+    out: Dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ValueError(f"--params {item!r}: expected KEY=VALUE")
+        key, value = item.split("=", 1)
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description="Train MA-CDQL (parameter-shared DQN over all UAVs).",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--setting", default="setting1",
+                   help="preset(s), comma separated: setting1, setting2, setting3; "
+                        "setting1,setting2 mixes their training pools (the paper's 3-UAV set)")
+    p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
+                   help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
+    p.add_argument("--arch", default=None, choices=["cpu", "paper"],
+                   help="network: cpu preset or the paper's 64x3x6 ResNet (default: hyperparams)")
+    p.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    p.add_argument("--total-timesteps", type=int, default=None,
+                   help="timesteps (transitions over all UAVs); default: hyperparams n_timesteps")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, default=None, help="env copies (default: hyperparams)")
+    p.add_argument("--num-cpus", type=int, default=0, help="sampling processes (0: this process)")
+    p.add_argument("--tensorboard-log", default="runs", help="base folder of runs")
+    p.add_argument("--run-dir", default=None, help="run folder (default: <tensorboard-log>/<setting>_<mode>_<seed>)")
+    p.add_argument("--save-freq", type=int, default=100_000, help="timesteps between checkpoints")
+    p.add_argument("--eval-freq", type=int, default=50_000, help="timesteps between test-pool evaluations")
+    p.add_argument("--n-eval-uds", type=int, default=25, help="test UDs per setting in each evaluation")
+    p.add_argument("--resume", default=None, help="run folder or checkpoint .zip to continue")
+    p.add_argument("--hyperparams", default=None, help="hyperparameter YAML (default hyperparams/dqn.yml)")
+    p.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="override hyperparameters, e.g. --params learning_rate=1e-4 n_steps=3")
+    p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
+    p.add_argument("--amp", default="none", choices=["none", "bf16"],
+                   help="bfloat16 autocast of the gradient updates")
+    p.add_argument("--no-progress-bar", action="store_true")
+    p.add_argument("--overwrite", action="store_true", help="start afresh in an existing run folder")
+    return p
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        overrides = parse_params(args.params)
+        settings = [s.strip() for s in args.setting.split(",") if s.strip()]
+        from sb3_mun.train import train
+
+        train(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
+              total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
+              device=args.device, tensorboard_log=args.tensorboard_log, run_dir=args.run_dir,
+              save_freq=args.save_freq, eval_freq=args.eval_freq, n_eval_uds=args.n_eval_uds,
+              resume=args.resume, hyperparams=args.hyperparams, overrides=overrides,
+              rb_model=args.rb_model, num_cpus=args.num_cpus,
+              amp=None if args.amp == "none" else args.amp,
+              progress_bar=not args.no_progress_bar, overwrite=args.overwrite)
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
