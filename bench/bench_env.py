@@ -11,8 +11,8 @@ setting3) and each ``rb_model`` (default ``full_load`` and ``random``):
   cache is warmed first, so no heatmap is computed while timing);
 
 for the package (``ours``) and the literal per-user pure-Python ``bench/reference.py``
-(``ref``). Each measurement is repeated ``--repeats`` times; the table shows the best
-(and median) steps/s and the ratio ours/ref of the best. Issue 2's targets: ours >= 20x
+(``ref``). Each measurement is repeated ``--repeats`` times; the repeats of both alternate,
+and the table shows the best (and median) steps/s and the ratio ours/ref of the best. Issue 2's targets: ours >= 20x
 the reference and >= 5,000 steps/s.
 
 Before timing, it checks that both implementations give identical per-UAV served counts,
@@ -200,9 +200,15 @@ def time_episodes_ref(cfg, pool_lists, dens_lists, n_steps, seed=0) -> float:
     return n_ep * T / (time.perf_counter() - t0)
 
 
-def best_median(fn, repeats: int):
-    vals = [fn(r) for r in range(repeats)]
-    return max(vals), statistics.median(vals)
+def interleaved(ours, ref, repeats: int, ref_repeats: int):
+    """Alternate the repeats of both (so load drift hits both alike); ``((best, median), ...)``."""
+    a, b = [], []
+    for r in range(max(repeats, ref_repeats)):
+        if r < repeats:
+            a.append(ours(r))
+        if r < ref_repeats:
+            b.append(ref(r))
+    return (max(a), statistics.median(a)), (max(b), statistics.median(b))
 
 
 def main(argv=None) -> int:
@@ -241,12 +247,13 @@ def main(argv=None) -> int:
             # warm-up (numba cache load / JIT) before any timing
             time_steps_ours(cfg, users, cfg.episode_steps * 2)
             rows = {
-                "steps": (best_median(lambda r: time_steps_ours(cfg, users, args.steps, r), args.repeats),
-                          best_median(lambda r: time_steps_ref(cfg, users, dens, args.ref_steps, r),
-                                      args.ref_repeats)),
-                "+resets": (best_median(lambda r: time_episodes_ours(cfg, pool, args.steps, r), args.repeats),
-                            best_median(lambda r: time_episodes_ref(cfg, pool_lists, dens_lists,
-                                                                    args.ref_steps, r), args.ref_repeats)),
+                "steps": interleaved(lambda r: time_steps_ours(cfg, users, args.steps, r),
+                                     lambda r: time_steps_ref(cfg, users, dens, args.ref_steps, r),
+                                     args.repeats, args.ref_repeats),
+                "+resets": interleaved(lambda r: time_episodes_ours(cfg, pool, args.steps, r),
+                                       lambda r: time_episodes_ref(cfg, pool_lists, dens_lists,
+                                                                   args.ref_steps, r),
+                                       args.repeats, args.ref_repeats),
             }
             for case, ((ob, om), (rb, rm)) in rows.items():
                 results.append(dict(setting=name, rb_model=mode, case=case, ours_best=ob, ours_median=om,
