@@ -33,6 +33,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.model_io import load_dqn
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 
 DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams" / "dqn.yml"
@@ -194,7 +195,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                          features_extractor_kwargs=extractor_kwargs, normalize_images=False)
 
     if resume_entry is not None:
-        model = MUNDQN.load(resume_entry["model"], env=venv, device=device)
+        model = load_dqn(resume_entry["model"], env=venv, device=device)
         if resume_entry.get("replay_buffer"):
             model.load_replay_buffer(resume_entry["replay_buffer"])
         model.set_random_seed(seed + model.num_timesteps)
@@ -218,7 +219,9 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         if remaining > 0:
             model.learn(remaining, callback=CallbackList([connectivity, evaluator, checkpoints]),
                         reset_num_timesteps=resume_entry is None, progress_bar=progress_bar,
-                        log_interval=10**9)
+                        # all sub-envs end their episodes together: dump SB3's rollout/
+                        # and time/ tags once per episode end
+                        log_interval=venv.num_envs)
     except KeyboardInterrupt:
         checkpoints.save()
         if verbose:

@@ -1,0 +1,165 @@
+"""train.py end to end: outputs, TensorBoard tags, resume after a kill, bad model files,
+determinism. Tiny timestep counts: these check the plumbing, not learning."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.model_io import load_dqn
+from sb3_mun.train import load_hyperparams, train
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = ["arch=cpu", "learning_starts=200", "buffer_size=3000", "batch_size=16"]
+
+
+def run_cli(*args, timeout=300):
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    base = tmp_path_factory.mktemp("runs")
+    proc = run_cli("--setting", "setting1", "--total-timesteps", "1800", "--tensorboard-log", str(base),
+                   "--eval-freq", "900", "--save-freq", "900", "--n-eval-uds", "3", "--n-envs", "2",
+                   "--no-progress-bar", "--params", *TINY)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return base / "setting1_hm_0", proc
+
+
+def test_run_layout(tiny_run):
+    run_dir, proc = tiny_run
+    for name in ("final_model.zip", "best_model.zip", "config.yaml", "evaluations.jsonl",
+                 "checkpoints/latest.json"):
+        assert (run_dir / name).exists(), name
+    assert list(run_dir.glob("events.out.tfevents.*"))
+    cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert MUNConfig.from_dict(cfg["mun"]) == MUNConfig.preset("setting1")
+    assert cfg["hyperparams"]["learning_rate"] == 3.5e-4 and cfg["hyperparams"]["gamma"] == 0.95
+    assert cfg["hyperparams"]["batch_size"] == 16  # the --params override
+    latest = json.loads((run_dir / "checkpoints/latest.json").read_text())
+    assert (run_dir / "checkpoints" / latest["model"]).exists()
+    assert (run_dir / "checkpoints" / latest["replay_buffer"]).exists()
+    assert "K-means" in proc.stdout and "tensorboard --logdir" in proc.stdout
+
+
+def test_tensorboard_tags(tiny_run):
+    run_dir, _ = tiny_run
+    acc = EventAccumulator(str(run_dir), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    scalars = set(acc.Tags()["scalars"])
+    for tag in ("connectivity/served_final", "connectivity/served_mean", "connectivity/kmeans",
+                "connectivity/ratio_vs_kmeans", "eval/served_final", "eval/served_mean",
+                "eval/kmeans", "eval/ratio_vs_kmeans", "eval/best_served_final",
+                "rollout/ep_rew_mean", "train/loss"):
+        assert tag in scalars, tag
+    assert "eval/deployment" in acc.Tags()["images"]
+    served = [e.value for e in acc.Scalars("connectivity/served_final")]
+    assert len(served) == 1800 // (2 * 3 * 30)  # one point per finished episode step
+    assert all(0 <= v <= 60 for v in served)  # 3 UAVs x 20 RBs
+    ratio = acc.Scalars("connectivity/ratio_vs_kmeans")[0].value
+    km = acc.Scalars("connectivity/kmeans")[0].value
+    assert ratio == pytest.approx(acc.Scalars("connectivity/served_final")[0].value / km, rel=1e-5)
+
+
+def test_resume_after_kill(tmp_path):
+    run_dir = tmp_path / "run"
+    args = ["--setting", "setting1", "--total-timesteps", "3600", "--run-dir", str(run_dir),
+            "--eval-freq", "100000", "--save-freq", "360", "--n-eval-uds", "2", "--n-envs", "2",
+            "--no-progress-bar", "--params", *TINY]
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    latest = run_dir / "checkpoints" / "latest.json"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None:
+        if latest.exists() and json.loads(latest.read_text())["timesteps"] >= 720:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "training ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = json.loads(latest.read_text())["timesteps"]
+    assert 720 <= killed_at < 3600
+    assert not (run_dir / "final_model.zip").exists()
+    assert not list(run_dir.glob("checkpoints/.*tmp*"))  # nothing half-written left visible
+    done = run_cli(*args, "--resume", str(run_dir))
+    assert done.returncode == 0, done.stderr[-3000:]
+    model = load_dqn(run_dir / "final_model.zip")
+    assert model.num_timesteps == 3600  # the count continued from the checkpoint
+    progress = (run_dir / "progress.csv").read_text()
+    assert progress
+
+
+def test_bad_model_files(tmp_path, tiny_run):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_dqn(tmp_path / "missing.zip")
+    junk = tmp_path / "junk.zip"
+    junk.write_bytes(os.urandom(2000))
+    with pytest.raises(ValueError, match="not a model of this package"):
+        load_dqn(junk)
+    other = tmp_path / "other.zip"
+    with zipfile.ZipFile(other, "w") as zf:
+        zf.writestr("hello.txt", "hi")
+    with pytest.raises(ValueError, match="lacks data"):
+        load_dqn(other)
+    truncated = tmp_path / "truncated.zip"
+    good = (tiny_run[0] / "final_model.zip").read_bytes()
+    with zipfile.ZipFile(tiny_run[0] / "final_model.zip") as src, zipfile.ZipFile(truncated, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            dst.writestr(item, data[: len(data) // 3] if item.filename == "policy.pth" else data)
+    assert len(good) > 0
+    with pytest.raises(ValueError, match="could not be loaded"):
+        load_dqn(truncated)
+    with pytest.raises(ValueError, match=r"shape \(3, 11, 11\), not \(3, 6, 6\)"):
+        load_dqn(tiny_run[0] / "final_model.zip", expected_shape=(3, 6, 6))
+
+
+def test_cli_errors_exit_2(tmp_path):
+    for args, msg in [(["--setting", "setting9"], "unknown preset"),
+                      (["--resume", str(tmp_path / "nope")], "no such file"),
+                      (["--params", "learning_rat=1"], "unknown key"),
+                      (["--setting", "setting1,setting3"], "mix UAV counts"),
+                      (["--device", "tpu"], "device")]:
+        proc = run_cli(*args, "--tensorboard-log", str(tmp_path))
+        assert proc.returncode == 2, (args, proc.stderr)
+        assert msg in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_existing_run_is_not_overwritten(tiny_run):
+    run_dir, _ = tiny_run
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(["setting1"], run_dir=run_dir, total_timesteps=10, progress_bar=False, verbose=0)
+
+
+def test_same_seed_same_training(tmp_path):
+    kw = dict(total_timesteps=720, n_envs=1, eval_freq=10**6, save_freq=10**6, n_eval_uds=2,
+              progress_bar=False, verbose=0, device="cpu",
+              overrides=dict(learning_starts=180, buffer_size=1000, batch_size=16))
+    a = train(["setting1"], run_dir=tmp_path / "a", seed=3, **kw)
+    b = train(["setting1"], run_dir=tmp_path / "b", seed=3, **kw)
+    pa = load_dqn(a.final_model).q_net.state_dict()
+    pb = load_dqn(b.final_model).q_net.state_dict()
+    assert all(np.array_equal(pa[k].numpy(), pb[k].numpy()) for k in pa)
+    assert a.evaluations[-1] == {**b.evaluations[-1], "wall_s": a.evaluations[-1]["wall_s"]}
+
+
+def test_hyperparams_file_defaults_are_table_one():
+    hp = load_hyperparams(["setting1"])
+    assert hp["learning_rate"] == 3.5e-4 and hp["gamma"] == 0.95 and hp["batch_size"] == 128
+    assert hp["exploration_final_eps"] == 0.1 and hp["tau"] == 0.1
+    assert hp["buffer_size"] <= 100_000
+    assert load_hyperparams(["setting3"])["n_envs"] == 3
