@@ -117,7 +117,10 @@ def ud_heatmap(users_xy: np.ndarray, side_m: float, n: int, coh_r_m: float, broa
     :return: ``(n, n)`` float64 heatmap, index ``[x, y]``
     """
     _check_heatmap_args(side_m, n, coh_r_m, broad_r, iterations)
-    return broaden(cohesion_counts(users_xy, side_m, n, coh_r_m), broad_r, iterations)
+    h = broaden(cohesion_counts(users_xy, side_m, n, coh_r_m), broad_r, iterations)
+    # means of counts are >= 0; the summed-area table's cancellation can leave -1e-17 where
+    # the map is empty, which would put observations outside their Box(0, 1)
+    return np.maximum(h, 0.0, out=h)
 
 
 @lru_cache(maxsize=64)
