@@ -57,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
     p.add_argument("--amp", default="none", choices=["none", "bf16"],
                    help="bfloat16 autocast of the gradient updates")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (default: torch's choice, all cores)")
     p.add_argument("--no-progress-bar", action="store_true")
     p.add_argument("--overwrite", action="store_true", help="start afresh in an existing run folder")
     return p
@@ -68,6 +70,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         overrides = parse_params(args.params)
         settings = [s.strip() for s in args.setting.split(",") if s.strip()]
+        if args.threads is not None:
+            if args.threads < 1:
+                raise ValueError(f"--threads={args.threads}: must be >= 1")
+            import torch
+
+            torch.set_num_threads(args.threads)
         from sb3_mun.train import train
 
         train(settings=settings, reward_mode=args.reward_mode, arch=args.arch,

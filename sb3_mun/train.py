@@ -191,6 +191,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                         reward_scale=float(hp["reward_scale"]))
     dqn_kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS}
     policy_kwargs = dict(dqn_kwargs.pop("policy_kwargs", None) or {})
+    # the named architecture, refined by any features_extractor_kwargs of the hyperparameters
+    extractor_kwargs.update(policy_kwargs.pop("features_extractor_kwargs", None) or {})
     policy_kwargs.update(features_extractor_class=ResNetExtractor,
                          features_extractor_kwargs=extractor_kwargs, normalize_images=False)
 

@@ -19,7 +19,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.envs.distributions import sample_ud, validate_users
 from sb3_mun.envs.heatmap import density_map, user_counts
 from sb3_mun.envs.physics import LinkModel
-from sb3_mun.envs.reward import position_channels, reward_parts
+from sb3_mun.envs.reward import apply_moves, evaluate_positions
 
 #: grid moves of the five actions: 0 +y, 1 -y, 2 -x, 3 +x, 4 hover
 MOVES = np.array([[0, 1], [0, -1], [-1, 0], [1, 0], [0, 0]], dtype=np.int64)
@@ -101,6 +101,9 @@ class MUNParallelEnv(ParallelEnv):
         self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
         self._link = LinkModel(self.cfg)
         self._stencil = coverage_stencil(self.cfg)
+        cfg = self.cfg
+        self._reward_params = np.array([cfg.cell_m, cfg.coverage_radius_m, cfg.alpha1, cfg.alpha2,
+                                        cfg.alpha3, cfg.d_p, float(cfg.reward_mode == "heatmap")])
         self._pool_maps: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
         self._ud_index: Optional[int] = None
         self._episodes_on_ud = 0
@@ -203,18 +206,16 @@ class MUNParallelEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        act = np.empty(self.cfg.n_uavs, dtype=np.int64)
-        for agent, i in self.agent_name_mapping.items():
-            try:
-                a = int(actions[agent])
-            except KeyError:
-                raise ValueError(f"actions has no action for {agent!r}") from None
-            if not 0 <= a < 5:
-                raise ValueError(f"actions[{agent!r}]={actions[agent]!r}: expected 0..4")
-            act[i] = a
-        new = self._pos + MOVES[act]
-        inside = np.all((new >= 0) & (new < self.cfg.grid_m), axis=1)
-        self._pos = np.where(inside[:, None], new, self._pos)  # C4: a move off the area is void
+        try:
+            act = np.fromiter((actions[a] for a in self.possible_agents), dtype=np.int64,
+                              count=len(self.possible_agents))
+        except KeyError as exc:
+            raise ValueError(f"actions has no action for {exc.args[0]!r}") from None
+        new = apply_moves(self._pos, act, self.cfg.grid_m)
+        if new.shape[0] == 0:
+            bad = {a: actions[a] for a in self.possible_agents if not 0 <= actions[a] < 5}
+            raise ValueError(f"actions {bad}: expected 0..4")
+        self._pos = new  # C4: a move off the area is void
         self._t += 1
         self._evaluate()
         observations = self._observations()
@@ -241,18 +242,15 @@ class MUNParallelEnv(ParallelEnv):
         return pos.astype(np.int64)
 
     def _evaluate(self) -> None:
-        """Associate users at the current positions and compute the reward parts."""
-        cfg = self.cfg
-        self._serving, self._rbs = self._link.associate(
-            self._users_c, self._pos * cfg.cell_m, self.np_random)
-        (self._served, self._served_total, self._covered_density, self._penalty,
-         self._rewards) = reward_parts(
-            self._serving, self._pos, self._density, self._stencil, cfg.cell_m,
-            cfg.coverage_radius_m, cfg.alpha1, cfg.alpha2, cfg.alpha3, cfg.d_p,
-            cfg.reward_mode == "heatmap")
+        """Associate users at the current positions; reward parts and observations."""
+        rb_seed = int(self.np_random.integers(0, 2**31 - 1)) if self._link.mode else 0
+        (self._serving, self._rbs, self._served, self._served_total, self._covered_density,
+         self._penalty, self._rewards, self._obs) = evaluate_positions(
+            self._users_c, self._pos, self._link.params, self.cfg.n_rb, self._link.mode, rb_seed,
+            self._density, self._stencil, self._obs_map_f32, self._reward_params)
 
     def _observations(self) -> Dict[str, np.ndarray]:
-        obs = position_channels(self._obs_map_f32, self._pos)
+        obs = self._obs
         return {a: obs[i] for a, i in self.agent_name_mapping.items()}
 
     def _infos(self) -> Dict[str, dict]:

@@ -311,7 +311,9 @@ class LinkModel:
         self.tx_psd_mw_hz = dbm_to_mw(cfg.tx_psd_dbm_hz)
         self.noise_psd_mw_hz = dbm_to_mw(cfg.noise_psd_dbm_hz)
         self.mode = _FULL_LOAD if cfg.rb_model == "full_load" else _RANDOM
-        self._params = np.array([self.coverage_radius_m, cfg.altitude_m, cfg.carrier_mhz,
+        #: packed constants of the compiled kernels: radius, altitude, carrier, eta, P, n0,
+        #: r_min, W_RB
+        self.params = np.array([self.coverage_radius_m, cfg.altitude_m, cfg.carrier_mhz,
                                  cfg.eta_db, self.tx_psd_mw_hz, self.noise_psd_mw_hz,
                                  cfg.r_min_bps, cfg.rb_bandwidth_hz])
 
@@ -336,7 +338,7 @@ class LinkModel:
             rb_seed = int(rng.integers(0, 2**31 - 1))
         else:
             rb_seed = 0
-        return _associate_positions(users_xy, uavs_xy, self._params, self.cfg.n_rb, self.mode,
+        return _associate_positions(users_xy, uavs_xy, self.params, self.cfg.n_rb, self.mode,
                                     rb_seed)
 
 

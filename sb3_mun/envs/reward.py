@@ -18,6 +18,8 @@ from typing import Tuple
 import numba as nb
 import numpy as np
 
+from sb3_mun.envs.physics import _associate_positions
+
 
 @nb.njit(cache=True)
 def covered_density(positions: np.ndarray, density: np.ndarray, stencil: np.ndarray) -> float:
@@ -106,3 +108,65 @@ def position_channels(obs_map: np.ndarray, positions: np.ndarray) -> np.ndarray:
         obs[i, 1, positions[i, 0], positions[i, 1]] = 1.0
         obs[i, 2] = counts
     return obs
+
+
+@nb.njit(cache=True)
+def evaluate_positions(users_xy: np.ndarray, positions: np.ndarray, link_params: np.ndarray,
+                       n_rb: int, rb_mode: int, rb_seed: int, density: np.ndarray,
+                       stencil: np.ndarray, obs_map: np.ndarray, reward_params: np.ndarray):
+    """Association, reward parts and observations at ``positions`` in one compiled call.
+
+    The env's hot path: one dispatch instead of one per quantity (numba's per-call argument
+    checks cost more than the arithmetic at these sizes).
+
+    :param users_xy: users ``(U, 2)`` (m)
+    :param positions: UAV grid indices ``(I, 2)``
+    :param link_params: ``LinkModel`` constants (see :class:`sb3_mun.envs.physics.LinkModel`)
+    :param n_rb: RBs per UAV
+    :param rb_mode: 0 full load, 1 random
+    :param rb_seed: seed of the random RB order
+    :param density: ``(M, M)`` reward density
+    :param stencil: ``(M, M, M, M)`` coverage stencil
+    :param obs_map: ``(M, M)`` float32 state channel 0
+    :param reward_params: ``[cell_m, coverage_radius_m, alpha1, alpha2, alpha3, d_p, heatmap_mode]``
+    :return: ``serving, rbs, served, served_total, covered_density, penalty, reward, obs``
+    """
+    cell_m = reward_params[0]
+    uavs_xy = positions.astype(np.float64) * cell_m
+    serving, rbs = _associate_positions(users_xy, uavs_xy, link_params, n_rb, rb_mode, rb_seed)
+    served, total, dens, penalty, reward = reward_parts(
+        serving, positions, density, stencil, cell_m, reward_params[1], reward_params[2],
+        reward_params[3], reward_params[4], reward_params[5], reward_params[6] > 0.5)
+    obs = position_channels(obs_map, positions)
+    return serving, rbs, served, total, dens, penalty, reward, obs
+
+
+@nb.njit(cache=True)
+def apply_moves(positions: np.ndarray, actions: np.ndarray, grid_m: int) -> np.ndarray:
+    """New grid positions after one move per UAV; a move off the area is void (C4).
+
+    Actions: 0 +y, 1 -y, 2 -x, 3 +x, 4 hover. Returns an empty array if an action is not 0..4.
+
+    :param positions: UAV grid indices ``(I, 2)``
+    :param actions: ``(I,)`` ints
+    :param grid_m: intersections per side
+    """
+    n = positions.shape[0]
+    out = positions.copy()
+    for i in range(n):
+        a = actions[i]
+        if a < 0 or a > 4:
+            return np.empty((0, 2), dtype=np.int64)
+        x, y = positions[i, 0], positions[i, 1]
+        if a == 0:
+            y += 1
+        elif a == 1:
+            y -= 1
+        elif a == 2:
+            x -= 1
+        elif a == 3:
+            x += 1
+        if 0 <= x < grid_m and 0 <= y < grid_m:
+            out[i, 0] = x
+            out[i, 1] = y
+    return out
