@@ -249,7 +249,10 @@ class MUNConfig:
         :param source: a path to an existing file, or YAML text
         """
         text = str(source)
-        if isinstance(source, os.PathLike) or (("\n" not in text) and Path(text).is_file()):
+        looks_like_path = "\n" not in text and text.endswith((".yaml", ".yml"))
+        if isinstance(source, os.PathLike) or looks_like_path or ("\n" not in text and Path(text).is_file()):
+            if not Path(source).is_file():
+                raise FileNotFoundError(f"MUNConfig YAML file {source} does not exist")
             text = Path(source).read_text()
         data = yaml.safe_load(text)
         return cls.from_dict(data)

@@ -172,3 +172,10 @@ def test_hashable_and_equal():
     assert MUNConfig() == MUNConfig()
     assert hash(MUNConfig()) == hash(MUNConfig())
     assert MUNConfig() != MUNConfig(n_uavs=4)
+
+
+def test_from_yaml_missing_file_is_file_not_found(tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        MUNConfig.from_yaml(str(tmp_path / "missing.yaml"))
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        MUNConfig.from_yaml(tmp_path / "missing.yaml")
