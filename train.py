@@ -57,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
     p.add_argument("--amp", default="none", choices=["none", "bf16"],
                    help="bfloat16 autocast of the gradient updates")
+    p.add_argument("--max-minutes", type=float, default=None,
+                   help="stop after this much wall time, then evaluate and save as usual")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores)")
     p.add_argument("--no-progress-bar", action="store_true")
@@ -85,7 +87,8 @@ def main(argv: Optional[List[str]] = None) -> int:
               resume=args.resume, hyperparams=args.hyperparams, overrides=overrides,
               rb_model=args.rb_model, num_cpus=args.num_cpus,
               amp=None if args.amp == "none" else args.amp,
-              progress_bar=not args.no_progress_bar, overwrite=args.overwrite)
+              progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
+              max_minutes=args.max_minutes)
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     except KeyboardInterrupt:

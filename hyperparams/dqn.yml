@@ -8,7 +8,7 @@
 default:
   n_timesteps: 1500000          # ~60 min on 2 CPU cores with the cpu arch
   policy: CnnPolicy
-  arch: cpu                     # cpu (32 ch, 1x2 blocks, 1x1 head) | paper (64 ch, 3x6 blocks)
+  arch: cpu                     # cpu (16 ch, 1x2 blocks, 1x1 head) | paper (64 ch, 3x6 blocks)
   n_envs: 4                     # env copies; sub-envs = n_envs * n_uavs
   learning_rate: 3.5e-4         # Table I
   batch_size: 128               # Table I
@@ -24,9 +24,10 @@ default:
   target_update_interval: 1
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.1    # Table I epsilon
-  exploration_fraction: 0.2     # of n_timesteps, linear decay
+  exploration_fraction: 0.1     # of the run's timesteps, linear decay
   max_grad_norm: 10
-  n_steps: 1                    # n-step returns (SB3 NStepReplayBuffer when > 1)
+  n_steps: 3                    # n-step returns (SB3 NStepReplayBuffer): faster credit
+                                # for a move whose payoff comes a few steps later
   # Per-step paper rewards are 30-150; with gamma 0.95 Q would be ~1000 and the Huber loss
   # linear. 0.02 brings per-step rewards to ~1 and Q to ~20.
   reward_scale: 0.02

@@ -274,3 +274,23 @@ def latest_checkpoint(run_dir: Path) -> Optional[Dict[str, object]]:
         entry["replay_buffer"] = path.parent / entry["replay_buffer"]
     return entry
 
+
+
+class StopOnWallTime(BaseCallback):
+    """Stop training after ``max_minutes`` of wall time (the run then saves as usual).
+
+    :param max_minutes: wall-time budget of this ``learn`` call (minutes)
+    """
+
+    def __init__(self, max_minutes: float, verbose: int = 0) -> None:
+        super().__init__(verbose)
+        if not max_minutes > 0:
+            raise ValueError(f"max_minutes={max_minutes!r}: must be > 0")
+        self.max_s = 60.0 * max_minutes
+        self._t0 = 0.0
+
+    def _on_training_start(self) -> None:
+        self._t0 = time.time()
+
+    def _on_step(self) -> bool:
+        return time.time() - self._t0 < self.max_s

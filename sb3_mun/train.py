@@ -28,7 +28,8 @@ from stable_baselines3.common.logger import configure
 
 from sb3_mun.algorithm import MUNDQN
 from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
-                               EvalConnectivityCallback, KMeansScores, latest_checkpoint)
+                               EvalConnectivityCallback, KMeansScores, StopOnWallTime,
+                               latest_checkpoint)
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_vec_env
@@ -137,7 +138,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
           n_eval_uds: int = 25, resume: Optional[Path] = None,
           hyperparams: Optional[Path] = None, overrides: Optional[Dict[str, Any]] = None,
           rb_model: str = "full_load", num_cpus: int = 0, amp: Optional[str] = None,
-          progress_bar: bool = True, overwrite: bool = False, verbose: int = 1) -> TrainResult:
+          progress_bar: bool = True, overwrite: bool = False, max_minutes: Optional[float] = None,
+          verbose: int = 1) -> TrainResult:
     """Train (or resume) one MA-CDQL policy.
 
     :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
@@ -162,6 +164,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     :param amp: ``None`` or ``"bf16"`` (autocast of the gradient updates)
     :param progress_bar: SB3's progress bar
     :param overwrite: allow a fresh run into an existing run folder
+    :param max_minutes: stop after this much wall time (then evaluate and save as usual)
     :param verbose: 0 silent, 1 summary and evaluations
     """
     t0 = time.time()
@@ -216,10 +219,13 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     evaluator = EvalConnectivityCallback(cfg, test_pool, eval_freq, run_dir, seed=seed,
                                          verbose=verbose)
     checkpoints = AtomicCheckpointCallback(save_freq, run_dir)
+    callbacks = [connectivity, evaluator, checkpoints]
+    if max_minutes is not None:
+        callbacks.append(StopOnWallTime(max_minutes))
     remaining = total - model.num_timesteps
     try:
         if remaining > 0:
-            model.learn(remaining, callback=CallbackList([connectivity, evaluator, checkpoints]),
+            model.learn(remaining, callback=CallbackList(callbacks),
                         reset_num_timesteps=resume_entry is None, progress_bar=progress_bar,
                         # all sub-envs end their episodes together: dump SB3's rollout/
                         # and time/ tags once per episode end

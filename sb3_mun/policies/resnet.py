@@ -28,8 +28,9 @@ from torch import nn
 ARCH_PRESETS: Dict[str, Dict[str, Any]] = {
     # the paper's CDQN body: 64 channels, 3 layers x 6 blocks = 37 conv layers
     "paper": dict(channels=64, layers=3, blocks=6, features_dim=256, head_channels=None),
-    # trains on 2 CPU cores: 32 channels, 1 layer x 2 blocks, 1x1 head to 8 maps (small model)
-    "cpu": dict(channels=32, layers=1, blocks=2, features_dim=256, head_channels=8),
+    # trains on 2 CPU cores: 16 channels, 1 layer x 2 blocks, 1x1 head to 8 maps (small
+    # model: ~1 MB); 32 channels learned no better per step and ran ~2x slower here
+    "cpu": dict(channels=16, layers=1, blocks=2, features_dim=256, head_channels=8),
 }
 
 
