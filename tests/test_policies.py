@@ -133,3 +133,12 @@ def test_batchnorm_modes_inside_dqn():
     single = [model.predict(obs[i:i + 1], deterministic=True)[0][0] for i in range(8)]
     np.testing.assert_array_equal(batch_actions, single)
     assert not model.q_net.training
+
+
+def test_reuse_in_a2c_on_another_env():
+    from stable_baselines3 import A2C
+
+    env = sb3_make_vec_env(GridWorld, n_envs=2, seed=0)
+    model = A2C("CnnPolicy", env, policy_kwargs=SMALL, n_steps=8, seed=0)
+    model.learn(32)
+    assert isinstance(model.policy.features_extractor, ResNetExtractor)
