@@ -246,6 +246,8 @@ def _associate_kernel(covers: np.ndarray, gain: np.ndarray, sinr: np.ndarray,
     remaining = np.full(n_uavs, n_rb, dtype=np.int64)
     used = np.zeros((n_uavs, n_rb), dtype=np.bool_)
     taken = np.empty(n_rb, dtype=np.int64)
+    free = np.empty(n_rb, dtype=np.int64)
+    keys = np.empty(n_rb)
     for k in range(n_uavs):
         req = np.empty(n_users, dtype=np.int64)
         req_sinr = np.empty(n_users)
@@ -268,15 +270,20 @@ def _associate_kernel(covers: np.ndarray, gain: np.ndarray, sinr: np.ndarray,
                     rbs[u] = need
                     remaining[i] -= need
             else:
-                # free RBs of UAV i in a random order (fresh for every request)
-                keys = np.random.random(n_rb)
-                free = np.empty(n_rb, dtype=np.int64)
+                # free RBs of UAV i in a random order (fresh keys for every request),
+                # sorted in place: no allocation per request in the hot loop
+                for b in range(n_rb):
+                    keys[b] = np.random.random()
                 n_free = 0
                 for b in range(n_rb):
                     if not used[i, b]:
-                        free[n_free] = b
+                        pos = n_free
+                        while pos > 0 and keys[free[pos - 1]] > keys[b]:
+                            free[pos] = free[pos - 1]
+                            pos -= 1
+                        free[pos] = b
                         n_free += 1
-                order_free = free[:n_free][np.argsort(keys[free[:n_free]])]
+                order_free = free[:n_free]
                 signal = tx_psd * gain[u, i]
                 rate = 0.0
                 n_taken = 0

@@ -1,0 +1,86 @@
+"""Learning curve of a training run: test-pool mean final served users against wall time and
+env timesteps, with the K-means and best-known placements on the same UDs as lines.
+
+Reads ``evaluations.jsonl`` of one or more run folders (written by ``train.py`` at every
+evaluation) and their ``config.yaml``; the best-known line is computed on the same test UDs
+(``sb3_mun.baselines.best_known_positions``, cached).
+
+Run: ``python scripts/plot_learning_curve.py runs/setting1_hm_0 --out docs/learning_curve.png``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import List
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+from sb3_mun.io_utils import atomic_write_with  # noqa: E402
+
+
+def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
+    """Mean served users of the best-known placement on the run's evaluation UDs."""
+    try:
+        from sb3_mun.baselines import best_known_positions, grid_to_xy
+    except ImportError:
+        return None
+    from sb3_mun.envs.distributions import paper_pool
+    from sb3_mun.envs.physics import served_count
+    from sb3_mun.train import build_config
+
+    conf = yaml.safe_load((run_dir / "config.yaml").read_text())
+    settings = conf["settings"]
+    scores = []
+    for s in settings:
+        cfg = build_config([s], conf["mun"]["reward_mode"], conf["mun"]["rb_model"])
+        for users in paper_pool([s], "test", 75, seed=0)[:n_eval_uds]:
+            pos = best_known_positions(users, cfg)
+            scores.append(served_count(users, grid_to_xy(pos, cfg), cfg, np.random.default_rng(0)))
+    return float(np.mean(scores))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=Path, help="run folders")
+    parser.add_argument("--out", type=Path, default=Path("learning_curve.png"))
+    parser.add_argument("--n-eval-uds", type=int, default=25, help="test UDs per setting used in training")
+    parser.add_argument("--no-best-known", action="store_true")
+    args = parser.parse_args()
+    fig, (ax_t, ax_s) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    lines: List[str] = []
+    for run in args.runs:
+        rows = [json.loads(line) for line in (run / "evaluations.jsonl").read_text().splitlines() if line]
+        wall = np.array([r["wall_s"] for r in rows]) / 60.0
+        steps = np.array([r["timesteps"] for r in rows])
+        served = np.array([r["served_final"] for r in rows])
+        for ax, x in ((ax_t, wall), (ax_s, steps)):
+            ax.plot(x, served, "o-", ms=3, label=f"{run.name} (greedy policy)")
+            ax.axhline(rows[-1]["kmeans"], color="C1", ls="--", label="K-means" if run == args.runs[0] else None)
+        best = None if args.no_best_known else best_known_mean(run, args.n_eval_uds)
+        if best is not None:
+            for ax in (ax_t, ax_s):
+                ax.axhline(best, color="C2", ls=":", label="best known" if run == args.runs[0] else None)
+        lines.append(f"{run.name}: last {served[-1]:.2f}, max {served.max():.2f} at {steps[served.argmax()]} "
+                     f"steps / {wall[served.argmax()]:.1f} min; K-means {rows[-1]['kmeans']:.2f}; "
+                     f"best known {best if best is None else round(best, 2)}")
+    ax_t.set_xlabel("wall time (min, 2 CPU cores)")
+    ax_s.set_xlabel("env timesteps (transitions over all UAVs)")
+    ax_t.set_ylabel("test-pool mean final served users")
+    for ax in (ax_t, ax_s):
+        ax.grid(alpha=0.3)
+    ax_s.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    atomic_write_with(args.out, lambda p: fig.savefig(p, dpi=110, format="png"), suffix=".png")
+    print("\n".join(lines))
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
