@@ -1,0 +1,297 @@
+"""Evaluation figures (matplotlib, Agg, PNG written atomically).
+
+(a) :func:`deployment_figure`: final placements side by side for one UD, in the style of the
+    paper's Fig. 4 (users coloured by serving UAV, coverage circles, UD heatmap underneath);
+(b) :func:`convergence_figure`: the training curve of the paper's Fig. 3 from a run's
+    TensorBoard events (served users per epoch of 150 episodes; the held-out evaluations);
+(c) :func:`trajectory_figure`: the UAV paths of one episode and its served users per step.
+
+Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot state,
+no display needed).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from sb3_mun.baselines import grid_to_xy
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.heatmap import ud_heatmap
+from sb3_mun.envs.physics import associate
+from sb3_mun.envs.rendering import draw_deployment
+from sb3_mun.io_utils import atomic_write_with
+from sb3_mun.rollout import Episode
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: TensorBoard tag of the training curve, and of the held-out evaluations
+TRAIN_TAG = "connectivity/served_final"
+KMEANS_TAG = "connectivity/kmeans"
+EVAL_TAG = "eval/served_final"
+EVAL_KMEANS_TAG = "eval/kmeans"
+
+
+def _new_figure(width: float, height: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_png(fig, path: PathLike) -> Path:
+    """Write a figure as PNG, atomically.
+
+    :param fig: the matplotlib figure
+    :param path: destination ``.png``
+    """
+    path = Path(path)
+    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", bbox_inches="tight"),
+                      suffix=".png")
+    return path
+
+
+def _heatmap(users_xy: np.ndarray, cfg: MUNConfig) -> np.ndarray:
+    return ud_heatmap(np.asarray(users_xy, dtype=np.float64), cfg.side_m, cfg.heatmap_n,
+                      cfg.coh_r_m, cfg.broad_r, cfg.heatmap_iters)
+
+
+def deployment_figure(cfg: MUNConfig, users_xy: np.ndarray,
+                      panels: Sequence[Tuple[str, np.ndarray]], path: PathLike,
+                      title: Optional[str] = None,
+                      rng_seed: int = 0) -> Path:
+    """Placements of one UD side by side (the paper's Fig. 4).
+
+    Each panel: the UD's heatmap (Algorithm 1 at ``cfg.heatmap_n`` pixels) underneath, users
+    coloured by their serving UAV (grey crosses: unserved), UAVs with their coverage circles;
+    its title gets the served count.
+
+    :param cfg: the scenario (its ``n_uavs`` need not match a panel's UAV count)
+    :param users_xy: the UD ``(U, 2)`` (m)
+    :param panels: ``(label, positions)`` with positions ``(I, 2)`` grid indices
+    :param path: destination ``.png``
+    :param title: figure title
+    :param rng_seed: RB seed under ``rb_model="random"``
+    """
+    if not panels:
+        raise ValueError("panels is empty: give at least one (label, positions)")
+    users = np.asarray(users_xy, dtype=np.float64)
+    heat = _heatmap(users, cfg)
+    n = len(panels)
+    fig = _new_figure(4.0 * n, 4.3)
+    for k, (label, positions) in enumerate(panels):
+        ax = fig.add_subplot(1, n, k + 1)
+        uavs = grid_to_xy(np.asarray(positions).reshape(-1, 2), cfg)
+        serving, _ = associate(users, uavs, cfg, np.random.default_rng(rng_seed))
+        draw_deployment(ax, cfg, users, uavs, serving=serving, heatmap=heat,
+                        title=f"{label}: {int((serving >= 0).sum())} served")
+        if k > 0:
+            ax.set_ylabel("")
+    fig.subplots_adjust(wspace=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return save_png(fig, path)
+
+
+def trajectory_figure(cfg: MUNConfig, episode: Episode, path: PathLike,
+                      title: Optional[str] = None) -> Path:
+    """The UAV paths of one episode (left) and served users per step (right).
+
+    :param cfg: the scenario
+    :param episode: a :class:`sb3_mun.rollout.Episode`
+    :param path: destination ``.png``
+    :param title: figure title
+    """
+    fig = _new_figure(9.0, 4.3)
+    ax = fig.add_subplot(1, 2, 1)
+    traj = grid_to_xy(episode.positions.reshape(-1, 2), cfg).reshape(episode.positions.shape)
+    # spread UAVs that share a path a little so every path stays visible
+    n_uavs = traj.shape[1]
+    offsets = (np.arange(n_uavs) - (n_uavs - 1) / 2) * 0.04 * cfg.cell_m
+    draw_deployment(ax, cfg, episode.users_xy, traj[-1], serving=episode.serving,
+                    heatmap=_heatmap(episode.users_xy, cfg),
+                    trajectories=traj + offsets[None, :, None],
+                    title=f"paths over {len(traj) - 1} steps (o: start, ^: end)")
+    ax2 = fig.add_subplot(1, 2, 2)
+    ax2.plot(np.arange(len(episode.served_total)), episode.served_total, "-o", markersize=3)
+    ax2.set_xlabel("step")
+    ax2.set_ylabel("served users")
+    ax2.set_title(f"final {episode.final_served}, episode mean {episode.mean_served:.1f}",
+                  fontsize=9)
+    ax2.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return save_png(fig, path)
+
+
+def read_scalars(run_dir: PathLike, tags: Sequence[str]) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
+    """Scalars of the TensorBoard event files in ``run_dir`` (recursively), merged and
+    sorted by step (a resumed run has several files).
+
+    :param run_dir: the run folder
+    :param tags: the tags to read
+    :return: tag -> ``(steps, values)``; tags not found are left out
+    """
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    found: Dict[str, List[Tuple[int, float, float]]] = {}
+    for f in sorted(Path(run_dir).rglob("events.out.tfevents.*")):
+        acc = EventAccumulator(str(f), size_guidance={"scalars": 0})
+        try:
+            acc.Reload()
+        except Exception:  # a truncated event file: use what other files hold
+            continue
+        have = set(acc.Tags().get("scalars", []))
+        for tag in tags:
+            if tag in have:
+                found.setdefault(tag, []).extend((e.step, e.wall_time, e.value) for e in acc.Scalars(tag))
+    out = {}
+    for tag, events in found.items():
+        events.sort(key=lambda e: (e[0], e[1]))
+        out[tag] = (np.array([e[0] for e in events], dtype=np.int64),
+                    np.array([e[2] for e in events], dtype=np.float64))
+    return out
+
+
+def epoch_means(values: np.ndarray, points_per_epoch: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Group consecutive points into epochs: means and standard deviations (the last epoch
+    may be partial).
+
+    :param values: one value per point
+    :param points_per_epoch: points in one epoch (>= 1)
+    """
+    if points_per_epoch < 1:
+        raise ValueError(f"points_per_epoch={points_per_epoch}: must be >= 1")
+    n = len(values)
+    groups = [values[i:i + points_per_epoch] for i in range(0, n, points_per_epoch)]
+    return (np.array([g.mean() for g in groups]), np.array([g.std() for g in groups]))
+
+
+def convergence_figure(run_dir: PathLike, path: PathLike, episodes_per_epoch: int = 150,
+                       n_envs: Optional[int] = None, title: Optional[str] = None) -> Optional[Path]:
+    """The training curve (the paper's Fig. 3) from a run's TensorBoard events.
+
+    Left: ``connectivity/served_final`` grouped into epochs of ``episodes_per_epoch``
+    episodes. Each logged point is the mean over the env copies that finished an episode at
+    that step (all copies finish together), so an epoch is ``ceil(episodes_per_epoch /
+    n_envs)`` consecutive points; the band is +- one standard deviation within the epoch, the
+    dashed line the K-means baseline on the same training UDs (``connectivity/kmeans``).
+    Faint dots: the logged points themselves (x in epochs). Right (if the run evaluated):
+    ``eval/served_final`` on the held-out pool against timesteps, with ``eval/kmeans``.
+
+    :param run_dir: the run folder (TensorBoard events, ``config.yaml`` for ``n_envs``)
+    :param path: destination ``.png``
+    :param episodes_per_epoch: episodes per epoch (150 in the paper)
+    :param n_envs: env copies of the run (default: ``hyperparams.n_envs`` of its config.yaml, else 1)
+    :param title: figure title (default: the run folder's name)
+    :return: the path, or ``None`` when the run has no ``connectivity/served_final`` events
+    """
+    run_dir = Path(run_dir)
+    if n_envs is None:
+        n_envs = _run_n_envs(run_dir)
+    data = read_scalars(run_dir, [TRAIN_TAG, KMEANS_TAG, EVAL_TAG, EVAL_KMEANS_TAG])
+    if TRAIN_TAG not in data:
+        return None
+    per_epoch = max(1, -(-int(episodes_per_epoch) // max(1, int(n_envs))))
+    has_eval = EVAL_TAG in data
+    fig = _new_figure(10.0 if has_eval else 5.5, 4.0)
+    ax = fig.add_subplot(1, 2 if has_eval else 1, 1)
+    _, values = data[TRAIN_TAG]
+    mean, std = epoch_means(values, per_epoch)
+    epochs = np.arange(1, len(mean) + 1)
+    ax.plot(np.arange(1, len(values) + 1) / per_epoch, values, ".", color="C0", alpha=0.2,
+            markersize=2, label="each logged episode")
+    ax.plot(epochs, mean, "-o", markersize=3, color="C0", label="MA-CDQL (epoch mean)")
+    ax.fill_between(epochs, mean - std, mean + std, color="C0", alpha=0.2)
+    if KMEANS_TAG in data:
+        k_mean, _ = epoch_means(data[KMEANS_TAG][1], per_epoch)
+        ax.plot(np.arange(1, len(k_mean) + 1), k_mean, "--o", markersize=3, color="C3",
+                label="K-means (same UDs)")
+    ax.set_xlabel(f"epoch ({episodes_per_epoch} episodes)")
+    ax.set_ylabel("served users at the last step")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if has_eval:
+        ax2 = fig.add_subplot(1, 2, 2)
+        steps, ev = data[EVAL_TAG]
+        ax2.plot(steps, ev, "-o", markersize=3, color="C0", label="MA-CDQL (held-out test UDs)")
+        if EVAL_KMEANS_TAG in data:
+            ks, kv = data[EVAL_KMEANS_TAG]
+            ax2.plot(ks, kv, "--o", markersize=3, color="C3", label="K-means")
+        ax2.set_xlabel("timesteps")
+        ax2.set_ylabel("mean served users")
+        ax2.grid(alpha=0.3)
+        ax2.legend(fontsize=8)
+    fig.suptitle(title if title is not None else run_dir.name, fontsize=10)
+    return save_png(fig, path)
+
+
+def _run_n_envs(run_dir: Path) -> int:
+    import yaml
+
+    try:
+        content = yaml.safe_load((run_dir / "config.yaml").read_text())
+        return max(1, int(content["hyperparams"]["n_envs"]))
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return 1
+
+
+def safe_name(text: str) -> str:
+    """A file-name-safe version of a row or run name.
+
+    :param text: any name
+    """
+    out = "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
+    return out.strip("_") or "model"
+
+
+def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> List[Path]:
+    """The figures of an evaluation, into ``out_dir``:
+
+    - ``deployment_<column>.png`` per column: UD ``ud_index``'s final placements of K-means,
+      each model (and its K-means-start row), and the best known;
+    - ``trajectory_<column>_<model>.png`` per column and model: that UD's episode (and
+      ``trajectory_<column>_<model>_kmeans-start.png`` for its K-means-start row);
+    - ``convergence_<model>.png`` per model whose run folder holds TensorBoard events.
+
+    :param run: the :class:`sb3_mun.evaluation.EvalRun` of :func:`sb3_mun.evaluation.evaluate`
+    :param models: the :class:`sb3_mun.evaluation.LoadedModel` list evaluated
+    :param out_dir: destination folder
+    :param ud_index: the UD shown
+    :return: the written paths
+    """
+    from sb3_mun.evaluation import model_cell_cfg
+
+    out = Path(out_dir)
+    written: List[Path] = []
+    for cell in run.cells:
+        k = min(ud_index, len(cell.uds) - 1)
+        users = cell.uds[k]
+        base = run.baselines[cell.column]
+        episodes = run.episodes[cell.column]
+        panels = [("K-means", base["K-means"]["positions"][k])]
+        for name, eps in episodes.items():
+            panels.append((name, eps[k].positions[-1]))
+        panels.append(("best known", base["best known"]["positions"][k]))
+        # heatmap drawn with the first model's parameters (the env's), else the cell's
+        cfg = model_cell_cfg(models[0].cfg, cell.cfg) if models else cell.cfg
+        written.append(deployment_figure(
+            cfg, users, panels, out / f"deployment_{cell.column}.png",
+            title=f"{cell.column} ({cell.setting}, {cell.pool} pool, UD {k}, {cell.cfg.n_uavs} UAVs)"))
+        for m in models:
+            for name, suffix in ((m.name, ""), (f"K-means + {m.name}", "_kmeans-start")):
+                if name in episodes:
+                    written.append(trajectory_figure(
+                        model_cell_cfg(m.cfg, cell.cfg), episodes[name][k],
+                        out / f"trajectory_{cell.column}_{safe_name(m.name)}{suffix}.png",
+                        title=f"{name} on {cell.column}, UD {k}"))
+    for m in models:
+        p = convergence_figure(m.run_dir, out / f"convergence_{safe_name(m.name)}.png", title=m.name)
+        if p is not None:
+            written.append(p)
+    return written

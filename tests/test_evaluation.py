@@ -1,0 +1,380 @@
+"""Model loading, rollouts, the evaluation table / JSON / CSV, the baseline cache, figures and
+the evaluate.py CLI (sb3_mun.evaluation, sb3_mun.figures, evaluate.py)."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import io
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy import stats
+
+import sb3_mun.evaluation as ev
+from sb3_mun.baselines import kmeans_positions, placement_served
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import make_pool, paper_pool
+from sb3_mun.figures import (convergence_figure, deployment_figure, epoch_means, read_scalars,
+                             trajectory_figure)
+
+ROOT = Path(__file__).resolve().parent.parent
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread():
+    """Small CPU batches: one torch thread is several times faster than two on a busy
+    2-core machine (OpenMP spinning); evaluate.py defaults to --threads 1 for the same reason."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory, one_torch_thread) -> Path:
+    """A tiny trained run (config.yaml, final/best model, checkpoint, TensorBoard events)."""
+    from sb3_mun.train import train
+
+    path = tmp_path_factory.mktemp("runs") / "tiny_hm"
+    train(["setting1"], run_dir=path, total_timesteps=400, n_envs=1, eval_freq=10**6,
+          save_freq=10**6, n_eval_uds=2, progress_bar=False, verbose=0,
+          overrides=dict(learning_starts=100, buffer_size=1000, batch_size=16))
+    return path
+
+
+@pytest.fixture(autouse=True)
+def private_cache(tmp_path, monkeypatch):
+    """Every test gets its own baseline cache folder."""
+    monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+@pytest.fixture(scope="module")
+def loaded(run_dir):
+    return ev.load_models([run_dir / "final_model.zip"])
+
+
+def load_cli():
+    spec = importlib.util.spec_from_file_location("evaluate_cli", ROOT / "evaluate.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# --------------------------------------------------------------------------- load_model
+def test_load_model_reads_the_training_config(run_dir):
+    model, cfg = ev.load_model(run_dir / "final_model.zip")
+    train_cfg = MUNConfig.from_dict(yaml.safe_load((run_dir / "config.yaml").read_text())["mun"])
+    assert cfg == train_cfg
+    assert tuple(model.observation_space.shape) == (3, cfg.grid_m, cfg.grid_m)
+
+
+def test_load_model_from_a_checkpoint_and_a_run_folder(run_dir):
+    ckpts = sorted((run_dir / "checkpoints").glob("model_*.zip"))
+    assert ckpts, "the training fixture should leave a checkpoint"
+    _, cfg = ev.load_model(ckpts[0])  # config.yaml is in the parent folder
+    assert cfg.n_uavs == 3
+    _, cfg2 = ev.load_model(run_dir)  # a run folder stands for its best/final model
+    assert cfg2 == cfg
+    assert ev.run_folder(ckpts[0]) == run_dir.resolve()
+
+
+def test_load_model_errors(run_dir, tmp_path):
+    with pytest.raises(FileNotFoundError):
+        ev.load_model(tmp_path / "missing.zip")
+    junk = tmp_path / "junk.zip"
+    junk.write_text("not a model")
+    with pytest.raises(ValueError, match="not a model"):
+        ev.load_model(junk)
+    other_zip = tmp_path / "other.zip"
+    with zipfile.ZipFile(other_zip, "w") as zf:
+        zf.writestr("hello.txt", "hi")
+    with pytest.raises(ValueError, match="not a DQN model"):
+        ev.load_model(other_zip)
+    # a real model without its config.yaml
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(run_dir / "final_model.zip", alone / "final_model.zip")
+    with pytest.raises(ValueError, match="config.yaml"):
+        ev.load_model(alone / "final_model.zip")
+    # a model whose run was on another grid (9 x 9)
+    other = tmp_path / "other_grid"
+    other.mkdir()
+    shutil.copy(run_dir / "final_model.zip", other / "final_model.zip")
+    content = yaml.safe_load((run_dir / "config.yaml").read_text())
+    content["mun"].update(grid_cells=8, heatmap_n=81)
+    (other / "config.yaml").write_text(yaml.safe_dump(content))
+    with pytest.raises(ValueError, match="grid"):
+        ev.load_model(other / "final_model.zip")
+    # evaluating the genuine model on another grid
+    small = MUNConfig(grid_cells=8, heatmap_n=81)
+    with pytest.raises(ValueError, match="grid"):
+        ev.load_model(run_dir / "final_model.zip", cfg=small)
+
+
+# --------------------------------------------------------------------------- rollout
+def test_rollout_is_reexported_and_deterministic(loaded):
+    m = loaded[0]
+    assert ev.rollout is not None and ev.Episode is not None
+    users = paper_pool(["setting1"], "test", 1)[0]
+    ep = ev.rollout(m.model, m.cfg, users, seed=0)
+    assert isinstance(ep, ev.Episode)
+    T, I = m.cfg.episode_steps, m.cfg.n_uavs
+    assert ep.positions.shape == (T + 1, I, 2)
+    assert ep.served_total.shape == (T + 1,)
+    assert ep.final_served == ep.served_total[-1]
+    again = ev.rollout(m.model, m.cfg, users, seed=0)
+    assert np.array_equal(ep.positions, again.positions)
+    start = kmeans_positions(users, m.cfg)
+    ep_k = ev.rollout(m.model, m.cfg, users, start_positions=start)
+    assert np.array_equal(ep_k.positions[0], start)
+    assert ep_k.served_total[0] == placement_served(users, start, m.cfg)
+
+
+def test_a_three_uav_model_plays_five_uavs(loaded):
+    m = loaded[0]
+    cfg5 = ev.model_cell_cfg(m.cfg, MUNConfig.preset("setting3"))
+    users = make_pool(cfg5, 1, 0, "test")[0]
+    ep = ev.rollout(m.model, cfg5, users)
+    assert ep.positions.shape == (cfg5.episode_steps + 1, 5, 2)
+
+
+# --------------------------------------------------------------------------- statistics
+def test_summarize_mean_ci_pct_and_wtl():
+    x = np.array([50, 52, 49, 55, 51])
+    k = np.array([49, 52, 50, 50, 51])
+    b = np.array([55, 56, 55, 57, 56])
+    s = ev.summarize(x, kmeans=k, best_known=b)
+    assert s["mean"] == pytest.approx(51.4)
+    half = stats.t.ppf(0.975, 4) * x.std(ddof=1) / np.sqrt(5)
+    assert s["ci95"] == pytest.approx(half)
+    assert s["pct_best_known"] == pytest.approx(100 * 51.4 / 55.8)
+    assert (s["wins"], s["ties"], s["losses"]) == (2, 2, 1)
+    one = ev.summarize([3])
+    assert one["ci95"] is None and one["n"] == 1
+    with pytest.raises(ValueError):
+        ev.summarize([])
+
+
+# --------------------------------------------------------------------------- evaluation
+@pytest.fixture(scope="module")
+def small_eval(loaded, tmp_path_factory):
+    cache = ev.BaselineCache(tmp_path_factory.mktemp("cache"))
+    cells = ev.make_cells(["setting1", "setting3"], ["train", "test"], n_uds=3)
+    results, run = ev.evaluate(loaded, cells, seed=0, kmeans_start=True, cache=cache,
+                               max_restarts=5)
+    return results, run, cache, cells
+
+
+def test_results_schema_and_row_order(small_eval, loaded):
+    results, run, _, _ = small_eval
+    name = loaded[0].name
+    assert name == "tiny_hm"
+    assert results["schema"] == ev.SCHEMA
+    assert list(results["columns"]) == ["trS1", "trS3", "teS1", "teS3"]
+    assert [r["name"] for r in results["rows"]] == [
+        "K-means", name, f"K-means + {name}", "greedy", "best known", "random"]
+    kinds = {r["name"]: r["kind"] for r in results["rows"]}
+    assert kinds[name] == "model" and kinds[f"K-means + {name}"] == "model_kmeans_start"
+    assert results["columns"]["teS3"]["n_uavs"] == 5
+    assert results["columns"]["teS1"]["best_known_method"] == "exhaustive"
+    assert results["columns"]["teS3"]["best_known_method"] == "local"
+    for r in results["rows"]:
+        for col in results["columns"]:
+            c = r["cells"][col]
+            for key in ("mean", "ci95", "std", "n", "pct_best_known", "wins", "ties", "losses", "per_ud"):
+                assert key in c
+            assert c["n"] == 3 and len(c["per_ud"]) == 3
+            assert c["mean"] == pytest.approx(np.mean(c["per_ud"]))
+    rows = {r["name"]: r for r in results["rows"]}
+    for col in results["columns"]:
+        best = np.array(rows["best known"]["cells"][col]["per_ud"])
+        for other in ("K-means", "greedy", "random", name):
+            assert np.all(best >= np.array(rows[other]["cells"][col]["per_ud"]))
+        assert rows["best known"]["cells"][col]["pct_best_known"] == pytest.approx(100.0)
+        assert rows["K-means"]["cells"][col]["ties"] == 3
+        assert "episode_mean" in rows[name]["cells"][col]
+    json.dumps(results)  # serialisable
+
+
+def test_same_uds_as_the_training_pools(small_eval):
+    _, _, _, cells = small_eval
+    cell = next(c for c in cells if c.column == "teS1")
+    assert np.array_equal(cell.uds, paper_pool(["setting1"], "test", 75)[:3])
+
+
+def test_table_layout(small_eval, loaded):
+    results, *_ = small_eval
+    table = ev.format_table(results)
+    for token in ("K-means", loaded[0].name, "greedy", "best known", "trS1", "teS3", "±",
+                  "% of best known", "W/T/L vs K-means"):
+        assert token in table
+    lines = table.splitlines()
+    first = next(i for i, line in enumerate(lines) if line.startswith("Final served"))
+    assert lines[first + 2].startswith("K-means")
+
+
+def test_json_and_csv_writers(small_eval, tmp_path):
+    results, *_ = small_eval
+    json_path, csv_path = ev.write_results(results, tmp_path / "out")
+    assert json.loads(json_path.read_text()) == json.loads(json.dumps(results))
+    rows = list(csv.DictReader(io.StringIO(csv_path.read_text())))
+    assert tuple(rows[0]) == ev.CSV_FIELDS
+    assert len(rows) == len(results["rows"]) * len(results["columns"])
+    km = next(r for r in rows if r["row"] == "K-means" and r["column"] == "teS1")
+    ref = results["rows"][0]["cells"]["teS1"]
+    assert float(km["mean"]) == pytest.approx(ref["mean"], abs=1e-4)
+
+
+def test_baseline_cache_round_trip(small_eval, loaded):
+    results, run, cache, cells = small_eval
+    files = list((cache.folder / "baselines").rglob("*.json"))
+    assert len(files) == sum(len(c.uds) for c in cells)
+    again = ev.BaselineCache(cache.folder)
+    results2, _ = ev.evaluate(loaded, cells[:1], cache=again, max_restarts=5)
+    assert again.misses == 0 and again.hits == len(ev.BASELINES) * len(cells[0].uds)
+    col = cells[0].column
+    first = {r["name"]: r["cells"][col]["per_ud"] for r in results["rows"]}
+    second = {r["name"]: r["cells"][col]["per_ud"] for r in results2["rows"]}
+    assert set(second) < set(first)  # no K-means-start row this time
+    for name, values in second.items():
+        assert first[name] == values
+    # a corrupt entry is recomputed, not trusted
+    key = ev.BaselineCache.key(cells[0].uds[0], cells[0].cfg)
+    (cache.folder / "baselines" / key[:2] / f"{key}.json").write_text("{broken")
+    fresh = ev.BaselineCache(cache.folder)
+    base = ev.baseline_placements(cells[0].cfg, cells[0].uds[:1], fresh, max_restarts=5)
+    assert fresh.misses == len(ev.BASELINES)
+    assert base["best known"]["served"][0] == run.baselines[cells[0].column]["best known"]["served"][0]
+
+
+def test_cache_folder_from_environment(private_cache):
+    assert ev.cache_dir() == private_cache
+    assert ev.BaselineCache().folder == private_cache
+
+
+def test_cache_key_depends_on_ud_and_config():
+    cfg = MUNConfig.preset("setting1")
+    users = make_pool(cfg, 2, 0, "test")
+    k = ev.BaselineCache.key(users[0], cfg)
+    assert k == ev.BaselineCache.key(users[0].copy(), cfg)
+    assert k != ev.BaselineCache.key(users[1], cfg)
+    assert k != ev.BaselineCache.key(users[0], MUNConfig.preset("setting1", n_uavs=4))
+    assert k != ev.BaselineCache.key(users[0], MUNConfig.preset("setting1", rb_model="random"))
+    # fields that do not change a placement do not change the key
+    assert k == ev.BaselineCache.key(users[0], MUNConfig.preset("setting1", reward_mode="non_hm"))
+
+
+def test_make_cells_options_and_errors():
+    cells = ev.make_cells(["setting2"], ["test"], n_uds=2, ud_family="ring", n_uavs=4)
+    assert [c.column for c in cells] == ["teS2"]
+    assert cells[0].cfg.ud_family == "ring" and cells[0].cfg.n_uavs == 4
+    assert cells[0].uds.shape == (2, 100, 2)
+    for kwargs, field in [(dict(settings=["setting9"]), "setting"), (dict(pools=["val"]), "pool"),
+                          (dict(n_uds=0), "n_uds"), (dict(ud_family="spiral"), "ud_family")]:
+        with pytest.raises(ValueError, match=field):
+            ev.make_cells(**kwargs)
+
+
+# --------------------------------------------------------------------------- figures
+def test_figures_are_written(small_eval, loaded, tmp_path):
+    from sb3_mun.figures import evaluation_figures
+
+    _, run, _, _ = small_eval
+    one = ev.EvalRun([c for c in run.cells if c.column == "trS3"], run.baselines, run.episodes)
+    written = evaluation_figures(one, loaded, tmp_path)
+    names = {p.name for p in written}
+    assert names == {"deployment_trS3.png", "trajectory_trS3_tiny_hm.png",
+                     "trajectory_trS3_tiny_hm_kmeans-start.png", "convergence_tiny_hm.png"}
+    for p in written:
+        assert p.read_bytes()[:8] == PNG
+    assert not list(tmp_path.glob(".*tmp*")), "no temporary files left behind"
+
+
+def test_single_figures(run_dir, loaded, tmp_path):
+    m = loaded[0]
+    users = paper_pool(["setting1"], "test", 1)[0]
+    ep = ev.rollout(m.model, m.cfg, users)
+    p1 = deployment_figure(m.cfg, users, [("K-means", kmeans_positions(users, m.cfg)),
+                                          ("model", ep.positions[-1])], tmp_path / "dep.png")
+    p2 = trajectory_figure(m.cfg, ep, tmp_path / "traj.png")
+    p3 = convergence_figure(run_dir, tmp_path / "conv.png")
+    for p in (p1, p2, p3):
+        assert p is not None and p.read_bytes()[:8] == PNG
+    scalars = read_scalars(run_dir, ["connectivity/served_final", "no/such_tag"])
+    assert "connectivity/served_final" in scalars and "no/such_tag" not in scalars
+    assert convergence_figure(tmp_path, tmp_path / "none.png") is None  # no events here
+    mean, std = epoch_means(np.arange(5.0), 2)
+    assert np.allclose(mean, [0.5, 2.5, 4.0]) and np.allclose(std, [0.5, 0.5, 0.0])
+
+
+# --------------------------------------------------------------------------- CLI
+def test_cli_end_to_end(run_dir, tmp_path, capsys):
+    cli = load_cli()
+    out = tmp_path / "out"
+    rc = cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1",
+                   "--pool", "test", "--n-uds", "2", "--out", str(out), "--kmeans-start",
+                   "--ud", "line", "--n-uavs", "4"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "teS1" in printed and "K-means + tiny_hm" in printed and "best known" in printed
+    results = json.loads((out / "results.json").read_text())
+    assert results["protocol"]["ud_family"] == "line" and results["protocol"]["n_uavs"] == [4]
+    assert (out / "results.csv").is_file()
+    assert (out / "deployment_teS1.png").read_bytes()[:8] == PNG
+
+
+def test_cli_default_out_is_beside_the_model(run_dir, capsys):
+    cli = load_cli()
+    rc = cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting2",
+                   "--pool", "train", "--n-uds", "1", "--no-figures"])
+    assert rc == 0
+    assert (run_dir / "evaluation" / "results.json").is_file()
+
+
+@pytest.mark.parametrize("make_path", ["missing", "junk", "other_grid"])
+def test_cli_load_errors_exit_2_with_one_line(make_path, run_dir, tmp_path, capsys):
+    if make_path == "missing":
+        path = tmp_path / "nope.zip"
+    elif make_path == "junk":
+        path = tmp_path / "junk.zip"
+        path.write_bytes(b"\x00garbage")
+    else:
+        folder = tmp_path / "grid8"
+        folder.mkdir()
+        path = folder / "final_model.zip"
+        shutil.copy(run_dir / "final_model.zip", path)
+        content = yaml.safe_load((run_dir / "config.yaml").read_text())
+        content["mun"].update(grid_cells=8, heatmap_n=81)
+        (folder / "config.yaml").write_text(yaml.safe_dump(content))
+    rc = load_cli().main(["--model", str(path), "--n-uds", "1"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err and str(path.name) in err
+
+
+def test_cli_without_shipped_models_exits_2(tmp_path, capsys):
+    cli = load_cli()
+    cli.ROOT = tmp_path  # no models/ folder here
+    assert cli.main([]) == 2
+    assert "no shipped models" in capsys.readouterr().err
+
+
+def test_cli_process_reports_a_missing_model_without_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "evaluate.py"), "--model",
+                           str(tmp_path / "missing.zip")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().startswith("evaluate.py: error:")
