@@ -28,6 +28,8 @@ import numpy as np
 from sklearn.cluster import KMeans
 
 from sb3_mun.config import MUNConfig
+from sb3_mun.envs import physics as _physics_module
+from sb3_mun.numba_cache import flush_if_dependencies_changed
 from sb3_mun.envs.distributions import validate_users
 from sb3_mun.envs.physics import LinkModel, _associate_positions, served_count
 
@@ -607,32 +609,7 @@ def best_known_positions(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float =
                              max_restarts=max_restarts, starts=starts).positions
 
 
-# --------------------------------------------------------------------------- numba cache guard
-def _flush_kernels_if_physics_changed() -> None:
-    """Recompile the kernels above when ``physics.py`` changed since they were cached.
-
-    numba's on-disk cache only notices changes of the file that defines a function, not of
-    the functions it calls from other files (a documented limitation), and the kernels here
-    compile in :func:`sb3_mun.envs.physics._associate_positions`. A stamp of physics.py's
-    bytes beside the cache decides; any failure leaves the cache as it is.
-    """
-    kernels = (_score, _score_set, _exhaustive_kernel, _hill_climb, _greedy_kernel)
-    try:
-        import hashlib
-        from pathlib import Path
-
-        from sb3_mun.envs import physics
-
-        stamp = hashlib.sha256(Path(physics.__file__).read_bytes()).hexdigest()
-        stamp_file = Path(_score._cache._cache_path) / "baselines.physics-stamp"
-        if stamp_file.is_file() and stamp_file.read_text() == stamp:
-            return
-        for kernel in kernels:
-            kernel._cache.flush()
-        stamp_file.parent.mkdir(parents=True, exist_ok=True)
-        stamp_file.write_text(stamp)
-    except Exception:  # noqa: BLE001 - a cache guard must never break an import
-        pass
-
-
-_flush_kernels_if_physics_changed()
+# numba caches these kernels on disk but not the physics kernels they inline: recompile them
+# when physics.py changes (see sb3_mun.numba_cache)
+flush_if_dependencies_changed((_score, _score_set, _exhaustive_kernel, _hill_climb, _greedy_kernel),
+                              (_physics_module,), "baselines")

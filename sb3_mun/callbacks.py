@@ -23,6 +23,7 @@ from typing import Dict, List, Optional
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image
+from threadpoolctl import threadpool_limits
 
 from sb3_mun.baselines import grid_to_xy, kmeans_positions
 from sb3_mun.config import MUNConfig
@@ -47,7 +48,8 @@ class KMeansScores:
         """Served users of the K-means placement on UD ``index``."""
         if index not in self._cache:
             users = self.pool[index]
-            pos = kmeans_positions(users, self.cfg)
+            with threadpool_limits(1):  # sklearn's OpenMP threads are ~15x slower on 100 users
+                pos = kmeans_positions(users, self.cfg)
             self._cache[index] = served_count(users, grid_to_xy(pos, self.cfg), self.cfg,
                                               np.random.default_rng(index))
         return self._cache[index]

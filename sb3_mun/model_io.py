@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any, Optional, Tuple, Union
@@ -41,7 +42,11 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
     """
     path = check_model_file(path)
     try:
-        model = MUNDQN.load(path, env=None, device=device)
+        with warnings.catch_warnings():
+            # SB3 warns that n_steps "is ignored" because the saved replay_buffer_class is
+            # NStepReplayBuffer; its saved kwargs carry n_steps, so n-step returns do continue
+            warnings.filterwarnings("ignore", message=".*n_steps.*ignored")
+            model = MUNDQN.load(path, env=None, device=device)
     except Exception as exc:  # corrupt archive members, foreign pickles, ...
         raise ValueError(f"{path} could not be loaded as a DQN model of this package: "
                          f"{type(exc).__name__}: {exc}") from None

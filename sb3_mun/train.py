@@ -241,6 +241,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     checkpoints.save()
     final_path = run_dir / "final_model.zip"
     atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
+    model.logger.close()
     best = run_dir / "best_model.zip"
     result = TrainResult(run_dir=run_dir, final_model=final_path,
                          best_model=best if best.exists() else None,

@@ -18,7 +18,9 @@ from typing import Tuple
 import numba as nb
 import numpy as np
 
+from sb3_mun.envs import physics as _physics_module
 from sb3_mun.envs.physics import _associate_positions
+from sb3_mun.numba_cache import flush_if_dependencies_changed
 
 
 @nb.njit(cache=True)
@@ -170,3 +172,7 @@ def apply_moves(positions: np.ndarray, actions: np.ndarray, grid_m: int) -> np.n
             out[i, 0] = x
             out[i, 1] = y
     return out
+
+
+# evaluate_positions inlines the physics kernels: recompile it when physics.py changes
+flush_if_dependencies_changed((evaluate_positions,), (_physics_module,), "reward")
