@@ -1,0 +1,72 @@
+"""Copy a run's best model into ``models/<name>/`` with the config it was trained with and a
+small reference record that ``tests/test_shipped_models.py`` reproduces.
+
+``models/<name>/`` gets ``best_model.zip``, ``config.yaml``, ``evaluations.jsonl`` (the
+training-time evaluations) and ``reference.json``: the model's and K-means' final served users
+on the first ``--n-uds`` test UDs of each setting the model was trained on (deterministic, so
+the test compares exactly).
+
+Run: ``python scripts/ship_model.py runs/setting1_hm_0 setting1_hm``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from sb3_mun.baselines import grid_to_xy, kmeans_positions
+from sb3_mun.envs.distributions import paper_pool
+from sb3_mun.envs.physics import served_count
+from sb3_mun.evaluation import load_model
+from sb3_mun.io_utils import atomic_write_text
+from sb3_mun.rollout import rollout_many
+from sb3_mun.train import build_config
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def reference_record(model_path: Path, n_uds: int) -> dict:
+    """Final served users of the model and of K-means on fixed test UDs, per setting."""
+    model, cfg = load_model(model_path)
+    conf = yaml.safe_load((model_path.parent / "config.yaml").read_text())
+    out = {"n_uds": n_uds, "seed": 0, "settings": {}}
+    for s in conf["settings"]:
+        scfg = build_config([s], cfg.reward_mode, cfg.rb_model)
+        uds = paper_pool([s], "test", 75, seed=0)[:n_uds]
+        episodes = rollout_many(model, scfg, list(uds), seed=0)
+        km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
+              for u in uds]
+        model_served = [e.final_served for e in episodes]
+        out["settings"][s] = {"model_final_served": model_served, "kmeans_served": [int(k) for k in km],
+                              "beats_kmeans": bool(np.mean(model_served) > np.mean(km))}
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("run", type=Path, help="run folder with best_model.zip and config.yaml")
+    parser.add_argument("name", help="folder name under models/")
+    parser.add_argument("--model-file", default="best_model.zip")
+    parser.add_argument("--n-uds", type=int, default=8)
+    args = parser.parse_args()
+    dest = ROOT / "models" / args.name
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(args.run / args.model_file, dest / "best_model.zip")
+    shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
+    if (args.run / "evaluations.jsonl").exists():
+        shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
+    record = reference_record(dest / "best_model.zip", args.n_uds)
+    atomic_write_text(dest / "reference.json", json.dumps(record, indent=1))
+    for s, r in record["settings"].items():
+        print(f"{args.name} {s}: model {np.mean(r['model_final_served']):.2f} vs K-means "
+              f"{np.mean(r['kmeans_served']):.2f} on {args.n_uds} test UDs")
+    print(f"wrote {dest} ({(dest / 'best_model.zip').stat().st_size / 1e6:.1f} MB model)")
+
+
+if __name__ == "__main__":
+    main()

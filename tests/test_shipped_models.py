@@ -1,0 +1,41 @@
+"""Every model shipped in models/ loads with its config, reproduces its recorded episodes on
+fixed test UDs exactly, and beats K-means there wherever its record says it does."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sb3_mun.baselines import grid_to_xy, kmeans_positions
+from sb3_mun.envs.distributions import paper_pool
+from sb3_mun.envs.physics import served_count
+from sb3_mun.evaluation import load_model
+from sb3_mun.rollout import rollout_many
+from sb3_mun.train import build_config
+
+MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").glob("*")
+                if (p / "best_model.zip").exists())
+
+
+@pytest.mark.skipif(not MODELS, reason="no shipped models")
+@pytest.mark.parametrize("folder", MODELS, ids=[p.name for p in MODELS])
+def test_shipped_model_reproduces_its_record(folder):
+    assert (folder / "best_model.zip").stat().st_size < 8e6  # small enough to ship
+    record = json.loads((folder / "reference.json").read_text())
+    model, cfg = load_model(folder / "best_model.zip")
+    conf = yaml.safe_load((folder / "config.yaml").read_text())
+    assert set(record["settings"]) == set(conf["settings"])
+    for setting, rec in record["settings"].items():
+        scfg = build_config([setting], cfg.reward_mode, cfg.rb_model)
+        uds = paper_pool([setting], "test", 75, seed=0)[:record["n_uds"]]
+        served = [e.final_served for e in rollout_many(model, scfg, list(uds), seed=record["seed"])]
+        assert served == rec["model_final_served"]
+        km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
+              for u in uds]
+        assert km == rec["kmeans_served"]
+        if rec["beats_kmeans"]:
+            assert np.mean(served) > np.mean(km)
