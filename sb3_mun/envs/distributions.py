@@ -10,6 +10,7 @@ Scattered users are uniform over the area. Other families probe generalisation.
 
 from __future__ import annotations
 
+import math
 import zlib
 from typing import Callable, Dict, List, Tuple
 
@@ -65,6 +66,12 @@ def _centres(k: int, margin_m: float, min_sep_m: float, side_m: float,
     """
     if k == 0:
         return np.empty((0, 2))
+    span = side_m - 2 * margin_m
+    # packing bound: k disks of radius min_sep/2 centred in the span square fit in a square of
+    # side span + min_sep; beyond it no sampling can succeed, so fail at once
+    if k > 1 and (min_sep_m > math.sqrt(2) * span or k * math.pi * (min_sep_m / 2) ** 2 > (span + min_sep_m) ** 2):
+        raise ValueError(f"cannot place {k} hot spots {min_sep_m} m apart at least "
+                         f"{margin_m} m from the border of a {side_m} m area")
     for _ in range(max_tries):
         centres: List[np.ndarray] = []
         for _ in range(100 * k):
