@@ -58,7 +58,8 @@ class KMeansScores:
 class ConnectivityCallback(BaseCallback):
     """Log served users of every finished training episode, against K-means on the same UD.
 
-    Reads ``served_total`` and ``ud_index`` from the infos of UAV 0 of each env copy.
+    Reads ``served_total`` and ``ud_index`` from the infos of UAV 0 of each env copy (at an
+    episode end from ``info["final"]``, which SuperSuit's automatic reset leaves intact).
 
     :param n_uavs: UAVs per env copy (sub-envs ``c * n_uavs ... (c + 1) * n_uavs - 1``)
     :param kmeans: K-means scores of the training pool (``None``: no baseline tags)
@@ -84,13 +85,16 @@ class ConnectivityCallback(BaseCallback):
         finals, means, kms = [], [], []
         for c in range(len(self._sum)):
             info = infos[c * self.n_uavs]
-            self._sum[c] += info.get("served_total", 0)
+            done = bool(dones[c * self.n_uavs])
+            # at an episode end SuperSuit has already reset the copy and merged the new
+            # episode's infos over the last step's: the last step's values are in "final"
+            step_info = info["final"] if done and "final" in info else info
+            self._sum[c] += step_info.get("served_total", 0)
             self._len[c] += 1
-            if dones[c * self.n_uavs]:
-                final = float(info["served_total"])
-                finals.append(final)
+            if done:
+                finals.append(float(step_info["served_total"]))
                 means.append(self._sum[c] / self._len[c])
-                ud = info.get("ud_index")
+                ud = step_info.get("ud_index")
                 if self.kmeans is not None and ud is not None:
                     kms.append(float(self.kmeans.score(int(ud))))
                 self._sum[c] = 0.0

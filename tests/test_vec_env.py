@@ -157,3 +157,24 @@ def test_pool_and_reward_scale():
 def test_bad_arguments(kwargs, field):
     with pytest.raises(ValueError, match=field):
         make_vec_env(MUNConfig(), **kwargs)
+
+
+def test_final_step_infos_survive_the_automatic_reset():
+    """SuperSuit merges the reset's infos over the last step's: ``final`` keeps the latter."""
+    cfg = MUNConfig()
+    pool = make_pool(cfg, 4, seed=1)
+    venv = make_vec_env(cfg, n_envs=1, seed=11, ud_pool=pool)
+    twin = MUNParallelEnv(cfg, ud_pool=pool)
+    venv.reset()
+    twin.reset(seed=11)  # copy 0 is seeded seed + 0
+    rng = np.random.default_rng(3)
+    for _ in range(cfg.episode_steps):
+        act = rng.integers(0, 5, cfg.n_uavs)
+        _, _, dones, infos = venv.step(act)
+        _, _, _, _, twin_infos = twin.step({a: int(act[i]) for i, a in enumerate(twin.possible_agents)})
+    assert dones.all()
+    final = infos[0]["final"]
+    assert final["served_total"] == twin_infos["uav_0"]["served_total"]
+    assert final["ud_index"] == twin.ud_index
+    assert [infos[i]["final"]["served"] for i in range(3)] == [twin_infos[a]["served"] for a in twin.possible_agents]
+    venv.close()

@@ -225,6 +225,11 @@ class MUNParallelEnv(ParallelEnv):
         terminations = {a: False for a in self.agents}
         truncations = {a: done for a in self.agents}
         if done:
+            # SuperSuit's vec env resets at once and merges the reset's infos over these, so
+            # the last step's values also travel under a key no reset info has
+            final = {"served_total": int(self._served_total), "ud_index": self._ud_index}
+            for a, i in self.agent_name_mapping.items():
+                infos[a]["final"] = {**final, "served": int(self._served[i])}
             self.agents = []
         if self.render_mode == "human":
             self.render()
