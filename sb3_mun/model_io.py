@@ -46,6 +46,8 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
             # SB3 warns that n_steps "is ignored" because the saved replay_buffer_class is
             # NStepReplayBuffer; its saved kwargs carry n_steps, so n-step returns do continue
             warnings.filterwarnings("ignore", message=".*n_steps.*ignored")
+            # target_update_interval=1 means every vec step on purpose (hyperparams/dqn.yml)
+            warnings.filterwarnings("ignore", message="The number of environments used is greater")
             model = MUNDQN.load(path, env=None, device=device)
     except Exception as exc:  # corrupt archive members, foreign pickles, ...
         raise ValueError(f"{path} could not be loaded as a DQN model of this package: "

@@ -41,3 +41,9 @@ def preset_cfg(request) -> MUNConfig:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+# small batches: one torch thread is fastest and keeps the suite steady on a busy 2-core machine
+import torch  # noqa: E402
+
+torch.set_num_threads(1)

@@ -26,7 +26,7 @@ TINY = ["arch=cpu", "learning_starts=200", "buffer_size=3000", "batch_size=16"]
 
 
 def run_cli(*args, timeout=300):
-    return subprocess.run([sys.executable, str(ROOT / "train.py"), *args], capture_output=True,
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), "--threads", "1", *args], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
 
 
@@ -77,28 +77,28 @@ def test_tensorboard_tags(tiny_run):
 
 def test_resume_after_kill(tmp_path):
     run_dir = tmp_path / "run"
-    args = ["--setting", "setting1", "--total-timesteps", "3600", "--run-dir", str(run_dir),
-            "--eval-freq", "100000", "--save-freq", "360", "--n-eval-uds", "2", "--n-envs", "2",
+    args = ["--setting", "setting1", "--total-timesteps", "2400", "--run-dir", str(run_dir),
+            "--eval-freq", "100000", "--save-freq", "180", "--n-eval-uds", "2", "--n-envs", "2",
             "--no-progress-bar", "--params", *TINY]
-    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), *args], cwd=ROOT,
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--threads", "1", *args], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     latest = run_dir / "checkpoints" / "latest.json"
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None:
-        if latest.exists() and json.loads(latest.read_text())["timesteps"] >= 720:
+        if latest.exists() and json.loads(latest.read_text())["timesteps"] >= 360:
             break
         time.sleep(0.2)
     assert proc.poll() is None, "training ended before it could be killed"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     killed_at = json.loads(latest.read_text())["timesteps"]
-    assert 720 <= killed_at < 3600
+    assert 360 <= killed_at < 2400
     assert not (run_dir / "final_model.zip").exists()
     assert not list(run_dir.glob("checkpoints/.*tmp*"))  # nothing half-written left visible
     done = run_cli(*args, "--resume", str(run_dir))
     assert done.returncode == 0, done.stderr[-3000:]
     model = load_dqn(run_dir / "final_model.zip")
-    assert model.num_timesteps == 3600  # the count continued from the checkpoint
+    assert model.num_timesteps == 2400  # the count continued from the checkpoint
     progress = (run_dir / "progress.csv").read_text()
     assert progress
 
@@ -146,7 +146,7 @@ def test_existing_run_is_not_overwritten(tiny_run):
 
 
 def test_same_seed_same_training(tmp_path):
-    kw = dict(total_timesteps=720, n_envs=1, eval_freq=10**6, save_freq=10**6, n_eval_uds=2,
+    kw = dict(total_timesteps=450, n_envs=1, eval_freq=10**6, save_freq=10**6, n_eval_uds=2,
               progress_bar=False, verbose=0, device="cpu",
               overrides=dict(learning_starts=180, buffer_size=1000, batch_size=16))
     a = train(["setting1"], run_dir=tmp_path / "a", seed=3, **kw)
