@@ -106,6 +106,4 @@ def rollout(model, cfg: MUNConfig, users_xy: np.ndarray, start_positions: Option
     :param seed: seed of the default start positions
     """
     starts = None if start_positions is None else [np.asarray(start_positions)]
-    if starts is None:
-        starts = [start_positions_for(cfg, seed, 0)]
     return rollout_many(model, cfg, [users_xy], starts, seed=seed)[0]

@@ -21,9 +21,6 @@ from sb3_mun.envs.heatmap import density_map, user_counts
 from sb3_mun.envs.physics import LinkModel
 from sb3_mun.envs.reward import apply_moves, evaluate_positions
 
-#: grid moves of the five actions: 0 +y, 1 -y, 2 -x, 3 +x, 4 hover
-MOVES = np.array([[0, 1], [0, -1], [-1, 0], [1, 0], [0, 0]], dtype=np.int64)
-
 
 @functools.lru_cache(maxsize=16)
 def coverage_stencil(cfg: MUNConfig) -> np.ndarray:
