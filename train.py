@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--setting", default="setting1",
                    help="preset(s), comma separated: setting1, setting2, setting3; "
-                        "setting1,setting2 mixes their training pools (the paper's 3-UAV set)")
+                        "setting1,setting2 mixes their training pools (the paper's 3-UAV set); "
+                        "setting1,setting3 trains one policy on 3 and 5 UAVs")
     p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
                    help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
     p.add_argument("--arch", default=None, choices=["cpu", "paper"],

@@ -32,6 +32,8 @@ default:
   # linear. 0.02 brings per-step rewards to ~1 and Q to ~20.
   reward_scale: 0.02
   episodes_per_ud: 1            # 1: a new UD every episode; the paper: 150
+  train_uds_per_setting: 75     # training UDs per setting; the paper: 75 (its first 75 are
+                                # always the paper's pool, so trS columns stay comparable)
   policy_kwargs: {}
 setting3:
   n_envs: 3                     # 5 UAVs: 15 sub-envs, about the same batch per step

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -61,31 +61,52 @@ class ConnectivityCallback(BaseCallback):
     Reads ``served_total`` and ``ud_index`` from the infos of UAV 0 of each env copy (at an
     episode end from ``info["final"]``, which SuperSuit's automatic reset leaves intact).
 
-    :param n_uavs: UAVs per env copy (sub-envs ``c * n_uavs ... (c + 1) * n_uavs - 1``)
-    :param kmeans: K-means scores of the training pool (``None``: no baseline tags)
+    :param n_uavs: UAVs per env copy: one count for all copies (sub-envs
+        ``c * n_uavs ... (c + 1) * n_uavs - 1``), or one count per copy, in sub-env order
+        (a mixed run of several UAV counts, :func:`~sb3_mun.envs.make_mixed_vec_env`)
+    :param kmeans: K-means scores of the training pool (``None``: no baseline tags), or one
+        per copy (the pool that copy draws from)
     :param verbose: verbosity
     """
 
-    def __init__(self, n_uavs: int, kmeans: Optional[KMeansScores] = None, verbose: int = 0) -> None:
+    def __init__(self, n_uavs: Union[int, Sequence[int]],
+                 kmeans: Union[None, KMeansScores, Sequence[Optional[KMeansScores]]] = None,
+                 verbose: int = 0) -> None:
         super().__init__(verbose)
         self.n_uavs = n_uavs
         self.kmeans = kmeans
         self._sum: Optional[np.ndarray] = None
         self._len: Optional[np.ndarray] = None
+        self._first: List[int] = []
+        self._kmeans: List[Optional[KMeansScores]] = []
         self.history: List[Dict[str, float]] = []
 
     def _on_training_start(self) -> None:
-        n_copies = self.training_env.num_envs // self.n_uavs
-        self._sum = np.zeros(n_copies)
-        self._len = np.zeros(n_copies)
+        n_envs = self.training_env.num_envs
+        if isinstance(self.n_uavs, (int, np.integer)):
+            counts = [int(self.n_uavs)] * (n_envs // int(self.n_uavs))
+        else:
+            counts = [int(n) for n in self.n_uavs]
+        if sum(counts) != n_envs:
+            raise ValueError(f"n_uavs={self.n_uavs!r} covers {sum(counts)} sub-envs, the training env "
+                             f"has {n_envs}")
+        self._first = np.cumsum([0] + counts[:-1]).tolist()
+        if self.kmeans is None or isinstance(self.kmeans, KMeansScores):
+            self._kmeans = [self.kmeans] * len(counts)
+        else:
+            self._kmeans = list(self.kmeans)
+            if len(self._kmeans) != len(counts):
+                raise ValueError(f"kmeans has {len(self._kmeans)} entries for {len(counts)} env copies")
+        self._sum = np.zeros(len(counts))
+        self._len = np.zeros(len(counts))
 
     def _on_step(self) -> bool:
         infos = self.locals["infos"]
         dones = self.locals["dones"]
         finals, means, kms = [], [], []
-        for c in range(len(self._sum)):
-            info = infos[c * self.n_uavs]
-            done = bool(dones[c * self.n_uavs])
+        for c, first in enumerate(self._first):
+            info = infos[first]
+            done = bool(dones[first])
             # at an episode end SuperSuit has already reset the copy and merged the new
             # episode's infos over the last step's: the last step's values are in "final"
             step_info = info["final"] if done and "final" in info else info
@@ -95,8 +116,8 @@ class ConnectivityCallback(BaseCallback):
                 finals.append(float(step_info["served_total"]))
                 means.append(self._sum[c] / self._len[c])
                 ud = step_info.get("ud_index")
-                if self.kmeans is not None and ud is not None:
-                    kms.append(float(self.kmeans.score(int(ud))))
+                if self._kmeans[c] is not None and ud is not None:
+                    kms.append(float(self._kmeans[c].score(int(ud))))
                 self._sum[c] = 0.0
                 self._len[c] = 0.0
         if finals:
@@ -118,8 +139,9 @@ class EvalConnectivityCallback(BaseCallback):
     Saves ``best_model.zip`` (atomically) when the mean final served users improves, appends
     each evaluation to ``evaluations.jsonl`` and logs a deployment image.
 
-    :param cfg: the scenario
-    :param pool: held-out UDs ``(n, U, 2)``
+    :param cfg: the scenario, or one per part of a mixed run (e.g. a 3-UAV and a 5-UAV one)
+    :param pool: held-out UDs ``(n, U, 2)``, or one pool per scenario of ``cfg``; the mean is
+        over all UDs of all parts
     :param eval_freq: timesteps between evaluations (SB3 timesteps: transitions over all UAVs)
     :param save_dir: folder of ``best_model.zip`` and ``evaluations.jsonl``
     :param seed: seed of the start positions
@@ -127,18 +149,22 @@ class EvalConnectivityCallback(BaseCallback):
     :param verbose: verbosity
     """
 
-    def __init__(self, cfg: MUNConfig, pool: np.ndarray, eval_freq: int, save_dir: Path,
+    def __init__(self, cfg: Union[MUNConfig, Sequence[MUNConfig]],
+                 pool: Union[np.ndarray, Sequence[np.ndarray]], eval_freq: int, save_dir: Path,
                  seed: int = 0, log_image: bool = True, verbose: int = 0) -> None:
         super().__init__(verbose)
         if not (isinstance(eval_freq, int) and eval_freq >= 1):
             raise ValueError(f"eval_freq={eval_freq!r}: must be an int >= 1")
-        self.cfg = cfg
-        self.pool = pool
+        cfgs = [cfg] if isinstance(cfg, MUNConfig) else list(cfg)
+        pools = [pool] if isinstance(cfg, MUNConfig) else list(pool)
+        if len(cfgs) != len(pools):
+            raise ValueError(f"cfg has {len(cfgs)} scenarios and pool {len(pools)} pools: one pool each")
+        self.parts = [(c, np.asarray(p), KMeansScores(c, np.asarray(p))) for c, p in zip(cfgs, pools)]
+        self.cfg, self.pool, self.kmeans = self.parts[0]
         self.eval_freq = eval_freq
         self.save_dir = Path(save_dir)
         self.seed = seed
         self.log_image = log_image
-        self.kmeans = KMeansScores(cfg, pool)
         self.best_served = -np.inf
         self.last_eval_step = 0
         self.evaluations: List[Dict[str, float]] = []
@@ -155,6 +181,8 @@ class EvalConnectivityCallback(BaseCallback):
                     continue
                 self.evaluations.append(row)
                 self.best_served = max(self.best_served, row["served_final"])
+            if self.evaluations:  # wall_s counts the whole run's training time, across resumes
+                self._t0 = time.time() - float(self.evaluations[-1]["wall_s"])
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last_eval_step >= self.eval_freq:
@@ -164,10 +192,13 @@ class EvalConnectivityCallback(BaseCallback):
 
     def evaluate(self) -> Dict[str, float]:
         """Run the evaluation now, log it and save the best model."""
-        episodes = rollout_many(self.model, self.cfg, list(self.pool), seed=self.seed)
+        episodes, kms = [], []
+        for cfg, pool, kmeans in self.parts:
+            episodes += rollout_many(self.model, cfg, list(pool), seed=self.seed)
+            kms += [kmeans.score(k) for k in range(len(pool))]
         finals = np.array([e.final_served for e in episodes], dtype=float)
         means = np.array([e.mean_served for e in episodes], dtype=float)
-        kms = np.array([self.kmeans.score(k) for k in range(len(self.pool))], dtype=float)
+        kms = np.array(kms, dtype=float)
         row = {"timesteps": int(self.num_timesteps), "wall_s": round(time.time() - self._t0, 2),
                "served_final": float(finals.mean()), "served_mean": float(means.mean()),
                "kmeans": float(kms.mean()), "ratio_vs_kmeans": float(finals.mean() / max(kms.mean(), 1e-9))}

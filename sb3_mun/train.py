@@ -32,7 +32,7 @@ from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                latest_checkpoint)
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.distributions import paper_pool
-from sb3_mun.envs.vec_env import make_vec_env
+from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
 from sb3_mun.model_io import load_dqn
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
@@ -40,7 +40,8 @@ from sb3_mun.policies import ResNetExtractor, arch_kwargs
 DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams" / "dqn.yml"
 
 #: keys of the YAML that are not DQN constructor arguments
-NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_ud", "policy")
+NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_ud", "policy",
+                "train_uds_per_setting")
 
 
 @dataclass
@@ -131,6 +132,22 @@ def build_config(settings: Sequence[str], reward_mode: str = "heatmap",
     return cfgs[0]
 
 
+def group_settings(settings: Sequence[str]) -> List[List[str]]:
+    """Split presets into groups of one UAV count, in order of first appearance.
+
+    A run over several UAV counts (``setting1,setting2,setting3``) trains one shared policy
+    on one env part per group (:func:`~sb3_mun.envs.make_mixed_vec_env`).
+
+    :param settings: preset names
+    """
+    if not settings:
+        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3")
+    groups: Dict[int, List[str]] = {}
+    for s in settings:
+        groups.setdefault(MUNConfig.preset(s).n_uavs, []).append(s)
+    return list(groups.values())
+
+
 def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
           arch: Optional[str] = None, total_timesteps: Optional[int] = None, seed: int = 0,
           n_envs: Optional[int] = None, device: str = "auto", tensorboard_log: str = "runs",
@@ -143,7 +160,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     """Train (or resume) one MA-CDQL policy.
 
     :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
-        is the paper's training set for 3 UAVs)
+        is the paper's training set for 3 UAVs); presets of different UAV counts
+        (``("setting1", "setting3")``) train one policy on several UAV counts at once
     :param reward_mode: ``heatmap`` (w/ HM) or ``non_hm`` (ablation)
     :param arch: ``cpu`` or ``paper`` (default: the YAML's ``arch``)
     :param total_timesteps: total timesteps of the run (default: the YAML's ``n_timesteps``);
@@ -169,7 +187,9 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     """
     t0 = time.time()
     settings = list(settings)
-    cfg = build_config(settings, reward_mode, rb_model)
+    groups = group_settings(settings)
+    cfgs = [build_config(g, reward_mode, rb_model) for g in groups]
+    cfg = cfgs[0]
     hp = load_hyperparams(settings, hyperparams, overrides)
     arch = arch or hp["arch"]
     extractor_kwargs = arch_kwargs(arch)
@@ -187,11 +207,17 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                               "--overwrite to start again, or another --seed / --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
 
-    train_pool = paper_pool(settings, "train", 75, seed=0)
-    test_pool = np.concatenate([paper_pool([s], "test", 75, seed=0)[:n_eval_uds] for s in settings])
-    venv = make_vec_env(cfg, n_envs=n_envs, seed=seed, num_cpus=num_cpus, ud_pool=train_pool,
-                        episodes_per_ud=int(hp["episodes_per_ud"]),
-                        reward_scale=float(hp["reward_scale"]))
+    n_train_uds = hp.get("train_uds_per_setting", 75)
+    if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
+        raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
+    # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
+    train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in groups]
+    test_pools = [np.concatenate([paper_pool([s], "test", 75, seed=0)[:n_eval_uds] for s in g])
+                  for g in groups]
+    venv = make_mixed_vec_env([(c, n_envs, pool) for c, pool in zip(cfgs, train_pools)],
+                              seed=seed, num_cpus=num_cpus,
+                              episodes_per_ud=int(hp["episodes_per_ud"]),
+                              reward_scale=float(hp["reward_scale"]))
     dqn_kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS}
     policy_kwargs = dict(dqn_kwargs.pop("policy_kwargs", None) or {})
     # the named architecture, refined by any features_extractor_kwargs of the hyperparameters
@@ -212,11 +238,14 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                            verbose=0, **dqn_kwargs)
     model.amp = amp
     model.set_logger(configure(str(run_dir), ["tensorboard", "csv"]))
-    _write_run_config(run_dir, cfg, settings, hp, arch, extractor_kwargs, n_envs, seed, total, amp)
+    _write_run_config(run_dir, cfgs, groups, settings, hp, arch, extractor_kwargs, n_envs, seed,
+                      total, amp)
 
-    kmeans = KMeansScores(cfg, train_pool)
-    connectivity = ConnectivityCallback(cfg.n_uavs, kmeans)
-    evaluator = EvalConnectivityCallback(cfg, test_pool, eval_freq, run_dir, seed=seed,
+    kmeans = [KMeansScores(c, pool) for c, pool in zip(cfgs, train_pools)]
+    # one entry per env copy, in sub-env order (part by part)
+    connectivity = ConnectivityCallback([c.n_uavs for c in cfgs for _ in range(n_envs)],
+                                        [k for k in kmeans for _ in range(n_envs)])
+    evaluator = EvalConnectivityCallback(cfgs, test_pools, eval_freq, run_dir, seed=seed,
                                          verbose=verbose)
     checkpoints = AtomicCheckpointCallback(save_freq, run_dir)
     callbacks = [connectivity, evaluator, checkpoints]
@@ -290,9 +319,10 @@ def _resume_entry(path: Path) -> Dict[str, Any]:
     return {"model": path, "replay_buffer": buffer if buffer.exists() else None, "run_dir": run_dir}
 
 
-def _write_run_config(run_dir: Path, cfg: MUNConfig, settings: List[str], hp: Dict[str, Any],
-                      arch: str, extractor_kwargs: Dict[str, Any], n_envs: int, seed: int,
-                      total: int, amp: Optional[str]) -> None:
+def _write_run_config(run_dir: Path, cfgs: List[MUNConfig], groups: List[List[str]],
+                      settings: List[str], hp: Dict[str, Any], arch: str,
+                      extractor_kwargs: Dict[str, Any], n_envs: int, seed: int, total: int,
+                      amp: Optional[str]) -> None:
     import stable_baselines3
     import supersuit
 
@@ -304,10 +334,15 @@ def _write_run_config(run_dir: Path, cfg: MUNConfig, settings: List[str], hp: Di
         "extractor": extractor_kwargs,
         "amp": amp,
         "hyperparams": {**hp, "n_envs": n_envs, "arch": arch},
-        "mun": cfg.to_dict(),
+        # the first group's scenario; its observation fields (reward_mode, heatmap) are the
+        # model's, whatever scenario it is evaluated on
+        "mun": cfgs[0].to_dict(),
         "versions": {"python": platform.python_version(), "torch": torch.__version__,
                      "stable_baselines3": stable_baselines3.__version__,
                      "supersuit": getattr(supersuit, "__version__", "unknown"),
                      "numpy": np.__version__},
     }
+    if len(cfgs) > 1:  # several UAV counts: every part's scenario
+        content["parts"] = [{"settings": g, "n_uavs": c.n_uavs, "n_envs": n_envs, "mun": c.to_dict()}
+                            for g, c in zip(groups, cfgs)]
     atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(json.loads(json.dumps(content)), sort_keys=False))

@@ -132,7 +132,7 @@ def test_cli_errors_exit_2(tmp_path):
     for args, msg in [(["--setting", "setting9"], "unknown preset"),
                       (["--resume", str(tmp_path / "nope")], "no such file"),
                       (["--params", "learning_rat=1"], "unknown key"),
-                      (["--setting", "setting1,setting3"], "mix UAV counts"),
+                      (["--setting", "setting1,setting4"], "unknown preset"),
                       (["--device", "tpu"], "device")]:
         proc = run_cli(*args, "--tensorboard-log", str(tmp_path))
         assert proc.returncode == 2, (args, proc.stderr)
@@ -163,3 +163,17 @@ def test_hyperparams_file_defaults_are_table_one():
     assert hp["exploration_final_eps"] == 0.1 and hp["tau"] == 0.1
     assert hp["buffer_size"] <= 100_000
     assert load_hyperparams(["setting3"])["n_envs"] == 3
+
+
+def test_resumed_evaluations_keep_counting_wall_time(tmp_path):
+    """evaluations.jsonl's wall_s is the run's training time, across a resume."""
+    from sb3_mun.callbacks import EvalConnectivityCallback
+    from sb3_mun.envs.distributions import make_pool
+
+    (tmp_path / "evaluations.jsonl").write_text(
+        json.dumps({"timesteps": 900, "wall_s": 1000.0, "served_final": 40.0, "served_mean": 38.0,
+                    "kmeans": 48.0, "ratio_vs_kmeans": 40 / 48}) + "\n")
+    cb = EvalConnectivityCallback(MUNConfig(), make_pool(MUNConfig(), 2, 0, "test"), 100, tmp_path)
+    cb._on_training_start()
+    assert cb.best_served == 40.0
+    assert 1000.0 <= time.time() - cb._t0 < 1000.0 + 60

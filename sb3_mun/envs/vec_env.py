@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from typing import Any, List, Optional, Sequence
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 import supersuit as ss
@@ -35,6 +35,7 @@ from supersuit.vector.multiproc_vec import ProcConcatVec, decompress_info
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from sb3_mun.config import MUNConfig
+from sb3_mun.envs.concat_vec_env import ConcatVecEnv
 from sb3_mun.envs.mun_env import MUNParallelEnv
 
 
@@ -57,7 +58,7 @@ class SharedUAVVecEnv(SB3VecEnvWrapper):
         # SuperSuit's get_attr reaches a gymnasium vector env that has none; SB3's VecMonitor
         # asks for render_mode, which every sub-env shares
         if attr_name == "render_mode":
-            return [self.render_mode] * self.num_envs
+            return [self.render_mode] * len(list(self._get_indices(indices)))
         return super().get_attr(attr_name, indices)
 
     def seed(self, seed: Optional[int] = None) -> List[Optional[int]]:
@@ -145,8 +146,31 @@ def make_vec_env(cfg: Optional[MUNConfig] = None, n_envs: int = 1, seed: Optiona
     :param monitor: add ``VecMonitor`` (episode returns and lengths in ``infos``)
     """
     cfg = cfg if cfg is not None else MUNConfig()
-    if not (isinstance(n_envs, int) and n_envs >= 1):
-        raise ValueError(f"n_envs={n_envs!r}: must be an int >= 1")
+    return make_mixed_vec_env([(cfg, n_envs, ud_pool)], seed=seed, num_cpus=num_cpus,
+                              episodes_per_ud=episodes_per_ud, reward_scale=reward_scale,
+                              monitor=monitor)
+
+
+def make_mixed_vec_env(parts: Sequence[Tuple[MUNConfig, int, Optional[np.ndarray]]],
+                       seed: Optional[int] = None, num_cpus: int = 0, episodes_per_ud: int = 1,
+                       reward_scale: float = 1.0, monitor: bool = True) -> VecEnv:
+    """One parameter-shared ``VecEnv`` over several scenarios, e.g. 3-UAV and 5-UAV ones.
+
+    Part ``k`` is ``n_envs_k`` copies of scenario ``cfg_k`` (``n_envs_k * I_k`` sub-envs);
+    the parts are concatenated in order (:class:`~sb3_mun.envs.concat_vec_env.ConcatVecEnv`)
+    and copies are numbered across parts for seeding (copy ``c`` gets ``seed + c``). All
+    scenarios must share the grid (the observation shape).
+
+    :param parts: ``(cfg, n_envs, ud_pool)`` per part (``ud_pool`` may be ``None``)
+    :param seed: base seed; ``None`` draws one
+    :param num_cpus: sampling processes of each part (0 or 1: in this process)
+    :param episodes_per_ud: consecutive episodes per drawn UD
+    :param reward_scale: reward multiplier applied outside the monitor
+    :param monitor: add ``VecMonitor``
+    """
+    parts = list(parts)
+    if not parts:
+        raise ValueError("parts is empty: name at least one (cfg, n_envs, ud_pool)")
     if not (isinstance(num_cpus, int) and num_cpus >= 0):
         raise ValueError(f"num_cpus={num_cpus!r}: must be an int >= 0 (0: sample in this process)")
     available = os.cpu_count() or 1
@@ -154,10 +178,17 @@ def make_vec_env(cfg: Optional[MUNConfig] = None, n_envs: int = 1, seed: Optiona
         warnings.warn(f"num_cpus={num_cpus} exceeds the {available} CPU(s) of this machine")
     if seed is None:
         seed = int(np.random.SeedSequence().generate_state(1)[0])
-    par_env = MUNParallelEnv(cfg, ud_pool=ud_pool, episodes_per_ud=episodes_per_ud)
-    markov = ss.pettingzoo_env_to_vec_env_v1(par_env)
-    concat = ss.concat_vec_envs_v1(markov, n_envs, num_cpus=num_cpus, base_class="gymnasium")
-    venv: VecEnv = SharedUAVVecEnv(concat, n_envs, cfg.n_uavs, seed)
+    venvs: List[VecEnv] = []
+    first_copy = 0
+    for cfg, n_envs, ud_pool in parts:
+        if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
+            raise ValueError(f"n_envs={n_envs!r}: must be an int >= 1")
+        par_env = MUNParallelEnv(cfg, ud_pool=ud_pool, episodes_per_ud=episodes_per_ud)
+        markov = ss.pettingzoo_env_to_vec_env_v1(par_env)
+        concat = ss.concat_vec_envs_v1(markov, n_envs, num_cpus=num_cpus, base_class="gymnasium")
+        venvs.append(SharedUAVVecEnv(concat, n_envs, cfg.n_uavs, seed + first_copy))
+        first_copy += n_envs
+    venv: VecEnv = venvs[0] if len(venvs) == 1 else ConcatVecEnv(venvs)
     if monitor:
         venv = VecMonitor(venv)
     if reward_scale != 1.0:

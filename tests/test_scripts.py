@@ -1,0 +1,62 @@
+"""The result scripts' logic: the heatmap sweep's density-greedy placement and the
+training-cost table (fast, on hand-made inputs)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.mun_env import coverage_stencil
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_script(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_density_greedy_covers_the_peaks():
+    sweep = load_script("heatmap_sweep")
+    cfg = MUNConfig()  # 11 x 11 intersections, 100 m apart; coverage radius 202 m
+    stencil = coverage_stencil(cfg)
+    density = np.zeros((11, 11))
+    density[2, 2], density[8, 7] = 5.0, 3.0  # two isolated peaks, the first one heavier
+    placed = sweep.density_greedy(density, stencil, 2)
+    assert stencil[tuple(placed[0])][2, 2] and not stencil[tuple(placed[0])][8, 7]
+    assert stencil[tuple(placed[1])][8, 7]
+    # a third UAV adds nothing, but is still placed inside the area
+    third = sweep.density_greedy(density, stencil, 3)[2]
+    assert ((0 <= third) & (third < 11)).all()
+
+
+def write_evals(folder: Path, rows):
+    folder.mkdir()
+    (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"torn')
+
+
+def test_training_cost_reach_and_best(tmp_path):
+    tc = load_script("training_cost")
+    rows = [{"timesteps": 30_000 * k, "wall_s": 600.0 * k, "served_final": v, "kmeans": 49.0}
+            for k, v in enumerate([30.0, 45.0, 49.5, 48.0, 51.0], start=1)]
+    write_evals(tmp_path / "run", rows)
+    c = tc.cost(tmp_path / "run")
+    assert c["reach_steps"] == 90_000 and c["reach_min"] == pytest.approx(30.0)
+    assert c["best"] == 51.0 and c["best_steps"] == 150_000
+    assert c["end_min"] == pytest.approx(50.0)
+    assert "| run |" in tc.table([c]) and "30 min, 90k steps" in tc.table([c])
+
+
+def test_training_cost_not_reached_and_bad_folder(tmp_path, capsys):
+    tc = load_script("training_cost")
+    write_evals(tmp_path / "slow", [{"timesteps": 1000, "wall_s": 60.0, "served_final": 40.0, "kmeans": 49.0}])
+    assert "not reached" in tc.table([tc.cost(tmp_path / "slow")])
+    assert tc.main([str(tmp_path / "missing")]) == 2
+    assert "no evaluations.jsonl" in capsys.readouterr().err
