@@ -1,0 +1,110 @@
+"""Does the reward point at the best placement? Served users of reward-maximising placements.
+
+A DQN policy can at best learn to reach the placement its reward ranks highest. For each test
+UD, start from the best-known placement and from K-means' and climb the *team reward* (the
+sum over UAVs of the paper's four-part reward, the quantity a shared policy maximises)
+by single-UAV relocations to any intersection until no move improves it; report the served
+users of the better of the two local maxima, next to K-means and best known, for several
+overlap-penalty scales ``d_p`` and both reward modes.
+
+If the reward-maximising placement serves fewer users than K-means, no amount of training
+on that reward beats K-means from these starts.
+
+    python scripts/reward_alignment.py --setting setting3 --n-uds 25
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sb3_mun.config import MUNConfig  # noqa: E402
+from sb3_mun.envs.distributions import make_pool  # noqa: E402
+from sb3_mun.envs.mun_env import MUNParallelEnv  # noqa: E402
+from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
+
+
+def team_reward(env: MUNParallelEnv, positions: np.ndarray) -> Tuple[float, int]:
+    """Team reward and served users of ``positions`` on the env's current UD."""
+    env._pos = np.asarray(positions, dtype=np.int64)
+    env._evaluate()
+    return float(np.sum(env._rewards)), int(env._served_total)
+
+
+def climb(env: MUNParallelEnv, start: np.ndarray) -> Tuple[float, int, np.ndarray]:
+    """Best-improvement single-UAV relocation ascent of the team reward from ``start``."""
+    m = env.cfg.grid_m
+    cells = [(x, y) for x in range(m) for y in range(m)]
+    pos = np.array(start, dtype=np.int64)
+    best, served = team_reward(env, pos)
+    while True:
+        move = None
+        for i in range(len(pos)):
+            for c in cells:
+                cand = pos.copy()
+                cand[i] = c
+                r, s = team_reward(env, cand)
+                if r > best + 1e-9:
+                    best, served, move = r, s, cand
+        if move is None:
+            return best, served, pos
+        pos = move
+
+
+def alignment(cfg: MUNConfig, uds: np.ndarray, starts: Dict[str, np.ndarray]) -> Dict[str, float]:
+    """Mean served users of the reward-maximising placements, and how often the reward ranks
+    best known above K-means."""
+    env = MUNParallelEnv(cfg)
+    served, ranks = [], []
+    for k, users in enumerate(uds):
+        env.reset(seed=k, options={"users": users, "uav_positions": starts["best known"][k]})
+        r_best, _ = team_reward(env, starts["best known"][k])
+        r_km, _ = team_reward(env, starts["K-means"][k])
+        ranks.append(r_best >= r_km)
+        tops = [climb(env, starts[name][k]) for name in ("best known", "K-means")]
+        served.append(max(tops, key=lambda t: t[0])[1])
+    return {"served": float(np.mean(served)), "best_known_ranked_above_kmeans": float(np.mean(ranks))}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--setting", default="setting1,setting3")
+    p.add_argument("--n-uds", type=int, default=25, help="test UDs per setting (first N of 75)")
+    p.add_argument("--d-p", default="3,1,0.3,0", help="overlap penalty scales, comma separated")
+    args = p.parse_args(argv)
+    if not 1 <= args.n_uds <= 75:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    t0 = time.time()
+    rows: List[str] = ["| setting | reward | d_p | reward-max placement served | best known ranked >= K-means "
+                       "| K-means | best known |", "|---|---|---|---|---|---|---|"]
+    for s in args.setting.split(","):
+        base_cfg = MUNConfig.preset(s.strip())
+        uds = make_pool(base_cfg, 75, 0, "test")[:args.n_uds]
+        base = baseline_placements(base_cfg, uds, BaselineCache(), names=("K-means", "best known"))
+        starts = {n: base[n]["positions"] for n in ("K-means", "best known")}
+        km, bk = base["K-means"]["served"].mean(), base["best known"]["served"].mean()
+        variants = [("heatmap", float(d)) for d in args.d_p.split(",")] + [("non_hm", None)]
+        for mode, d_p in variants:
+            cfg = dataclasses.replace(base_cfg, reward_mode=mode,
+                                      **({} if d_p is None else {"d_p": d_p}))
+            a = alignment(cfg, uds, starts)
+            rows.append(f"| {s} | {'w/ HM' if mode == 'heatmap' else 'non-HM'} | "
+                        f"{'-' if d_p is None else d_p} | {a['served']:.2f} | "
+                        f"{100 * a['best_known_ranked_above_kmeans']:.0f} % | {km:.2f} | {bk:.2f} |")
+            print(rows[-1], flush=True)
+    print("\n".join(rows))
+    print(f"{args.n_uds} test UDs per setting, {time.time() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
