@@ -1,5 +1,6 @@
 """Copy a run's best model into ``models/<name>/`` with the config it was trained with and a
-small reference record that ``tests/test_shipped_models.py`` reproduces.
+small reference record that ``tests/test_shipped_models.py`` reproduces. The shipped zip
+leaves out Adam's moment estimates (half the file; see :func:`slim_copy`).
 
 ``models/<name>/`` gets ``best_model.zip``, ``config.yaml``, ``evaluations.jsonl`` (the
 training-time evaluations) and ``reference.json``: the model's and K-means' final served users
@@ -23,7 +24,8 @@ from sb3_mun.baselines import grid_to_xy, kmeans_positions
 from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.physics import served_count
 from sb3_mun.evaluation import load_model
-from sb3_mun.io_utils import atomic_write_text
+from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.model_io import load_dqn
 from sb3_mun.rollout import rollout_many
 from sb3_mun.train import build_config
 
@@ -47,6 +49,17 @@ def reference_record(model_path: Path, n_uds: int) -> dict:
     return out
 
 
+def slim_copy(src: Path, dst: Path) -> None:
+    """Save the model at ``src`` to ``dst`` without Adam's moment estimates.
+
+    They are half of an SB3 zip and only matter to continue training (which then restarts
+    Adam's moments); the weights, and so every action, are unchanged.
+    """
+    model = load_dqn(src, device="cpu")
+    model.policy.optimizer.state.clear()
+    atomic_write_with(dst, lambda p: model.save(p), suffix=".zip")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="run folder with best_model.zip and config.yaml")
@@ -56,7 +69,7 @@ def main() -> None:
     args = parser.parse_args()
     dest = ROOT / "models" / args.name
     dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(args.run / args.model_file, dest / "best_model.zip")
+    slim_copy(args.run / args.model_file, dest / "best_model.zip")
     shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
     if (args.run / "evaluations.jsonl").exists():
         shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
