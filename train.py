@@ -18,12 +18,12 @@ from typing import Any, Dict, List, Optional
 import yaml
 
 
-def parse_params(items: Optional[List[str]]) -> Dict[str, Any]:
+def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
     """``KEY=VALUE`` pairs (values parsed as YAML scalars) -> dict."""
     out: Dict[str, Any] = {}
     for item in items or []:
         if "=" not in item:
-            raise ValueError(f"--params {item!r}: expected KEY=VALUE")
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE")
         key, value = item.split("=", 1)
         out[key.strip()] = yaml.safe_load(value)
     return out
@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-eval-uds", type=int, default=25, help="test UDs per setting in each evaluation")
     p.add_argument("--resume", default=None, help="run folder or checkpoint .zip to continue")
     p.add_argument("--hyperparams", default=None, help="hyperparameter YAML (default hyperparams/dqn.yml)")
+    p.add_argument("--mun", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="override MUNConfig fields of the scenario, e.g. --mun d_p=1.0 coh_r_m=200")
     p.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
                    help="override hyperparameters, e.g. --params learning_rate=1e-4 n_steps=3")
     p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
@@ -89,7 +91,7 @@ def main(argv: Optional[List[str]] = None) -> int:
               rb_model=args.rb_model, num_cpus=args.num_cpus,
               amp=None if args.amp == "none" else args.amp,
               progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-              max_minutes=args.max_minutes)
+              max_minutes=args.max_minutes, mun_overrides=parse_params(args.mun, "--mun"))
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     except KeyboardInterrupt:

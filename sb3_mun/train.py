@@ -132,6 +132,28 @@ def build_config(settings: Sequence[str], reward_mode: str = "heatmap",
     return cfgs[0]
 
 
+# fields a run cannot override: its own arguments, or what defines the presets' UD pools
+FIXED_MUN_FIELDS = ("n_uavs", "reward_mode", "rb_model", "grid_cells", "cell_m", "hotspot_sizes",
+                    "n_scattered", "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m",
+                    "ud_family")
+
+
+def apply_mun_overrides(cfg: MUNConfig, overrides: Optional[Dict[str, Any]]) -> MUNConfig:
+    """``cfg`` with some fields replaced (validated like any MUNConfig).
+
+    :param cfg: a preset's scenario
+    :param overrides: field -> value; unknown fields and those of :data:`FIXED_MUN_FIELDS`
+        raise ``ValueError``
+    """
+    if not overrides:
+        return cfg
+    fixed = sorted(set(overrides) & set(FIXED_MUN_FIELDS))
+    if fixed:
+        raise ValueError(f"MUNConfig override(s) {fixed}: fixed by the preset (its UD pools and "
+                         "UAV count) or by --reward-mode / --rb-model")
+    return MUNConfig.from_dict({**cfg.to_dict(), **overrides})
+
+
 def group_settings(settings: Sequence[str]) -> List[List[str]]:
     """Split presets into groups of one UAV count, in order of first appearance.
 
@@ -156,7 +178,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
           hyperparams: Optional[Path] = None, overrides: Optional[Dict[str, Any]] = None,
           rb_model: str = "full_load", num_cpus: int = 0, amp: Optional[str] = None,
           progress_bar: bool = True, overwrite: bool = False, max_minutes: Optional[float] = None,
-          verbose: int = 1) -> TrainResult:
+          mun_overrides: Optional[Dict[str, Any]] = None, verbose: int = 1) -> TrainResult:
     """Train (or resume) one MA-CDQL policy.
 
     :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
@@ -183,12 +205,15 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     :param progress_bar: SB3's progress bar
     :param overwrite: allow a fresh run into an existing run folder
     :param max_minutes: stop after this much wall time (then evaluate and save as usual)
+    :param mun_overrides: MUNConfig fields replacing the presets' in every scenario of the run,
+        e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
+        :data:`FIXED_MUN_FIELDS`); a resumed run needs the same overrides
     :param verbose: 0 silent, 1 summary and evaluations
     """
     t0 = time.time()
     settings = list(settings)
     groups = group_settings(settings)
-    cfgs = [build_config(g, reward_mode, rb_model) for g in groups]
+    cfgs = [apply_mun_overrides(build_config(g, reward_mode, rb_model), mun_overrides) for g in groups]
     cfg = cfgs[0]
     hp = load_hyperparams(settings, hyperparams, overrides)
     arch = arch or hp["arch"]

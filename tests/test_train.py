@@ -133,6 +133,9 @@ def test_cli_errors_exit_2(tmp_path):
                       (["--resume", str(tmp_path / "nope")], "no such file"),
                       (["--params", "learning_rat=1"], "unknown key"),
                       (["--setting", "setting1,setting4"], "unknown preset"),
+                      (["--mun", "d_pp=1"], "unknown key(s) ['d_pp']"),
+                      (["--mun", "hotspot_std_m=50"], "fixed by the preset"),
+                      (["--mun", "d_p=-1"], "MUNConfig.d_p=-1"),
                       (["--device", "tpu"], "device")]:
         proc = run_cli(*args, "--tensorboard-log", str(tmp_path))
         assert proc.returncode == 2, (args, proc.stderr)
@@ -177,3 +180,16 @@ def test_resumed_evaluations_keep_counting_wall_time(tmp_path):
     cb._on_training_start()
     assert cb.best_served == 40.0
     assert 1000.0 <= time.time() - cb._t0 < 1000.0 + 60
+
+
+def test_mun_overrides():
+    from sb3_mun.train import apply_mun_overrides
+
+    cfg = MUNConfig.preset("setting3")
+    out = apply_mun_overrides(cfg, {"d_p": 1.0, "coh_r_m": 200.0})
+    assert (out.d_p, out.coh_r_m, out.n_uavs, out.hotspot_std_m) == (1.0, 200.0, 5, cfg.hotspot_std_m)
+    assert apply_mun_overrides(cfg, None) is cfg
+    with pytest.raises(ValueError, match="fixed by the preset"):
+        apply_mun_overrides(cfg, {"n_uavs": 4})
+    with pytest.raises(ValueError, match=r"MUNConfig.alpha1='x'"):
+        apply_mun_overrides(cfg, {"alpha1": "x"})
