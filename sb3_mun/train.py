@@ -207,7 +207,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     :param max_minutes: stop after this much wall time (then evaluate and save as usual)
     :param mun_overrides: MUNConfig fields replacing the presets' in every scenario of the run,
         e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
-        :data:`FIXED_MUN_FIELDS`); a resumed run needs the same overrides
+        :data:`FIXED_MUN_FIELDS`); a resumed run must pass the same ones (checked against its
+        ``config.yaml``)
     :param verbose: 0 silent, 1 summary and evaluations
     """
     t0 = time.time()
@@ -231,6 +232,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
                               "--overwrite to start again, or another --seed / --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
+    if resume_entry is not None:
+        _check_resumed_scenario(run_dir, cfgs[0])
 
     n_train_uds = hp.get("train_uds_per_setting", 75)
     if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
@@ -323,6 +326,23 @@ def summary(result: TrainResult) -> str:
                      f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
     lines.append(f"TensorBoard     tensorboard --logdir {result.run_dir.parent}")
     return "\n".join(lines)
+
+
+def _check_resumed_scenario(run_dir: Path, cfg: MUNConfig) -> None:
+    """A resumed run must train on the scenario it was started with (same settings, reward
+    mode, RB model and ``--mun`` overrides): compare with its ``config.yaml``."""
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        return  # a bare checkpoint zip: nothing recorded to compare with
+    recorded = (yaml.safe_load(path.read_text()) or {}).get("mun")
+    if not isinstance(recorded, dict):
+        return
+    now = json.loads(json.dumps(cfg.to_dict()))
+    differ = sorted(k for k in set(now) | set(recorded) if now.get(k) != recorded.get(k))
+    if differ:
+        detail = ", ".join(f"{k}: run {recorded.get(k)!r}, now {now.get(k)!r}" for k in differ)
+        raise ValueError(f"--resume {run_dir}: the scenario differs from the run's config.yaml ({detail}); "
+                         "resume with the run's --setting, --reward-mode, --rb-model and --mun")
 
 
 def _resume_entry(path: Path) -> Dict[str, Any]:

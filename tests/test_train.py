@@ -193,3 +193,13 @@ def test_mun_overrides():
         apply_mun_overrides(cfg, {"n_uavs": 4})
     with pytest.raises(ValueError, match=r"MUNConfig.alpha1='x'"):
         apply_mun_overrides(cfg, {"alpha1": "x"})
+
+
+def test_resume_refuses_another_scenario(tiny_run):
+    run_dir, _ = tiny_run
+    with pytest.raises(ValueError, match=r"d_p: run 3.0, now 1.0"):
+        train(["setting1"], resume=run_dir, total_timesteps=10, progress_bar=False, verbose=0,
+              mun_overrides={"d_p": 1.0})
+    with pytest.raises(ValueError, match="reward_mode: run 'heatmap', now 'non_hm'"):
+        train(["setting1"], reward_mode="non_hm", resume=run_dir, total_timesteps=10,
+              progress_bar=False, verbose=0)
