@@ -215,7 +215,6 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     settings = list(settings)
     groups = group_settings(settings)
     cfgs = [apply_mun_overrides(build_config(g, reward_mode, rb_model), mun_overrides) for g in groups]
-    cfg = cfgs[0]
     hp = load_hyperparams(settings, hyperparams, overrides)
     arch = arch or hp["arch"]
     extractor_kwargs = arch_kwargs(arch)
@@ -233,7 +232,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                               "--overwrite to start again, or another --seed / --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
     if resume_entry is not None:
-        _check_resumed_scenario(run_dir, cfgs[0])
+        _check_resumed_scenario(run_dir, cfgs)
 
     n_train_uds = hp.get("train_uds_per_setting", 75)
     if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
@@ -328,21 +327,31 @@ def summary(result: TrainResult) -> str:
     return "\n".join(lines)
 
 
-def _check_resumed_scenario(run_dir: Path, cfg: MUNConfig) -> None:
-    """A resumed run must train on the scenario it was started with (same settings, reward
-    mode, RB model and ``--mun`` overrides): compare with its ``config.yaml``."""
+def _check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
+    """A resumed run must train on the scenarios it was started with (same settings, reward
+    mode, RB model and ``--mun`` overrides): compare with its ``config.yaml`` (the ``parts``
+    entry of a run over several UAV counts, else ``mun``)."""
     path = run_dir / "config.yaml"
     if not path.is_file():
         return  # a bare checkpoint zip: nothing recorded to compare with
-    recorded = (yaml.safe_load(path.read_text()) or {}).get("mun")
-    if not isinstance(recorded, dict):
+    content = yaml.safe_load(path.read_text()) or {}
+    if isinstance(content.get("parts"), list):
+        recorded = [part.get("mun") for part in content["parts"]]
+    else:
+        recorded = [content.get("mun")]
+    if not all(isinstance(r, dict) for r in recorded):
         return
-    now = json.loads(json.dumps(cfg.to_dict()))
-    differ = sorted(k for k in set(now) | set(recorded) if now.get(k) != recorded.get(k))
-    if differ:
-        detail = ", ".join(f"{k}: run {recorded.get(k)!r}, now {now.get(k)!r}" for k in differ)
-        raise ValueError(f"--resume {run_dir}: the scenario differs from the run's config.yaml ({detail}); "
-                         "resume with the run's --setting, --reward-mode, --rb-model and --mun")
+    if len(recorded) != len(cfgs):
+        raise ValueError(f"--resume {run_dir}: the run trained {len(recorded)} UAV-count group(s), "
+                         f"these settings make {len(cfgs)}; resume with the run's --setting")
+    for rec, cfg in zip(recorded, cfgs):
+        now = json.loads(json.dumps(cfg.to_dict()))
+        differ = sorted(k for k in set(now) | set(rec) if now.get(k) != rec.get(k))
+        if differ:
+            detail = ", ".join(f"{k}: run {rec.get(k)!r}, now {now.get(k)!r}" for k in differ)
+            raise ValueError(f"--resume {run_dir}: the scenario differs from the run's config.yaml "
+                             f"({detail}); resume with the run's --setting, --reward-mode, "
+                             "--rb-model and --mun")
 
 
 def _resume_entry(path: Path) -> Dict[str, Any]:

@@ -203,3 +203,16 @@ def test_resume_refuses_another_scenario(tiny_run):
     with pytest.raises(ValueError, match="reward_mode: run 'heatmap', now 'non_hm'"):
         train(["setting1"], reward_mode="non_hm", resume=run_dir, total_timesteps=10,
               progress_bar=False, verbose=0)
+
+
+def test_resume_check_covers_every_part_of_a_mixed_run(tmp_path):
+    from sb3_mun.train import _check_resumed_scenario
+
+    s1, s3 = MUNConfig.preset("setting1"), MUNConfig.preset("setting3")
+    content = {"mun": s1.to_dict(), "parts": [{"mun": s1.to_dict()}, {"mun": s3.to_dict()}]}
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(json.loads(json.dumps(content))))
+    _check_resumed_scenario(tmp_path, [s1, s3])  # the same scenarios: accepted
+    with pytest.raises(ValueError, match="2 UAV-count group"):
+        _check_resumed_scenario(tmp_path, [s1])
+    with pytest.raises(ValueError, match=r"d_p: run 3.0, now 1.0"):
+        _check_resumed_scenario(tmp_path, [s1, MUNConfig.preset("setting3", d_p=1.0)])
