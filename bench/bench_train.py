@@ -30,7 +30,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_vec_env
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.train import NON_DQN_KEYS, load_hyperparams
+from sb3_mun.train import dqn_arguments, load_hyperparams
 
 
 def build(arch: str, amp: str, seed: int = 0) -> MUNDQN:
@@ -38,7 +38,7 @@ def build(arch: str, amp: str, seed: int = 0) -> MUNDQN:
     cfg = MUNConfig.preset("setting1")
     venv = make_vec_env(cfg, n_envs=int(hp["n_envs"]), seed=seed,
                         ud_pool=paper_pool(["setting1"], "train", 75), reward_scale=hp["reward_scale"])
-    kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS and k != "policy_kwargs"}
+    kwargs = dqn_arguments(hp)
     kwargs["learning_starts"] = 600
     model = MUNDQN("CnnPolicy", venv, seed=seed, device="cpu", policy_kwargs=dict(
         features_extractor_class=ResNetExtractor, features_extractor_kwargs=arch_kwargs(arch),

@@ -18,13 +18,14 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_mun.algorithm import MUNDQN
 from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
@@ -36,12 +37,13 @@ from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
 from sb3_mun.model_io import load_dqn
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
+from sb3_mun.symmetry import SymmetricNStepReplayBuffer
 
 DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams" / "dqn.yml"
 
 #: keys of the YAML that are not DQN constructor arguments
 NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_ud", "policy",
-                "train_uds_per_setting")
+                "train_uds_per_setting", "symmetry_augment")
 
 
 @dataclass
@@ -90,6 +92,47 @@ def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
             raise ValueError(f"hyperparameter {key!r}={value!r}: unknown key; known keys are {sorted(known)}")
         hp[key] = value
     return hp
+
+
+def learning_rate_schedule(value: Any) -> Union[float, Callable[[float], float]]:
+    """A learning rate of the YAML: a number, or rl-baselines3-zoo's ``"lin_<initial>"`` (linear
+    decay from ``initial`` to 0 over the run, SB3's ``progress_remaining`` going 1 -> 0).
+
+    :param value: ``3.5e-4`` or ``"lin_3.5e-4"``
+    """
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            initial = float(value[len("lin_"):])
+        except ValueError:
+            initial = float("nan")
+        if not initial > 0:
+            raise ValueError(f"learning_rate={value!r}: expected lin_<positive number>, e.g. lin_3.5e-4")
+        return LinearSchedule(initial, 0.0, 1.0)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ValueError(f"learning_rate={value!r}: expected a positive number or lin_<number>")
+    return float(value)
+
+
+def dqn_arguments(hp: Dict[str, Any]) -> Dict[str, Any]:
+    """The DQN constructor arguments of a run's hyperparameters (``policy_kwargs`` aside).
+
+    Turns ``learning_rate`` into a number or schedule (:func:`learning_rate_schedule`) and
+    ``symmetry_augment: true`` into :class:`~sb3_mun.symmetry.SymmetricNStepReplayBuffer`
+    with the run's ``n_steps`` and ``gamma``.
+
+    :param hp: hyperparameters (:func:`load_hyperparams`)
+    """
+    kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS and k != "policy_kwargs"}
+    if "learning_rate" in kwargs:
+        kwargs["learning_rate"] = learning_rate_schedule(kwargs["learning_rate"])
+    augment = hp.get("symmetry_augment", False)
+    if not isinstance(augment, bool):
+        raise ValueError(f"symmetry_augment={augment!r}: expected true or false")
+    if augment:
+        kwargs["replay_buffer_class"] = SymmetricNStepReplayBuffer
+        kwargs["replay_buffer_kwargs"] = {"n_steps": int(kwargs.get("n_steps", 1)),
+                                          "gamma": float(kwargs.get("gamma", 0.99))}
+    return kwargs
 
 
 def resolve_device(device: str) -> str:
@@ -216,6 +259,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     groups = group_settings(settings)
     cfgs = [apply_mun_overrides(build_config(g, reward_mode, rb_model), mun_overrides) for g in groups]
     hp = load_hyperparams(settings, hyperparams, overrides)
+    dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
     arch = arch or hp["arch"]
     extractor_kwargs = arch_kwargs(arch)
     n_envs = int(n_envs if n_envs is not None else hp["n_envs"])
@@ -245,8 +289,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                               seed=seed, num_cpus=num_cpus,
                               episodes_per_ud=int(hp["episodes_per_ud"]),
                               reward_scale=float(hp["reward_scale"]))
-    dqn_kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS}
-    policy_kwargs = dict(dqn_kwargs.pop("policy_kwargs", None) or {})
+    policy_kwargs = dict(hp.get("policy_kwargs") or {})
     # the named architecture, refined by any features_extractor_kwargs of the hyperparameters
     extractor_kwargs.update(policy_kwargs.pop("features_extractor_kwargs", None) or {})
     policy_kwargs.update(features_extractor_class=ResNetExtractor,
@@ -261,6 +304,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         with warnings.catch_warnings():
             # target_update_interval=1 means "after every vec step" on purpose (see dqn.yml)
             warnings.filterwarnings("ignore", message="The number of environments used is greater")
+            # symmetry_augment passes n_steps to its own buffer (dqn_arguments)
+            warnings.filterwarnings("ignore", message=".*is ignored because a custom `replay_buffer_class`")
             model = MUNDQN(hp["policy"], venv, seed=seed, device=device, policy_kwargs=policy_kwargs,
                            verbose=0, **dqn_kwargs)
     model.amp = amp

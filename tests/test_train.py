@@ -216,3 +216,31 @@ def test_resume_check_covers_every_part_of_a_mixed_run(tmp_path):
         _check_resumed_scenario(tmp_path, [s1])
     with pytest.raises(ValueError, match=r"d_p: run 3.0, now 1.0"):
         _check_resumed_scenario(tmp_path, [s1, MUNConfig.preset("setting3", d_p=1.0)])
+
+
+def test_symmetry_augment_and_linear_learning_rate(tmp_path):
+    """symmetry_augment: the run's buffer is the augmenting n-step buffer (resumable);
+    lin_<x> decays the learning rate over the run."""
+    from sb3_mun.symmetry import SymmetricNStepReplayBuffer
+    kw = dict(progress_bar=False, verbose=0, eval_freq=10_000, save_freq=600, n_eval_uds=2, n_envs=1,
+              overrides={"learning_starts": 90, "buffer_size": 1000, "batch_size": 8,
+                         "symmetry_augment": True, "learning_rate": "lin_1e-3"})
+    res = train(["setting1"], run_dir=tmp_path / "r", total_timesteps=600, **kw)
+    model = load_dqn(res.final_model, device="cpu")
+    assert model.replay_buffer_class is SymmetricNStepReplayBuffer
+    assert model.replay_buffer_kwargs == {"n_steps": 3, "gamma": 0.95}
+    assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.5) == pytest.approx(5e-4)
+    cfg = yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())
+    assert cfg["hyperparams"]["symmetry_augment"] is True and cfg["hyperparams"]["learning_rate"] == "lin_1e-3"
+    res2 = train(["setting1"], resume=tmp_path / "r", total_timesteps=900, **kw)
+    assert res2.timesteps >= 900
+
+
+@pytest.mark.parametrize("key,value,match", [("learning_rate", "lin_x", "learning_rate='lin_x'"),
+                                             ("learning_rate", "cos_1e-3", "learning_rate='cos_1e-3'"),
+                                             ("learning_rate", -1.0, "learning_rate=-1.0"),
+                                             ("symmetry_augment", "yes", "symmetry_augment='yes'")])
+def test_bad_schedule_or_augment_values(tmp_path, key, value, match):
+    with pytest.raises(ValueError, match=match):
+        train(["setting1"], run_dir=tmp_path / "r", total_timesteps=10, progress_bar=False, verbose=0,
+              overrides={key: value})

@@ -1,0 +1,148 @@
+"""The square area's eight symmetries (the dihedral group D4) acting on states and moves.
+
+The MUN is symmetric under every rotation and reflection of the square area: transform the
+users, the UAV positions and each UAV's move by the same symmetry and the next state is the
+transformed next state, with the same rewards (coverage, path loss, SINR, association and the
+heatmap depend only on distances; the pixel and intersection grids are symmetric about the
+centre). :class:`SymmetricNStepReplayBuffer` uses this to augment DQN's replay: every sampled
+transition is seen under a random one of the eight symmetries, so one stored transition
+teaches the Q-network eight equivalent ones (``tests/test_symmetry.py`` checks the
+equivariance on the env itself).
+
+An element ``g`` is a triple ``(transpose, flip_x, flip_y)`` applied in that order to an
+``[..., x, y]`` array (transpose swaps x and y; a flip reverses that axis). On a grid point
+``(x, y)`` of an ``M x M`` grid it acts as: transpose ``(x, y) -> (y, x)``, then
+``x -> M - 1 - x``, then ``y -> M - 1 - y``. Moves follow the same linear part: actions
+0 +y, 1 -y, 2 -x, 3 +x, 4 hover.
+"""
+
+from __future__ import annotations
+
+from itertools import product
+from typing import List, Tuple
+
+import numpy as np
+import torch
+from stable_baselines3.common.buffers import NStepReplayBuffer
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from stable_baselines3.common.vec_env import VecNormalize
+
+#: the eight elements ``(transpose, flip_x, flip_y)``; index 0 is the identity
+ELEMENTS: List[Tuple[bool, bool, bool]] = [tuple(bool(b) for b in e) for e in product((0, 1), repeat=3)]
+#: move direction ``(dx, dy)`` of each action (0 +y, 1 -y, 2 -x, 3 +x, 4 hover)
+MOVE_DIRECTIONS = ((0, 1), (0, -1), (-1, 0), (1, 0), (0, 0))
+
+
+def transform_array(array: np.ndarray, element: Tuple[bool, bool, bool]) -> np.ndarray:
+    """Apply a symmetry to the last two axes ``[..., x, y]`` of an array.
+
+    :param array: ``(..., M, M)`` array
+    :param element: ``(transpose, flip_x, flip_y)``
+    """
+    transpose, flip_x, flip_y = element
+    out = np.swapaxes(array, -1, -2) if transpose else array
+    if flip_x:
+        out = out[..., ::-1, :]
+    if flip_y:
+        out = out[..., :, ::-1]
+    return np.ascontiguousarray(out)
+
+
+def transform_points(points_m: np.ndarray, side_m: float, element: Tuple[bool, bool, bool]) -> np.ndarray:
+    """Apply a symmetry to positions in metres (users) in the square ``[0, side_m]^2``.
+
+    :param points_m: ``(n, 2)`` positions (m), columns ``x, y``
+    :param side_m: side of the area (m)
+    :param element: ``(transpose, flip_x, flip_y)``
+    """
+    transpose, flip_x, flip_y = element
+    out = np.array(points_m, dtype=np.float64)[:, ::-1] if transpose else np.array(points_m, dtype=np.float64)
+    if flip_x:
+        out[:, 0] = side_m - out[:, 0]
+    if flip_y:
+        out[:, 1] = side_m - out[:, 1]
+    return out
+
+
+def transform_grid_points(points: np.ndarray, grid_m: int, element: Tuple[bool, bool, bool]) -> np.ndarray:
+    """Apply a symmetry to grid indices ``(n, 2)`` of an ``grid_m x grid_m`` grid.
+
+    :param points: ``(n, 2)`` int grid indices ``x, y``
+    :param grid_m: intersections per side
+    :param element: ``(transpose, flip_x, flip_y)``
+    """
+    return transform_points(points, grid_m - 1, element).astype(np.int64)
+
+
+def action_permutation(element: Tuple[bool, bool, bool]) -> np.ndarray:
+    """``perm[a]``: the action that is action ``a`` seen under the symmetry.
+
+    :param element: ``(transpose, flip_x, flip_y)``
+    """
+    transpose, flip_x, flip_y = element
+    perm = np.empty(len(MOVE_DIRECTIONS), dtype=np.int64)
+    for a, (dx, dy) in enumerate(MOVE_DIRECTIONS):
+        if transpose:
+            dx, dy = dy, dx
+        if flip_x:
+            dx = -dx
+        if flip_y:
+            dy = -dy
+        perm[a] = MOVE_DIRECTIONS.index((dx, dy))
+    return perm
+
+
+def gather_indices(grid_m: int) -> np.ndarray:
+    """``(8, M * M)`` flat indices: ``transform_array(a, g).ravel() == a.ravel()[idx[g]]``.
+
+    :param grid_m: intersections per side ``M``
+    """
+    flat = np.arange(grid_m * grid_m).reshape(grid_m, grid_m)
+    return np.stack([transform_array(flat, e).ravel() for e in ELEMENTS])
+
+
+class SymmetricNStepReplayBuffer(NStepReplayBuffer):
+    """SB3's :class:`~stable_baselines3.common.buffers.NStepReplayBuffer` whose samples are
+    each seen under a random symmetry of the square area.
+
+    Storage is unchanged (transitions are stored once, as collected); at sampling time every
+    transition of the batch draws one of the eight elements of D4 (uniformly, from numpy's
+    global generator like SB3's own sampling) and its observation, next observation and action
+    are transformed by it. Rewards, dones and discounts are invariant. With ``n_steps=1`` it
+    is a one-step replay buffer. Observations must be channel-first squares ``(C, M, M)``
+    whose every channel is a map over the grid (as ``mun_v0``'s are) and actions
+    ``Discrete(5)`` in ``mun_v0``'s order.
+
+    :param args: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
+    :param kwargs: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
+        (``n_steps``, ``gamma``, ...)
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        shape = self.obs_shape
+        if len(shape) != 3 or shape[1] != shape[2]:
+            raise ValueError(f"observation shape {shape}: SymmetricNStepReplayBuffer needs (C, M, M)")
+        if getattr(self.action_space, "n", None) != len(MOVE_DIRECTIONS):
+            raise ValueError(f"action_space={self.action_space}: SymmetricNStepReplayBuffer needs "
+                             f"Discrete({len(MOVE_DIRECTIONS)})")
+        self._gather = torch.as_tensor(gather_indices(shape[1]), device=self.device)
+        self._action_perm = torch.as_tensor(np.stack([action_permutation(e) for e in ELEMENTS]),
+                                            device=self.device)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
+        samples = super()._get_samples(batch_inds, env)
+        elements = torch.as_tensor(np.random.randint(0, len(ELEMENTS), size=len(batch_inds)),
+                                   device=self.device)
+        return samples._replace(observations=self._transform(samples.observations, elements),
+                                next_observations=self._transform(samples.next_observations, elements),
+                                actions=self._transform_actions(samples.actions, elements))
+
+    def _transform(self, obs: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
+        n, c, m, _ = obs.shape
+        index = self._gather[elements][:, None, :].expand(n, c, m * m)
+        return torch.gather(obs.reshape(n, c, m * m), 2, index).reshape(n, c, m, m)
+
+    def _transform_actions(self, actions: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
+        flat = actions.reshape(-1).long()
+        return self._action_perm[elements, flat].reshape(actions.shape).to(actions.dtype)
