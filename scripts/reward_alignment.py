@@ -35,9 +35,8 @@ from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
 
 def team_reward(env: MUNParallelEnv, positions: np.ndarray) -> Tuple[float, int]:
     """Team reward and served users of ``positions`` on the env's current UD."""
-    env._pos = np.asarray(positions, dtype=np.int64)
-    env._evaluate()
-    return float(np.sum(env._rewards)), int(env._served_total)
+    rewards, served = env.score_placement(np.asarray(positions, dtype=np.int64))
+    return float(np.sum(rewards)), served
 
 
 def climb(env: MUNParallelEnv, start: np.ndarray) -> Tuple[float, int, np.ndarray]:

@@ -496,3 +496,34 @@ def test_render_human_with_agg_does_not_crash():
     env.step({a: 4 for a in env.agents})
     assert env.render() is None
     env.close()
+
+
+@pytest.mark.parametrize("positions", [[[2, 2], [7, 6], [5, 0]], [[2, 2], [2, 2], [8, 8]]])
+def test_score_placement_is_the_step_reward_and_moves_nothing(positions):
+    """score_placement gives the rewards a step to ``positions`` would, hand-checked, and
+    leaves the episode (positions, step count, observations, serving) as it was."""
+    cfg = MUNConfig()
+    env = MUNParallelEnv(cfg)
+    users = _users_fixed()
+    obs0, _ = _reset(env, [[0, 0], [10, 10], [5, 5]], users)
+    before = (env.uav_positions, env.serving, {a: o.copy() for a, o in obs0.items()})
+    rewards, served = env.score_placement(np.array(positions))
+    serving, _ = associate(users, np.array(positions, dtype=float) * 100.0, cfg)
+    expected, _ = _hand_reward(cfg, users, positions, env.density, serving)
+    np.testing.assert_allclose(rewards, expected, rtol=1e-9)
+    assert served == int((serving >= 0).sum())
+    np.testing.assert_array_equal(env.uav_positions, before[0])
+    np.testing.assert_array_equal(env.serving, before[1])
+    obs1, _, _, _, infos = env.step({a: 4 for a in env.agents})  # the episode goes on unchanged
+    assert infos["uav_0"]["step"] == 1
+    for a in env.possible_agents:
+        np.testing.assert_array_equal(obs1[a], before[2][a])
+
+
+def test_score_placement_errors():
+    env = MUNParallelEnv(MUNConfig())
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.score_placement(np.zeros((3, 2), dtype=np.int64))
+    _reset(env, [[0, 0], [10, 10], [5, 5]], _users_fixed())
+    with pytest.raises(ValueError, match="uav_positions"):
+        env.score_placement(np.array([[0, 0], [11, 0], [5, 5]]))

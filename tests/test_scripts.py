@@ -3,6 +3,7 @@ training-cost table (fast, on hand-made inputs)."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 from pathlib import Path
@@ -60,3 +61,28 @@ def test_training_cost_not_reached_and_bad_folder(tmp_path, capsys):
     assert "not reached" in tc.table([tc.cost(tmp_path / "slow")])
     assert tc.main([str(tmp_path / "missing")]) == 2
     assert "no evaluations.jsonl" in capsys.readouterr().err
+
+
+def test_reward_landscape_climb_stops_at_a_local_optimum():
+    """A lone UAV next to a lone cluster climbs onto it; far from it the reward is flat and the
+    climb stays (the myopic limit the script measures); climbs serve a valid count."""
+    land = load_script("reward_landscape")
+    from sb3_mun.envs.mun_env import MUNParallelEnv
+    from sb3_mun.envs.reward import apply_moves
+    cfg = MUNConfig()
+    rng = np.random.default_rng(0)
+    users = np.clip(rng.normal([750.0, 250.0], 40.0, size=(20, 2)), 0, 1000)
+    env = MUNParallelEnv(dataclasses.replace(cfg, n_uavs=1, n_scattered=0, hotspot_sizes=(20,)))
+    far, near = np.array([[1, 9]]), np.array([[5, 4]])
+    env.reset(seed=0, options={"users": users, "uav_positions": far})
+    assert env.score_placement(far)[1] == 0 and env.score_placement(near)[1] == 0
+    assert land.climb(env, far, team=False) == 0      # no gradient 700 m away
+    assert land.climb(env, near, team=False) == 20    # the heatmap pulls it onto the cluster
+    env3 = MUNParallelEnv(cfg)
+    users3 = rng.uniform(0, 1000, size=(cfg.n_users, 2))
+    start3 = np.array([[0, 0], [5, 5], [10, 0]])
+    env3.reset(seed=0, options={"users": users3, "uav_positions": start3})
+    for team in (False, True):
+        served = land.climb(env3, start3, team=team, max_rounds=500)
+        assert 0 < served <= cfg.n_users
+    assert land.label({}) == "default" and land.label({"alpha3": 5.0, "broad_r": 2}) == "alpha3=5, broad_r=2"

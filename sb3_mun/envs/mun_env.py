@@ -144,6 +144,28 @@ class MUNParallelEnv(ParallelEnv):
         return self._ud_index
 
     # ---------------------------------------------------------------- API
+    def score_placement(self, positions: np.ndarray) -> Tuple[np.ndarray, int]:
+        """Each UAV's reward and the served users if the UAVs stood at ``positions`` now.
+
+        Scores a placement of the current UD without moving the UAVs or advancing the
+        episode (with ``rb_model="random"`` it draws one RB seed from the env's generator).
+
+        :param positions: ``(I, 2)`` int grid indices
+        :return: ``(rewards (I,), served_total)`` in paper reward units
+        """
+        if not hasattr(self, "_users_c"):
+            raise RuntimeError("score_placement() before reset()")
+        names = ("_pos", "_serving", "_rbs", "_served", "_served_total", "_covered_density",
+                 "_penalty", "_rewards", "_obs")
+        saved = {n: getattr(self, n) for n in names if hasattr(self, n)}
+        self._pos = self._check_positions(positions)
+        try:
+            self._evaluate()
+            return self._rewards.copy(), int(self._served_total)
+        finally:
+            for n, v in saved.items():
+                setattr(self, n, v)
+
     def reset(self, seed: Optional[int] = None,
               options: Optional[Dict[str, Any]] = None) -> Tuple[Dict[str, np.ndarray], Dict[str, dict]]:
         """Start an episode.
