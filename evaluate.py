@@ -6,7 +6,9 @@
     python evaluate.py --model A.zip --model B.zip --setting setting1 --pool test --n-uds 25
     python evaluate.py --model A.zip --ud ring --n-uavs 4 --kmeans-start
 
-Prints the paper's Table II layout (rows K-means / models / greedy / best known / random,
+Prints the paper's Table II layout (rows K-means / models / "<model> + sym" (the model's
+Q-values averaged over the area's 8 rotations/reflections; --no-symmetrize drops them) /
+greedy / best known / random,
 columns trS1 trS2 trS3 teS1 teS2 teS3; mean ± 95 % CI over UDs, % of best known, W/T/L
 against K-means) and writes results.json, results.csv and the figures into --out.
 See sb3_mun.evaluation for the protocol.
@@ -45,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="UAV count instead of the presets' (the shared policy takes any count)")
     p.add_argument("--kmeans-start", action="store_true",
                    help="also start each model from the K-means placement (rows 'K-means + <model>')")
+    p.add_argument("--no-symmetrize", action="store_true",
+                   help="leave out the '<model> + sym' rows (greedy actions of the Q-values averaged "
+                        "over the area's 8 rotations/reflections)")
     p.add_argument("--out", default=None,
                    help="output folder (default: <run folder of the first model>/evaluation)")
     p.add_argument("--n-uds", type=int, default=75, help="UDs per cell (first N of each 75-UD pool)")
@@ -110,7 +115,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     print(f"evaluating {', '.join(m.name for m in models)} on "
           f"{', '.join(c.column for c in cells)} ({args.n_uds} UDs each)", flush=True)
     results, run = evaluate(models, cells, seed=args.seed, kmeans_start=args.kmeans_start,
-                            cache=cache, budget_s=args.budget_s, verbose=1)
+                            symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s, verbose=1)
     print()
     print(format_table(results))
     json_path, csv_path = write_results(results, out)

@@ -46,6 +46,7 @@ from sb3_mun.envs.distributions import make_pool
 from sb3_mun.io_utils import atomic_write_text
 from sb3_mun.model_io import check_model_file, load_dqn
 from sb3_mun.rollout import Episode, rollout, rollout_many
+from sb3_mun.symmetry import SymmetrizedPolicy
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -499,7 +500,8 @@ class EvalRun:
 
 
 def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0,
-             kmeans_start: bool = False, cache: Optional[BaselineCache] = None,
+             kmeans_start: bool = False, symmetrize: bool = False,
+             cache: Optional[BaselineCache] = None,
              budget_s: float = 5.0, max_restarts: int = 20, baseline_seed: int = 0,
              verbose: int = 0) -> Tuple[Dict[str, Any], EvalRun]:
     """Roll out every model and place every baseline on every cell's UDs.
@@ -510,6 +512,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         ``rb_model="random"``)
     :param kmeans_start: also roll out each model from the K-means placement, as its own row
         ``"K-means + <model>"``
+    :param symmetrize: also roll out each model with symmetry-averaged Q-values
+        (:class:`sb3_mun.symmetry.SymmetrizedPolicy`), as its own row ``"<model> + sym"``
+        (and ``"K-means + <model> + sym"`` with ``kmeans_start``)
     :param cache: baseline cache (``None``: compute everything)
     :param budget_s: wall-time cap of the best-known local search per UD (s)
     :param max_restarts: descents of the best-known local search
@@ -520,10 +525,12 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     """
     t_start = time.perf_counter()
     row_names = ["K-means"]
+    variants = [("", False)] + ([(" + sym", True)] if symmetrize else [])
     for m in models:
-        row_names.append(m.name)
-        if kmeans_start:
-            row_names.append(f"K-means + {m.name}")
+        for suffix, _ in variants:
+            row_names.append(m.name + suffix)
+            if kmeans_start:
+                row_names.append(f"K-means + {m.name}{suffix}")
     row_names += ["greedy", "best known", "random"]
     if len(set(row_names)) != len(row_names):
         raise ValueError(f"row names collide: {row_names} (rename a run folder)")
@@ -534,9 +541,11 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         info = {"path": str(m.path), "run_dir": str(m.run_dir),
                 "trained_settings": m.run_config.get("settings"),
                 "trained_n_uavs": m.cfg.n_uavs, "reward_mode": m.cfg.reward_mode}
-        rows[m.name].update(info)
-        if kmeans_start:
-            rows[f"K-means + {m.name}"].update(info, kind="model_kmeans_start")
+        for suffix, sym in variants:
+            rows[m.name + suffix].update(info, kind="model_symmetrized" if sym else "model")
+            if kmeans_start:
+                rows[f"K-means + {m.name}{suffix}"].update(
+                    info, kind="model_kmeans_start_symmetrized" if sym else "model_kmeans_start")
     raw = EvalRun(list(cells), {}, {})
     columns: Dict[str, Dict[str, Any]] = {}
     timings: Dict[str, Dict[str, float]] = {}
@@ -555,12 +564,13 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         t1 = time.perf_counter()
         for m in models:
             mcfg = model_cell_cfg(m.cfg, cell.cfg)
-            eps = rollout_many(m.model, mcfg, list(cell.uds), seed=seed)
-            episodes[m.name] = eps
-            if kmeans_start:
-                starts = list(base["K-means"]["positions"])
-                eps_k = rollout_many(m.model, mcfg, list(cell.uds), start_positions=starts, seed=seed)
-                episodes[f"K-means + {m.name}"] = eps_k
+            for suffix, sym in variants:
+                policy = SymmetrizedPolicy(m.model) if sym else m.model
+                episodes[m.name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=seed)
+                if kmeans_start:
+                    starts = list(base["K-means"]["positions"])
+                    episodes[f"K-means + {m.name}{suffix}"] = rollout_many(
+                        policy, mcfg, list(cell.uds), start_positions=starts, seed=seed)
         for name, eps in episodes.items():
             values[name] = {"final": np.array([e.final_served for e in eps], dtype=np.int64),
                             "episode_mean": np.array([e.mean_served for e in eps])}
@@ -593,6 +603,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "protocol": {
             "seed": seed, "baseline_seed": baseline_seed, "kmeans_start": bool(kmeans_start),
+            "symmetrize": bool(symmetrize),
             "ud_family": first.ud_family, "n_uavs": sorted({c.cfg.n_uavs for c in cells}),
             "rb_model": first.rb_model, "episode_steps": first.episode_steps,
             "score": "served users after the last step (final); episode_mean: mean over the steps",
@@ -641,7 +652,8 @@ def format_table(results: Dict[str, Any]) -> str:
     head = (f"UDs per cell: {', '.join(map(str, n_uds))}; UD family: {proto['ud_family']}; "
             f"UAVs: {', '.join(map(str, proto['n_uavs']))}; rb_model: {proto['rb_model']}; "
             f"start positions seed {proto['seed']}"
-            + ("; K-means-start rows: K-means + <model>" if proto["kmeans_start"] else ""))
+            + ("; K-means-start rows: K-means + <model>" if proto["kmeans_start"] else "")
+            + ("; <model> + sym: Q averaged over the area's 8 symmetries" if proto.get("symmetrize") else ""))
     out = [head, ""]
     out += block("Final served users (mean ± 95% CI over UDs, t-distribution)", _fmt_mean_ci)
     out += block("% of best known (ratio of means)",
@@ -696,7 +708,8 @@ def write_results(results: Dict[str, Any], out_dir: PathLike) -> Tuple[Path, Pat
     ``results.json``: ``schema``, ``created``, ``protocol``, ``columns`` (column ->
     setting, pool, n_uds, n_uavs, n_users, ud_family, best_known_method,
     best_known_optimal_uds), ``rows`` (list in table order of ``name``, ``kind``
-    (``baseline`` / ``model`` / ``model_kmeans_start``), models' ``path`` ...,
+    (``baseline`` / ``model`` / ``model_kmeans_start`` / ``model_symmetrized`` /
+    ``model_kmeans_start_symmetrized``), models' ``path`` ...,
     ``cells``: column -> :func:`summarize`'s fields + ``per_ud`` (and the models'
     ``episode_mean``, ``per_ud_episode_mean``)), ``timings``.
 

@@ -146,3 +146,57 @@ class SymmetricNStepReplayBuffer(NStepReplayBuffer):
     def _transform_actions(self, actions: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
         flat = actions.reshape(-1).long()
         return self._action_perm[elements, flat].reshape(actions.shape).to(actions.dtype)
+
+
+class SymmetrizedPolicy:
+    """Greedy actions of a DQN's Q-network averaged over the eight symmetries (execution mode).
+
+    ``Q_sym(s, a) = 1/8 sum_g Q(g s, g a)``: each UAV evaluates its own state under the eight
+    rotations/reflections of the area, maps each copy's Q-values back to its own moves and
+    takes the argmax of the mean. The decision stays per UAV and uses only that UAV's state
+    (eight forward passes instead of one); ``Q_sym`` is exactly equivariant, so the noise of
+    a Q-network that is only approximately so averages out. Wraps a trained model for
+    :func:`sb3_mun.rollout.rollout_many` and ``evaluate.py --symmetrize``; it does not train.
+
+    :param model: an SB3 DQN whose ``q_net`` maps ``(n, C, M, M)`` to ``(n, 5)`` Q-values over
+        ``mun_v0``'s moves
+    """
+
+    def __init__(self, model) -> None:
+        shape = model.observation_space.shape
+        if len(shape) != 3 or shape[1] != shape[2] or getattr(model.action_space, "n", None) != 5:
+            raise ValueError(f"observation {shape} / action space {model.action_space}: "
+                             "SymmetrizedPolicy needs (C, M, M) observations and Discrete(5)")
+        self.model = model
+        self.observation_space = model.observation_space
+        self.action_space = model.action_space
+        self._gather = torch.as_tensor(gather_indices(shape[1]), device=model.device)
+        self._action_perm = torch.as_tensor(np.stack([action_permutation(e) for e in ELEMENTS]),
+                                            device=model.device)
+
+    def q_values(self, observations: np.ndarray) -> torch.Tensor:
+        """``(n, 5)`` symmetry-averaged Q-values of ``(n, C, M, M)`` observations."""
+        obs = torch.as_tensor(np.asarray(observations, dtype=np.float32), device=self.model.device)
+        n, c, m, _ = obs.shape
+        flat = obs.reshape(n, c, m * m)
+        # all eight transformed copies in one batch: (8 n, C, M, M)
+        batch = torch.cat([flat[:, :, self._gather[k]] for k in range(len(ELEMENTS))]).reshape(-1, c, m, m)
+        self.model.policy.set_training_mode(False)
+        with torch.no_grad():
+            q = self.model.q_net(batch).reshape(len(ELEMENTS), n, -1)
+        # copy k scores move perm_k[a] for this state's move a
+        return torch.stack([q[k][:, self._action_perm[k]] for k in range(len(ELEMENTS))]).mean(0)
+
+    def predict(self, observation: np.ndarray, state=None, episode_start=None,
+                deterministic: bool = True) -> Tuple[np.ndarray, None]:
+        """SB3's ``predict`` signature; greedy only.
+
+        :param observation: ``(n, C, M, M)`` or ``(C, M, M)``
+        :param deterministic: must be ``True`` (the mode has no exploration)
+        """
+        if not deterministic:
+            raise ValueError("deterministic=False: SymmetrizedPolicy only takes greedy actions")
+        obs = np.asarray(observation)
+        single = obs.ndim == 3
+        actions = self.q_values(obs[None] if single else obs).argmax(dim=1).cpu().numpy()
+        return (actions[0] if single else actions), None

@@ -172,8 +172,8 @@ def test_summarize_mean_ci_pct_and_wtl():
 def small_eval(loaded, tmp_path_factory):
     cache = ev.BaselineCache(tmp_path_factory.mktemp("cache"))
     cells = ev.make_cells(["setting1", "setting3"], ["train", "test"], n_uds=3)
-    results, run = ev.evaluate(loaded, cells, seed=0, kmeans_start=True, cache=cache,
-                               max_restarts=5)
+    results, run = ev.evaluate(loaded, cells, seed=0, kmeans_start=True, symmetrize=True,
+                               cache=cache, max_restarts=5)
     return results, run, cache, cells
 
 
@@ -184,9 +184,13 @@ def test_results_schema_and_row_order(small_eval, loaded):
     assert results["schema"] == ev.SCHEMA
     assert list(results["columns"]) == ["trS1", "trS3", "teS1", "teS3"]
     assert [r["name"] for r in results["rows"]] == [
-        "K-means", name, f"K-means + {name}", "greedy", "best known", "random"]
+        "K-means", name, f"K-means + {name}", f"{name} + sym", f"K-means + {name} + sym",
+        "greedy", "best known", "random"]
     kinds = {r["name"]: r["kind"] for r in results["rows"]}
     assert kinds[name] == "model" and kinds[f"K-means + {name}"] == "model_kmeans_start"
+    assert kinds[f"{name} + sym"] == "model_symmetrized"
+    assert kinds[f"K-means + {name} + sym"] == "model_kmeans_start_symmetrized"
+    assert results["protocol"]["symmetrize"] is True
     assert results["columns"]["teS3"]["n_uavs"] == 5
     assert results["columns"]["teS1"]["best_known_method"] == "exhaustive"
     assert results["columns"]["teS3"]["best_known_method"] == "local"
@@ -200,7 +204,7 @@ def test_results_schema_and_row_order(small_eval, loaded):
     rows = {r["name"]: r for r in results["rows"]}
     for col in results["columns"]:
         best = np.array(rows["best known"]["cells"][col]["per_ud"])
-        for other in ("K-means", "greedy", "random", name):
+        for other in ("K-means", "greedy", "random", name, f"{name} + sym"):
             assert np.all(best >= np.array(rows[other]["cells"][col]["per_ud"]))
         assert rows["best known"]["cells"][col]["pct_best_known"] == pytest.approx(100.0)
         assert rows["K-means"]["cells"][col]["ties"] == 3
@@ -329,6 +333,7 @@ def test_cli_end_to_end(run_dir, tmp_path, capsys):
     assert rc == 0
     printed = capsys.readouterr().out
     assert "teS1" in printed and "K-means + tiny_hm" in printed and "best known" in printed
+    assert "tiny_hm + sym" in printed and "K-means + tiny_hm + sym" in printed
     results = json.loads((out / "results.json").read_text())
     assert results["protocol"]["ud_family"] == "line" and results["protocol"]["n_uavs"] == [4]
     assert (out / "results.csv").is_file()

@@ -163,3 +163,55 @@ def test_buffer_rejects_other_spaces():
         SymmetricNStepReplayBuffer(8, spaces.Box(0.0, 1.0, (3, 4, 5)), spaces.Discrete(5), device="cpu")
     with pytest.raises(ValueError, match="Discrete"):
         SymmetricNStepReplayBuffer(8, spaces.Box(0.0, 1.0, (3, M, M)), spaces.Discrete(4), device="cpu")
+
+
+@pytest.fixture(scope="module")
+def tiny_dqn():
+    from stable_baselines3 import DQN
+    from sb3_mun.envs import make_vec_env
+    from sb3_mun.policies import ResNetExtractor
+    venv = make_vec_env(MUNConfig.preset("setting1"), n_envs=1, seed=0)
+    model = DQN("CnnPolicy", venv, buffer_size=100, learning_starts=10**9, seed=0, device="cpu",
+                policy_kwargs=dict(features_extractor_class=ResNetExtractor, normalize_images=False,
+                                   features_extractor_kwargs=dict(channels=4, layers=1, blocks=1,
+                                                                  features_dim=16)))
+    yield model
+    venv.close()
+
+
+def test_symmetrized_q_values_are_exactly_equivariant(tiny_dqn):
+    """Q_sym(g s, perm_g a) == Q_sym(s, a); Q_sym is the mean of the eight frames' Q-values."""
+    from sb3_mun.symmetry import SymmetrizedPolicy
+    pol = SymmetrizedPolicy(tiny_dqn)
+    rng = np.random.default_rng(0)
+    obs = rng.random((4, 3, M, M)).astype(np.float32)
+    q = pol.q_values(obs).numpy()
+    tiny_dqn.policy.set_training_mode(False)
+    manual = np.zeros_like(q)
+    with torch.no_grad():
+        for e in ELEMENTS:
+            qe = tiny_dqn.q_net(torch.as_tensor(transform_array(obs, e))).numpy()
+            manual += qe[:, action_permutation(e)] / 8
+    np.testing.assert_allclose(q, manual, rtol=1e-5, atol=1e-6)
+    plain = tiny_dqn.q_net(torch.as_tensor(obs)).detach().numpy()
+    assert not np.allclose(plain, q, atol=1e-4)  # an untrained net is not symmetric itself
+    for e in ELEMENTS:
+        qg = pol.q_values(transform_array(obs, e)).numpy()
+        np.testing.assert_allclose(qg[:, action_permutation(e)], q, rtol=1e-5, atol=1e-6)
+
+
+def test_symmetrized_policy_predict(tiny_dqn):
+    from sb3_mun.rollout import rollout
+    from sb3_mun.symmetry import SymmetrizedPolicy
+    pol = SymmetrizedPolicy(tiny_dqn)
+    obs = np.random.default_rng(1).random((5, 3, M, M)).astype(np.float32)
+    acts, state = pol.predict(obs)
+    assert state is None and acts.shape == (5,) and set(acts.tolist()) <= set(range(5))
+    np.testing.assert_array_equal(acts, pol.q_values(obs).argmax(1).numpy())
+    assert pol.predict(obs[0])[0] == acts[0]
+    with pytest.raises(ValueError, match="deterministic=False"):
+        pol.predict(obs, deterministic=False)
+    cfg = MUNConfig.preset("setting1")
+    ep = rollout(pol, cfg, paper_pool(["setting1"], "test", 1)[0])
+    assert ep.positions.shape == (cfg.episode_steps + 1, 3, 2)
+    assert ((ep.positions >= 0) & (ep.positions < M)).all()
