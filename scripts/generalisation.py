@@ -40,6 +40,7 @@ def main(argv=None) -> int:
     p.add_argument("--model", action="append", default=None, help="model (repeatable); default: models/*")
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per scenario")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--no-symmetrize", action="store_true", help="leave out the '<model> + sym' rows")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= 75:
         p.error(f"--n-uds {args.n_uds}: must be in 1..75")
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     names: List[str] = []
     for setting, family, n_uavs in SCENARIOS:
         cells = make_cells([setting], ["test"], args.n_uds, ud_family=family, n_uavs=n_uavs)
-        results, _ = evaluate(models, cells, cache=cache)
+        results, _ = evaluate(models, cells, symmetrize=not args.no_symmetrize, cache=cache)
         column = cells[0].column
         cfg = cells[0].cfg
         label = f"{setting} {family or 'hot spots'}, {cfg.n_uavs} UAVs"

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import io
 import sys
 import time
 from pathlib import Path
@@ -149,11 +150,11 @@ def main(argv=None) -> int:
         cmd = f"python scripts/reward_landscape.py --setting {args.setting} --n-uds {args.n_uds}"
         atomic_write_text(args.out.with_suffix(".md"), f"# One-move climbs of each reward\n\n`{cmd}`\n\n"
                           + "\n".join(lines) + f"\n\n{footer}\n")
-        with open(args.out.with_suffix(".csv.tmp"), "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
-        args.out.with_suffix(".csv.tmp").replace(args.out.with_suffix(".csv"))
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+        atomic_write_text(args.out.with_suffix(".csv"), buf.getvalue())
     return 0
 
 
