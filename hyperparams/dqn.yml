@@ -6,11 +6,12 @@
 # SB3 counts timesteps in transitions over all sub-envs: one vec step of n_envs copies of
 # I UAVs is n_envs * I timesteps.
 default:
-  n_timesteps: 1500000          # ~60 min on 2 CPU cores with the cpu arch
+  n_timesteps: 600000           # ~60 min with two runs side by side on 2 CPU cores (cpu arch)
   policy: CnnPolicy
   arch: cpu                     # cpu (16 ch, 1x2 blocks, 1x1 head) | paper (64 ch, 3x6 blocks)
   n_envs: 4                     # env copies; sub-envs = n_envs * n_uavs
-  learning_rate: 3.5e-4         # Table I; "lin_3.5e-4" decays it linearly to 0 over the run
+  learning_rate: lin_3.5e-4     # Table I's 3.5e-4, decayed linearly to 0 over n_timesteps
+                                # (a number keeps it constant)
   batch_size: 128               # Table I
   gamma: 0.95                   # Table I
   buffer_size: 50000            # transitions; 1e6 (SB3's default) would be ~3 GB
@@ -34,8 +35,8 @@ default:
   episodes_per_ud: 1            # 1: a new UD every episode; the paper: 150
   train_uds_per_setting: 75     # training UDs per setting; the paper: 75 (its first 75 are
                                 # always the paper's pool, so trS columns stay comparable)
-  symmetry_augment: false       # true: replay samples seen under a random one of the
-                                # square's 8 rotations/reflections (sb3_mun.symmetry)
+  symmetry_augment: true        # replay samples seen under a random one of the square's
+                                # 8 rotations/reflections (sb3_mun.symmetry); false: SB3's buffer
   policy_kwargs: {}
 setting3:
   n_envs: 3                     # 5 UAVs: 15 sub-envs, about the same batch per step

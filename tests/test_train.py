@@ -48,7 +48,7 @@ def test_run_layout(tiny_run):
     assert list(run_dir.glob("events.out.tfevents.*"))
     cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert MUNConfig.from_dict(cfg["mun"]) == MUNConfig.preset("setting1")
-    assert cfg["hyperparams"]["learning_rate"] == 3.5e-4 and cfg["hyperparams"]["gamma"] == 0.95
+    assert cfg["hyperparams"]["learning_rate"] == "lin_3.5e-4" and cfg["hyperparams"]["gamma"] == 0.95
     assert cfg["hyperparams"]["batch_size"] == 16  # the --params override
     latest = json.loads((run_dir / "checkpoints/latest.json").read_text())
     assert (run_dir / "checkpoints" / latest["model"]).exists()
@@ -162,7 +162,9 @@ def test_same_seed_same_training(tmp_path):
 
 def test_hyperparams_file_defaults_are_table_one():
     hp = load_hyperparams(["setting1"])
-    assert hp["learning_rate"] == 3.5e-4 and hp["gamma"] == 0.95 and hp["batch_size"] == 128
+    # Table I's learning rate as the start of the linear decay
+    assert hp["learning_rate"] == "lin_3.5e-4" and hp["gamma"] == 0.95 and hp["batch_size"] == 128
+    assert hp["symmetry_augment"] is True
     assert hp["exploration_final_eps"] == 0.1 and hp["tau"] == 0.1
     assert hp["buffer_size"] <= 100_000
     assert load_hyperparams(["setting3"])["n_envs"] == 3
