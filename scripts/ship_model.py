@@ -7,7 +7,8 @@ training-time evaluations) and ``reference.json``: the model's and K-means' fina
 on the first ``--n-uds`` test UDs of each setting the model was trained on (deterministic, so
 the test compares exactly).
 
-Run: ``python scripts/ship_model.py runs/setting1_hm_0 setting1_hm``
+Run: ``python scripts/ship_model.py runs/setting1_hm_0 setting1_hm`` (``python
+scripts/ship_model.py models/<name> <name>`` only rewrites ``reference.json``)
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from sb3_mun.evaluation import load_model
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
 from sb3_mun.model_io import load_dqn
 from sb3_mun.rollout import rollout_many
+from sb3_mun.symmetry import SymmetrizedPolicy
 from sb3_mun.train import build_config
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,11 +43,15 @@ def reference_record(model_path: Path, n_uds: int) -> dict:
         scfg = build_config([s], cfg.reward_mode, cfg.rb_model)
         uds = paper_pool([s], "test", 75, seed=0)[:n_uds]
         episodes = rollout_many(model, scfg, list(uds), seed=0)
+        sym_episodes = rollout_many(SymmetrizedPolicy(model), scfg, list(uds), seed=0)
         km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
               for u in uds]
         model_served = [e.final_served for e in episodes]
+        sym_served = [e.final_served for e in sym_episodes]
         out["settings"][s] = {"model_final_served": model_served, "kmeans_served": [int(k) for k in km],
-                              "beats_kmeans": bool(np.mean(model_served) > np.mean(km))}
+                              "beats_kmeans": bool(np.mean(model_served) > np.mean(km)),
+                              "sym_final_served": sym_served,
+                              "sym_beats_kmeans": bool(np.mean(sym_served) > np.mean(km))}
     return out
 
 
@@ -69,15 +75,17 @@ def main() -> None:
     args = parser.parse_args()
     dest = ROOT / "models" / args.name
     dest.mkdir(parents=True, exist_ok=True)
-    slim_copy(args.run / args.model_file, dest / "best_model.zip")
-    shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
-    if (args.run / "evaluations.jsonl").exists():
-        shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
+    if args.run.resolve() != dest.resolve():  # else: only refresh reference.json of a shipped model
+        slim_copy(args.run / args.model_file, dest / "best_model.zip")
+        shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
+        if (args.run / "evaluations.jsonl").exists():
+            shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
     record = reference_record(dest / "best_model.zip", args.n_uds)
     atomic_write_text(dest / "reference.json", json.dumps(record, indent=1))
     for s, r in record["settings"].items():
-        print(f"{args.name} {s}: model {np.mean(r['model_final_served']):.2f} vs K-means "
-              f"{np.mean(r['kmeans_served']):.2f} on {args.n_uds} test UDs")
+        print(f"{args.name} {s}: model {np.mean(r['model_final_served']):.2f}, + sym "
+              f"{np.mean(r['sym_final_served']):.2f} vs K-means {np.mean(r['kmeans_served']):.2f} "
+              f"on {args.n_uds} test UDs")
     print(f"wrote {dest} ({(dest / 'best_model.zip').stat().st_size / 1e6:.1f} MB model)")
 
 

@@ -15,6 +15,7 @@ from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.physics import served_count
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
+from sb3_mun.symmetry import SymmetrizedPolicy
 from sb3_mun.train import build_config
 
 MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").glob("*")
@@ -39,3 +40,8 @@ def test_shipped_model_reproduces_its_record(folder):
         assert km == rec["kmeans_served"]
         if rec["beats_kmeans"]:
             assert np.mean(served) > np.mean(km)
+        sym = [e.final_served for e in rollout_many(SymmetrizedPolicy(model), scfg, list(uds),
+                                                    seed=record["seed"])]
+        assert sym == rec["sym_final_served"]
+        if rec["sym_beats_kmeans"]:
+            assert np.mean(sym) > np.mean(km)
