@@ -1,7 +1,7 @@
 settings:
 - setting3
 seed: 0
-total_timesteps: 1500000
+total_timesteps: 300000
 arch: cpu
 extractor:
   channels: 16
@@ -11,11 +11,11 @@ extractor:
   head_channels: 8
 amp: null
 hyperparams:
-  n_timesteps: 1500000
+  n_timesteps: 600000
   policy: CnnPolicy
   arch: cpu
   n_envs: 3
-  learning_rate: 0.00035
+  learning_rate: lin_3.5e-4
   batch_size: 128
   gamma: 0.95
   buffer_size: 50000
@@ -32,6 +32,7 @@ hyperparams:
   reward_scale: 0.02
   episodes_per_ud: 1
   train_uds_per_setting: 75
+  symmetry_augment: true
   policy_kwargs: {}
 mun:
   grid_cells: 10
