@@ -62,8 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="recompute the baselines (default: cache in $SB3_MUN_CACHE or ~/.cache/sb3_mun)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--device", default="cpu", help="torch device of the models")
-    p.add_argument("--threads", type=int, default=1,
-                   help="torch CPU threads (the batches are small: 1 is fastest on a busy machine)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
+                        "batch 8 copies of every state and use them)")
     return p
 
 
@@ -94,11 +95,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         return _fail(f"--n-uavs={args.n_uavs}: must be >= 1")
     if args.budget_s <= 0:
         return _fail(f"--budget-s={args.budget_s}: must be > 0")
-    if args.threads < 1:
+    if args.threads is not None and args.threads < 1:
         return _fail(f"--threads={args.threads}: must be >= 1")
     import torch
 
-    torch.set_num_threads(args.threads)
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
     try:
         models = load_models(paths, device=args.device)
     except (FileNotFoundError, ValueError) as exc:

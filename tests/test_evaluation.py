@@ -32,7 +32,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module", autouse=True)
 def one_torch_thread():
     """Small CPU batches: one torch thread is several times faster than two on a busy
-    2-core machine (OpenMP spinning); evaluate.py defaults to --threads 1 for the same reason."""
+    2-core machine (OpenMP spinning), and the test suite is what keeps it busy."""
     import torch
 
     before = torch.get_num_threads()
