@@ -101,6 +101,16 @@ def gather_indices(grid_m: int) -> np.ndarray:
     return np.stack([transform_array(flat, e).ravel() for e in ELEMENTS])
 
 
+def symmetry_tables(grid_m: int, device) -> Tuple[torch.Tensor, torch.Tensor]:
+    """``(gather (8, M * M), action_perm (8, 5))`` as tensors on ``device``.
+
+    :param grid_m: intersections per side ``M``
+    :param device: torch device
+    """
+    return (torch.as_tensor(gather_indices(grid_m), device=device),
+            torch.as_tensor(np.stack([action_permutation(e) for e in ELEMENTS]), device=device))
+
+
 class SymmetricNStepReplayBuffer(NStepReplayBuffer):
     """SB3's :class:`~stable_baselines3.common.buffers.NStepReplayBuffer` whose samples are
     each seen under a random symmetry of the square area.
@@ -126,9 +136,7 @@ class SymmetricNStepReplayBuffer(NStepReplayBuffer):
         if getattr(self.action_space, "n", None) != len(MOVE_DIRECTIONS):
             raise ValueError(f"action_space={self.action_space}: SymmetricNStepReplayBuffer needs "
                              f"Discrete({len(MOVE_DIRECTIONS)})")
-        self._gather = torch.as_tensor(gather_indices(shape[1]), device=self.device)
-        self._action_perm = torch.as_tensor(np.stack([action_permutation(e) for e in ELEMENTS]),
-                                            device=self.device)
+        self._gather, self._action_perm = symmetry_tables(shape[1], self.device)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
         samples = super()._get_samples(batch_inds, env)
@@ -170,9 +178,7 @@ class SymmetrizedPolicy:
         self.model = model
         self.observation_space = model.observation_space
         self.action_space = model.action_space
-        self._gather = torch.as_tensor(gather_indices(shape[1]), device=model.device)
-        self._action_perm = torch.as_tensor(np.stack([action_permutation(e) for e in ELEMENTS]),
-                                            device=model.device)
+        self._gather, self._action_perm = symmetry_tables(shape[1], model.device)
 
     def q_values(self, observations: np.ndarray) -> torch.Tensor:
         """``(n, 5)`` symmetry-averaged Q-values of ``(n, C, M, M)`` observations."""
