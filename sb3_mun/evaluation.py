@@ -562,15 +562,15 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
             values[name] = {"final": base[name]["served"], "episode_mean": None}
         episodes: Dict[str, List[Episode]] = {}
         t1 = time.perf_counter()
+        kmeans_starts = list(base["K-means"]["positions"])
         for m in models:
             mcfg = model_cell_cfg(m.cfg, cell.cfg)
             for suffix, sym in variants:
                 policy = SymmetrizedPolicy(m.model) if sym else m.model
                 episodes[m.name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=seed)
                 if kmeans_start:
-                    starts = list(base["K-means"]["positions"])
                     episodes[f"K-means + {m.name}{suffix}"] = rollout_many(
-                        policy, mcfg, list(cell.uds), start_positions=starts, seed=seed)
+                        policy, mcfg, list(cell.uds), start_positions=kmeans_starts, seed=seed)
         for name, eps in episodes.items():
             values[name] = {"final": np.array([e.final_served for e in eps], dtype=np.int64),
                             "episode_mean": np.array([e.mean_served for e in eps])}

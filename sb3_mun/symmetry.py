@@ -111,6 +111,32 @@ def symmetry_tables(grid_m: int, device) -> Tuple[torch.Tensor, torch.Tensor]:
             torch.as_tensor(np.stack([action_permutation(e) for e in ELEMENTS]), device=device))
 
 
+def check_spaces(obs_shape: Tuple[int, ...], action_space, owner: str) -> None:
+    """Raise ``ValueError`` unless observations are ``(C, M, M)`` grids and actions
+    ``Discrete(5)`` (what the symmetries act on).
+
+    :param obs_shape: observation shape
+    :param action_space: the action space
+    :param owner: class name for the message
+    """
+    if len(obs_shape) != 3 or obs_shape[1] != obs_shape[2]:
+        raise ValueError(f"observation shape {obs_shape}: {owner} needs (C, M, M)")
+    if getattr(action_space, "n", None) != len(MOVE_DIRECTIONS):
+        raise ValueError(f"action_space={action_space}: {owner} needs Discrete({len(MOVE_DIRECTIONS)})")
+
+
+def transform_observations(obs: torch.Tensor, gather: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
+    """Observation ``k`` of a batch ``(n, C, M, M)`` under symmetry ``elements[k]``.
+
+    :param obs: ``(n, C, M, M)`` observations
+    :param gather: the ``(8, M * M)`` table of :func:`symmetry_tables`
+    :param elements: ``(n,)`` element indices into :data:`ELEMENTS`
+    """
+    n, c, m, _ = obs.shape
+    index = gather[elements][:, None, :].expand(n, c, m * m)
+    return torch.gather(obs.reshape(n, c, m * m), 2, index).reshape(n, c, m, m)
+
+
 class SymmetricNStepReplayBuffer(NStepReplayBuffer):
     """SB3's :class:`~stable_baselines3.common.buffers.NStepReplayBuffer` whose samples are
     each seen under a random symmetry of the square area.
@@ -130,26 +156,17 @@ class SymmetricNStepReplayBuffer(NStepReplayBuffer):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        shape = self.obs_shape
-        if len(shape) != 3 or shape[1] != shape[2]:
-            raise ValueError(f"observation shape {shape}: SymmetricNStepReplayBuffer needs (C, M, M)")
-        if getattr(self.action_space, "n", None) != len(MOVE_DIRECTIONS):
-            raise ValueError(f"action_space={self.action_space}: SymmetricNStepReplayBuffer needs "
-                             f"Discrete({len(MOVE_DIRECTIONS)})")
-        self._gather, self._action_perm = symmetry_tables(shape[1], self.device)
+        check_spaces(self.obs_shape, self.action_space, type(self).__name__)
+        self._gather, self._action_perm = symmetry_tables(self.obs_shape[1], self.device)
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
         samples = super()._get_samples(batch_inds, env)
         elements = torch.as_tensor(np.random.randint(0, len(ELEMENTS), size=len(batch_inds)),
                                    device=self.device)
-        return samples._replace(observations=self._transform(samples.observations, elements),
-                                next_observations=self._transform(samples.next_observations, elements),
-                                actions=self._transform_actions(samples.actions, elements))
-
-    def _transform(self, obs: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
-        n, c, m, _ = obs.shape
-        index = self._gather[elements][:, None, :].expand(n, c, m * m)
-        return torch.gather(obs.reshape(n, c, m * m), 2, index).reshape(n, c, m, m)
+        return samples._replace(
+            observations=transform_observations(samples.observations, self._gather, elements),
+            next_observations=transform_observations(samples.next_observations, self._gather, elements),
+            actions=self._transform_actions(samples.actions, elements))
 
     def _transform_actions(self, actions: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
         flat = actions.reshape(-1).long()
@@ -164,7 +181,8 @@ class SymmetrizedPolicy:
     takes the argmax of the mean. The decision stays per UAV and uses only that UAV's state
     (eight forward passes instead of one); ``Q_sym`` is exactly equivariant, so the noise of
     a Q-network that is only approximately so averages out. Wraps a trained model for
-    :func:`sb3_mun.rollout.rollout_many` and ``evaluate.py --symmetrize``; it does not train.
+    :func:`sb3_mun.rollout.rollout_many` and the ``+ sym`` rows of ``evaluate.py``; it does
+    not train.
 
     :param model: an SB3 DQN whose ``q_net`` maps ``(n, C, M, M)`` to ``(n, 5)`` Q-values over
         ``mun_v0``'s moves
@@ -172,9 +190,7 @@ class SymmetrizedPolicy:
 
     def __init__(self, model) -> None:
         shape = model.observation_space.shape
-        if len(shape) != 3 or shape[1] != shape[2] or getattr(model.action_space, "n", None) != 5:
-            raise ValueError(f"observation {shape} / action space {model.action_space}: "
-                             "SymmetrizedPolicy needs (C, M, M) observations and Discrete(5)")
+        check_spaces(shape, model.action_space, type(self).__name__)
         self.model = model
         self.observation_space = model.observation_space
         self.action_space = model.action_space
@@ -183,10 +199,10 @@ class SymmetrizedPolicy:
     def q_values(self, observations: np.ndarray) -> torch.Tensor:
         """``(n, 5)`` symmetry-averaged Q-values of ``(n, C, M, M)`` observations."""
         obs = torch.as_tensor(np.asarray(observations, dtype=np.float32), device=self.model.device)
-        n, c, m, _ = obs.shape
-        flat = obs.reshape(n, c, m * m)
-        # all eight transformed copies in one batch: (8 n, C, M, M)
-        batch = torch.cat([flat[:, :, self._gather[k]] for k in range(len(ELEMENTS))]).reshape(-1, c, m, m)
+        n, g = obs.shape[0], len(ELEMENTS)
+        # all eight transformed copies in one batch, element-major: (8 n, C, M, M)
+        elements = torch.arange(g, device=obs.device).repeat_interleave(n)
+        batch = transform_observations(obs.repeat(g, 1, 1, 1), self._gather, elements)
         self.model.policy.set_training_mode(False)
         with torch.no_grad():
             q = self.model.q_net(batch).reshape(len(ELEMENTS), n, -1)
