@@ -2,14 +2,19 @@
 
 Many UDs are played in lockstep so the policy sees one batch of ``n_uds * I`` observations
 per step (BatchNorm runs in eval mode in ``predict``, so batching does not change actions).
+For these batches the policy's convolutions run in channels-last layout (the same Q-values,
+about 1.2-1.5x faster on a CPU, ``bench/bench_rollout.py``); the model is given back in its
+own layout.
 """
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import List, Optional, Sequence
+from typing import Iterator, List, Optional, Sequence
 
 import numpy as np
+import torch
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.mun_env import MUNParallelEnv
@@ -52,9 +57,34 @@ def start_positions_for(cfg: MUNConfig, seed: int, index: int = 0) -> np.ndarray
     return rng.integers(0, cfg.grid_m, size=(cfg.n_uavs, 2)).astype(np.int64)
 
 
+@contextmanager
+def channels_last(model) -> Iterator[None]:
+    """Run ``model``'s torch policy in channels-last memory layout inside the block.
+
+    Only the layout of the 4-D weights changes, not their values. A policy whose weights are
+    not all in the default contiguous layout, or a model without a torch ``policy`` (also
+    looked up as ``model.model.policy``, e.g. :class:`sb3_mun.symmetry.SymmetrizedPolicy`),
+    is left alone.
+
+    :param model: an SB3 model or a wrapper of one
+    """
+    module = getattr(model, "policy", None)
+    if not isinstance(module, torch.nn.Module):
+        module = getattr(getattr(model, "model", None), "policy", None)
+    weights = [p for p in module.parameters() if p.dim() == 4] if isinstance(module, torch.nn.Module) else []
+    if not weights or not all(p.is_contiguous() for p in weights):
+        yield
+        return
+    module.to(memory_format=torch.channels_last)
+    try:
+        yield
+    finally:
+        module.to(memory_format=torch.contiguous_format)
+
+
 def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
                  start_positions: Optional[Sequence[np.ndarray]] = None,
-                 seed: int = 0) -> List[Episode]:
+                 seed: int = 0, fast_layout: bool = True) -> List[Episode]:
     """Deterministic greedy episodes of ``model`` on each UD, batched across UDs.
 
     :param model: an SB3 model (``predict`` on ``(n, 3, M, M)`` observations)
@@ -63,7 +93,12 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
     :param start_positions: per UD ``(I, 2)`` grid indices; default seeded random
         (:func:`start_positions_for`)
     :param seed: seed of the default start positions (and of ``rb_model="random"``)
+    :param fast_layout: run the policy in channels-last layout (:func:`channels_last`) for
+        the episodes; ``False`` keeps the model's own layout (same actions, slower)
     """
+    if fast_layout:
+        with channels_last(model):
+            return rollout_many(model, cfg, uds, start_positions, seed, fast_layout=False)
     expected = model.observation_space.shape
     envs = [MUNParallelEnv(cfg) for _ in uds]
     if envs and envs[0].observation_space("uav_0").shape != expected:

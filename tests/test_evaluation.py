@@ -150,6 +150,42 @@ def test_a_three_uav_model_plays_five_uavs(loaded):
     assert ep.positions.shape == (cfg5.episode_steps + 1, 5, 2)
 
 
+
+def _conv_weights(model):
+    return [p for p in model.policy.parameters() if p.dim() == 4]
+
+
+def test_channels_last_rollouts_play_the_same_episodes_and_restore_the_layout(loaded):
+    import torch
+
+    from sb3_mun.rollout import channels_last, rollout_many
+    from sb3_mun.symmetry import SymmetrizedPolicy
+
+    m = loaded[0]
+    uds = list(paper_pool(["setting1"], "test", 4))
+    for policy in (m.model, SymmetrizedPolicy(m.model)):
+        with channels_last(policy):  # found through SymmetrizedPolicy.model too
+            weights = _conv_weights(m.model)
+            assert all(p.is_contiguous(memory_format=torch.channels_last) for p in weights)
+            assert not all(p.is_contiguous() for p in weights)  # 1x1 kernels are both
+        assert all(p.is_contiguous() for p in _conv_weights(m.model))
+        fast = rollout_many(policy, m.cfg, uds, fast_layout=True)
+        slow = rollout_many(policy, m.cfg, uds, fast_layout=False)
+        for a, b in zip(fast, slow):
+            assert np.array_equal(a.positions, b.positions)
+            assert np.array_equal(a.served_total, b.served_total)
+        assert all(p.is_contiguous() for p in _conv_weights(m.model))
+    # a model already in another layout is left as it is, and objects without a policy pass
+    m.model.policy.to(memory_format=torch.channels_last)
+    try:
+        with channels_last(m.model):
+            pass
+        assert all(p.is_contiguous(memory_format=torch.channels_last) for p in _conv_weights(m.model))
+    finally:
+        m.model.policy.to(memory_format=torch.contiguous_format)
+    with channels_last(object()):
+        pass
+
 # --------------------------------------------------------------------------- statistics
 def test_summarize_mean_ci_pct_and_wtl():
     x = np.array([50, 52, 49, 55, 51])
