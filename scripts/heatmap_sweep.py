@@ -8,8 +8,8 @@ heatmap channel would chase), then score that placement with the real associatio
 served users, against K-means and best known on the same UDs, says how informative the map
 is. The row ``counts`` uses the non-HM ablation's raw user counts instead of a heatmap.
 
-This measures the state/reward signal, not a trained policy: a sweep of trained policies
-costs about an hour of 2-core CPU per point (see the README).
+This measures the state/reward signal, not a trained policy; ``heatmap_sweep_trained.py``
+trains one small-budget policy per point.
 
     python scripts/heatmap_sweep.py                # writes docs/heatmap_sweep.{csv,png}
     python scripts/heatmap_sweep.py --n-uds 20 --out /tmp/sweep

@@ -1,5 +1,6 @@
-"""The result scripts' logic: the heatmap sweep's density-greedy placement and the
-training-cost table (fast, on hand-made inputs)."""
+"""The result scripts' logic: the heatmap sweep's density-greedy placement, the trained
+sweep's command lines, the training-cost table and the reward landscape's climb (fast, on
+hand-made inputs)."""
 
 from __future__ import annotations
 
@@ -86,3 +87,28 @@ def test_reward_landscape_climb_stops_at_a_local_optimum():
         served = land.climb(env3, start3, team=team, max_rounds=500)
         assert 0 < served <= cfg.n_users
     assert land.label({}) == "default" and land.label({"alpha3": 5.0, "broad_r": 2}) == "alpha3=5, broad_r=2"
+
+
+def test_trained_heatmap_sweep_commands_and_errors(tmp_path, capsys):
+    """Each point's train.py arguments parse as valid scenario overrides; finished points are
+    skipped; scoring without the runs, or with an unknown point, exits 2."""
+    hs = load_script("heatmap_sweep_trained")
+    import train as train_cli
+
+    (tmp_path / "default").mkdir()
+    (tmp_path / "default" / "final_model.zip").write_bytes(b"")
+    cmds = hs.train_commands(tmp_path, 1234, list(hs.POINTS))
+    names = [Path(c[-1]).name for c in cmds]
+    assert names == [n for n in hs.POINTS if n != "default"]
+    parser = train_cli.build_parser()
+    for cmd in cmds:
+        args = parser.parse_args(cmd[3:])
+        assert args.setting == "setting1" and args.total_timesteps == 1234 and args.threads == 1
+        MUNConfig.preset("setting1", **train_cli.parse_params(args.mun, "--mun"))  # valid fields
+    changed = {Path(c[-1]).name: c[3:] for c in cmds}
+    assert "coh_r_m=200" in changed["coh_r_200m"] and "non_hm" in changed["non_hm"]
+    assert hs.main(["--run-root", str(tmp_path / "none"), "--points", "default"]) == 2
+    assert "run with --train" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        hs.main(["--points", "default,nope"])
+    assert exc.value.code == 2

@@ -1,0 +1,175 @@
+"""Trained heatmap-parameter sweep: one small-budget MA-CDQL run per Algorithm 1 parameter set.
+
+Each point changes one heatmap parameter of the setting-1 preset (cohesion radius
+``coh_r_m``, broadening radius ``broad_r``, iterations ``heatmap_iters``; the map is both the
+state's first channel and the reward's density term), trains ``--timesteps`` with the CPU
+preset of ``hyperparams/dqn.yml`` (its learning rate decays over the run's own timesteps),
+and is scored by its ``final_model.zip`` (no model selection) on the first ``--n-uds`` test
+UDs of setting 1, plain and ``+ sym``, beside K-means and best known. The default is trained
+with two seeds, so the table shows how much a second seed alone moves a point; ``non_hm``
+(raw user counts, no heatmap) is the ablation at the same budget.
+
+    python scripts/heatmap_sweep_trained.py --train     # trains the missing points (2 at a time)
+    python scripts/heatmap_sweep_trained.py             # docs/heatmap_sweep_trained.{md,csv,png}
+
+Runs live in ``runs/heatmap_sweep/<point>``; ``--train`` skips a point whose
+``final_model.zip`` exists and restarts an unfinished one from scratch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Sequence, Tuple
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sb3_mun.evaluation import BaselineCache, evaluate, load_models, make_cells  # noqa: E402
+from sb3_mun.io_utils import atomic_write_text, atomic_write_with  # noqa: E402
+
+#: point name -> (train.py arguments beyond the setting, budget and folder)
+POINTS: Dict[str, Tuple[str, ...]] = {
+    "default": ("--seed", "0"),
+    "default_seed1": ("--seed", "1"),
+    "coh_r_50m": ("--mun", "coh_r_m=50"),
+    "coh_r_200m": ("--mun", "coh_r_m=200"),
+    "broad_r_2": ("--mun", "broad_r=2"),
+    "broad_r_10": ("--mun", "broad_r=10"),
+    "iters_1": ("--mun", "heatmap_iters=1"),
+    "non_hm": ("--reward-mode", "non_hm"),
+}
+
+
+def train_commands(run_root: Path, timesteps: int, points: Sequence[str]) -> List[List[str]]:
+    """``train.py`` command lines of the points that have no ``final_model.zip`` yet.
+
+    :param run_root: folder of the sweep's runs
+    :param timesteps: budget per point
+    :param points: names from :data:`POINTS`
+    """
+    cmds = []
+    for name in points:
+        if (run_root / name / "final_model.zip").exists():
+            continue
+        cmds.append([sys.executable, "-u", str(ROOT / "train.py"), "--setting", "setting1",
+                     *POINTS[name], "--total-timesteps", str(timesteps), "--threads", "1",
+                     "--no-progress-bar", "--overwrite", "--run-dir", str(run_root / name)])
+    return cmds
+
+
+def run_parallel(cmds: List[List[str]], jobs: int, log_dir: Path) -> int:
+    """Run the commands, ``jobs`` at a time; returns the number that failed."""
+    log_dir.mkdir(parents=True, exist_ok=True)
+    pending, running, failed = list(cmds), [], 0
+    while pending or running:
+        while pending and len(running) < jobs:
+            cmd = pending.pop(0)
+            log = open(log_dir / f"{Path(cmd[-1]).name}.log", "w")
+            print("started:", " ".join(cmd[2:]), flush=True)
+            running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT), log))
+        time.sleep(5)
+        for proc, log in list(running):
+            if proc.poll() is not None:
+                log.close()
+                running.remove((proc, log))
+                failed += proc.returncode != 0
+                print(f"finished ({proc.returncode}): {Path(proc.args[-1]).name}", flush=True)
+    return failed
+
+
+def plot(rows: List[Dict[str, object]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    xs = range(len(rows))
+    for offset, key, label in ((-0.18, "plain", "policy"), (0.18, "sym", "policy + sym")):
+        ax.errorbar([x + offset for x in xs], [r[f"{key}_mean"] for r in rows],
+                    yerr=[r[f"{key}_ci95"] for r in rows], fmt="o", capsize=3, label=label)
+    ax.axhline(rows[0]["kmeans"], color="k", ls="--", label="K-means")
+    ax.axhline(rows[0]["best_known"], color="k", ls="-", label="best known")
+    ax.set_xticks(list(xs), [r["point"] for r in rows], rotation=25, ha="right", fontsize=8)
+    ax.set_ylabel("final served users (mean, 95 % CI)")
+    ax.set_title(f"setting 1, {rows[0]['timesteps']:,} timesteps per point, "
+                 f"{rows[0]['n_uds']} test UDs")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left", ncol=2)
+    fig.tight_layout()
+    atomic_write_with(path, lambda p: fig.savefig(p, dpi=110, format="png"), suffix=".png")
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--train", action="store_true", help="train the missing points first")
+    p.add_argument("--timesteps", type=int, default=100_000, help="training budget per point")
+    p.add_argument("--jobs", type=int, default=2, help="training runs side by side")
+    p.add_argument("--points", default=",".join(POINTS), help=f"comma separated, from {list(POINTS)}")
+    p.add_argument("--run-root", type=Path, default=ROOT / "runs" / "heatmap_sweep")
+    p.add_argument("--n-uds", type=int, default=75, help="setting-1 test UDs scored")
+    p.add_argument("--out", type=Path, default=ROOT / "docs")
+    args = p.parse_args(argv)
+    points = [s.strip() for s in args.points.split(",") if s.strip()]
+    unknown = [s for s in points if s not in POINTS]
+    if unknown:
+        p.error(f"--points {unknown}: expected names from {list(POINTS)}")
+    if not 1 <= args.n_uds <= 75:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    if args.timesteps < 1 or args.jobs < 1:
+        p.error(f"--timesteps {args.timesteps} / --jobs {args.jobs}: must be >= 1")
+    if args.train and run_parallel(train_commands(args.run_root, args.timesteps, points), args.jobs,
+                                   args.run_root / "logs"):
+        print("some training runs failed (see their logs)", file=sys.stderr)
+        return 1
+    missing = [s for s in points if not (args.run_root / s / "final_model.zip").exists()]
+    if missing:
+        print(f"no final_model.zip for {missing} under {args.run_root}: run with --train", file=sys.stderr)
+        return 2
+    import torch
+
+    torch.set_num_threads(1)
+    models = load_models([args.run_root / s / "final_model.zip" for s in points])
+    cells = make_cells(["setting1"], ["test"], args.n_uds)
+    results, _ = evaluate(models, cells, symmetrize=True, cache=BaselineCache())
+    by_name = {r["name"]: r["cells"][cells[0].column] for r in results["rows"]}
+    rows: List[Dict[str, object]] = []
+    for name, m in zip(points, models):
+        plain, sym = by_name[m.name], by_name[m.name + " + sym"]
+        mun = m.cfg
+        rows.append({"point": name, "reward_mode": mun.reward_mode, "coh_r_m": mun.coh_r_m,
+                     "broad_r": mun.broad_r, "heatmap_iters": mun.heatmap_iters,
+                     "seed": m.run_config.get("seed"), "timesteps": m.run_config.get("total_timesteps"),
+                     "n_uds": args.n_uds,
+                     "plain_mean": round(plain["mean"], 3), "plain_ci95": round(plain["ci95"], 3),
+                     "sym_mean": round(sym["mean"], 3), "sym_ci95": round(sym["ci95"], 3),
+                     "kmeans": round(by_name["K-means"]["mean"], 3),
+                     "best_known": round(by_name["best known"]["mean"], 3)})
+    args.out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(args.out / "heatmap_sweep_trained.csv", buf.getvalue())
+    lines = ["| point | reward | coh_r_m | broad_r | iterations | seed | policy | policy + sym |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['point']} | {r['reward_mode']} | {r['coh_r_m']:g} | {r['broad_r']} | {r['heatmap_iters']} "
+              f"| {r['seed']} | {r['plain_mean']:.2f} ± {r['plain_ci95']:.2f} "
+              f"| {r['sym_mean']:.2f} ± {r['sym_ci95']:.2f} |" for r in rows]
+    lines.append(f"\nK-means {rows[0]['kmeans']:.2f}, best known {rows[0]['best_known']:.2f} "
+                 f"(same {args.n_uds} setting-1 test UDs); {rows[0]['timesteps']:,} timesteps per point.")
+    md = "\n".join(lines) + "\n"
+    atomic_write_text(args.out / "heatmap_sweep_trained.md", md)
+    plot(rows, args.out / "heatmap_sweep_trained.png")
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
