@@ -7,7 +7,9 @@ preset of ``hyperparams/dqn.yml`` (its learning rate decays over the run's own t
 and is scored by its ``final_model.zip`` (no model selection) on the first ``--n-uds`` test
 UDs of setting 1, plain and ``+ sym``, beside K-means and best known. The default is trained
 with two seeds, so the table shows how much a second seed alone moves a point; ``non_hm``
-(raw user counts, no heatmap) is the ablation at the same budget.
+(raw user counts, no heatmap) is the ablation at the same budget, and
+``episodes_per_ud_150`` the paper's UD schedule (150 consecutive episodes per UD instead
+of a new UD every episode) at the same budget.
 
     python scripts/heatmap_sweep_trained.py --train     # trains the missing points (2 at a time)
     python scripts/heatmap_sweep_trained.py             # docs/heatmap_sweep_trained.{md,csv,png}
@@ -43,6 +45,7 @@ POINTS: Dict[str, Tuple[str, ...]] = {
     "broad_r_10": ("--mun", "broad_r=10"),
     "iters_1": ("--mun", "heatmap_iters=1"),
     "non_hm": ("--reward-mode", "non_hm"),
+    "episodes_per_ud_150": ("--params", "episodes_per_ud=150"),
 }
 
 

@@ -107,6 +107,8 @@ def test_trained_heatmap_sweep_commands_and_errors(tmp_path, capsys):
         MUNConfig.preset("setting1", **train_cli.parse_params(args.mun, "--mun"))  # valid fields
     changed = {Path(c[-1]).name: c[3:] for c in cmds}
     assert "coh_r_m=200" in changed["coh_r_200m"] and "non_hm" in changed["non_hm"]
+    assert train_cli.parse_params(parser.parse_args(changed["episodes_per_ud_150"]).params) == {
+        "episodes_per_ud": 150}
     assert hs.main(["--run-root", str(tmp_path / "none"), "--points", "default"]) == 2
     assert "run with --train" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
