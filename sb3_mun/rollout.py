@@ -2,9 +2,10 @@
 
 Many UDs are played in lockstep so the policy sees one batch of ``n_uds * I`` observations
 per step (BatchNorm runs in eval mode in ``predict``, so batching does not change actions).
-For these batches the policy's convolutions run in channels-last layout (the same Q-values,
-about 1.2-1.5x faster on a CPU, ``bench/bench_rollout.py``); the model is given back in its
-own layout.
+For these batches the policy's convolutions run in channels-last layout: the same episodes
+(checked by the tests and ``bench/bench_rollout.py``), 1.25-1.4x faster on a CPU for the
+large batches of :class:`sb3_mun.symmetry.SymmetrizedPolicy`, about even for plain ones; the
+model is given back in its own layout.
 """
 
 from __future__ import annotations
