@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import csv
+import io
 import os
 import tempfile
 from pathlib import Path
-from typing import Callable, Iterator, Union
+from typing import Any, Callable, Iterator, Mapping, Sequence, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -57,6 +59,21 @@ def atomic_write_text(path: PathLike, text: str) -> None:
     :param text: the content
     """
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_csv(path: PathLike, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Write ``rows`` as a CSV file with a header (the first row's keys) to ``path`` atomically.
+
+    :param path: the destination
+    :param rows: at least one row; every row has the first row's keys
+    """
+    if not rows:
+        raise ValueError(f"rows for {path}: need at least one row")
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
 
 
 def atomic_write_with(path: PathLike, writer: Callable[[Path], None], suffix: str = "") -> None:

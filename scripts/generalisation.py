@@ -14,8 +14,6 @@ every scenario and model evaluated is printed.
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 import time
 from pathlib import Path
@@ -26,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 
 from sb3_mun.evaluation import (BaselineCache, evaluate, load_models, make_cells,  # noqa: E402
                                 shipped_models)
-from sb3_mun.io_utils import atomic_write_text  # noqa: E402
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_text  # noqa: E402
 
 FAMILIES = ("uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
 # (setting, ud_family, n_uavs): None keeps the preset's
@@ -74,11 +72,7 @@ def main(argv=None) -> int:
     md = "\n".join(header + table_rows) + "\n"
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "generalisation.md", md)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(csv_rows[0]))
-    writer.writeheader()
-    writer.writerows(csv_rows)
-    atomic_write_text(args.out / "generalisation.csv", buf.getvalue())
+    atomic_write_csv(args.out / "generalisation.csv", csv_rows)
     print(md)
     print(f"{args.n_uds} UDs per scenario; {time.time() - t0:.0f} s; wrote {args.out / 'generalisation.md'}")
     return 0

@@ -18,9 +18,7 @@ trains one small-budget policy per point.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
 import itertools
 import sys
 import time
@@ -39,7 +37,7 @@ from sb3_mun.envs.heatmap import density_map, user_counts  # noqa: E402
 from sb3_mun.envs.mun_env import coverage_stencil  # noqa: E402
 from sb3_mun.envs.reward import covered_density  # noqa: E402
 from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with  # noqa: E402
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_with  # noqa: E402
 
 COH_R_M = (50.0, 100.0, 200.0)
 BROAD_R = (0, 2, 5, 10)
@@ -131,11 +129,8 @@ def main(argv=None) -> int:
     for s in args.setting.split(","):
         rows += sweep(s.strip(), args.n_uds)
     args.out.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows({k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
-    atomic_write_text(args.out / "heatmap_sweep.csv", buf.getvalue())
+    atomic_write_csv(args.out / "heatmap_sweep.csv",
+                     [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
     plot(rows, args.out / "heatmap_sweep.png")
     for s in sorted({r["setting"] for r in rows}):
         mine = sorted((r for r in rows if r["setting"] == s), key=lambda r: -r["served_mean"])

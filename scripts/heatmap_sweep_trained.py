@@ -21,8 +21,6 @@ Runs live in ``runs/heatmap_sweep/<point>``; ``--train`` skips a point whose
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import subprocess
 import sys
 import time
@@ -33,7 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from sb3_mun.evaluation import BaselineCache, evaluate, load_models, make_cells  # noqa: E402
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with  # noqa: E402
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_text, atomic_write_with  # noqa: E402
 
 #: point name -> (train.py arguments beyond the setting, budget and folder)
 POINTS: Dict[str, Tuple[str, ...]] = {
@@ -155,11 +153,7 @@ def main(argv=None) -> int:
                      "kmeans": round(by_name["K-means"]["mean"], 3),
                      "best_known": round(by_name["best known"]["mean"], 3)})
     args.out.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(args.out / "heatmap_sweep_trained.csv", buf.getvalue())
+    atomic_write_csv(args.out / "heatmap_sweep_trained.csv", rows)
     lines = ["| point | reward | coh_r_m | broad_r | iterations | seed | policy | policy + sym |",
              "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['point']} | {r['reward_mode']} | {r['coh_r_m']:g} | {r['broad_r']} | {r['heatmap_iters']} "

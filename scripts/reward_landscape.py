@@ -24,9 +24,7 @@ substitute for training with them.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
-import io
 import sys
 import time
 from pathlib import Path
@@ -42,7 +40,7 @@ from sb3_mun.envs.distributions import make_pool  # noqa: E402
 from sb3_mun.envs.mun_env import MUNParallelEnv  # noqa: E402
 from sb3_mun.envs.reward import apply_moves  # noqa: E402
 from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
-from sb3_mun.io_utils import atomic_write_text  # noqa: E402
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_text  # noqa: E402
 from sb3_mun.rollout import start_positions_for  # noqa: E402
 
 #: the screened variants: MUNConfig field overrides (the first is the default reward)
@@ -150,11 +148,7 @@ def main(argv=None) -> int:
         cmd = f"python scripts/reward_landscape.py --setting {args.setting} --n-uds {args.n_uds}"
         atomic_write_text(args.out.with_suffix(".md"), f"# One-move climbs of each reward\n\n`{cmd}`\n\n"
                           + "\n".join(lines) + f"\n\n{footer}\n")
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-        atomic_write_text(args.out.with_suffix(".csv"), buf.getvalue())
+        atomic_write_csv(args.out.with_suffix(".csv"), rows)
     return 0
 
 

@@ -114,3 +114,21 @@ def test_trained_heatmap_sweep_commands_and_errors(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         hs.main(["--points", "default,nope"])
     assert exc.value.code == 2
+
+
+def test_atomic_write_csv_round_trip_and_errors(tmp_path):
+    """The result scripts' CSV writer: header from the first row, values read back as written,
+    no temporary file left, and an empty table refused by name."""
+    import csv
+
+    from sb3_mun.io_utils import atomic_write_csv
+
+    rows = [{"row": "K-means", "mean": 49.6}, {"row": "best known", "mean": 56.65}]
+    path = tmp_path / "table.csv"
+    atomic_write_csv(path, rows)
+    with open(path, newline="") as fh:
+        back = list(csv.DictReader(fh))
+    assert back == [{"row": "K-means", "mean": "49.6"}, {"row": "best known", "mean": "56.65"}]
+    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+    with pytest.raises(ValueError, match="table.csv"):
+        atomic_write_csv(path, [])
