@@ -40,7 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(else final_model.zip)")
     p.add_argument("--setting", default="setting1,setting2,setting3",
                    help="presets, comma separated")
-    p.add_argument("--pool", default="train,test", help="pools, comma separated: train, test")
+    p.add_argument("--pool", default="train,test",
+                   help="pools, comma separated: train, test, val (the validation pool that "
+                        "training uses to pick best_model.zip)")
     p.add_argument("--ud", default=None, choices=[f for f in UD_FAMILIES],
                    help="user-distribution family instead of the presets' hot spots")
     p.add_argument("--n-uavs", type=int, default=None,

@@ -49,8 +49,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tensorboard-log", default="runs", help="base folder of runs")
     p.add_argument("--run-dir", default=None, help="run folder (default: <tensorboard-log>/<setting>_<mode>_<seed>)")
     p.add_argument("--save-freq", type=int, default=100_000, help="timesteps between checkpoints")
-    p.add_argument("--eval-freq", type=int, default=50_000, help="timesteps between test-pool evaluations")
-    p.add_argument("--n-eval-uds", type=int, default=25, help="test UDs per setting in each evaluation")
+    p.add_argument("--eval-freq", type=int, default=50_000,
+                   help="timesteps between evaluations (they pick best_model.zip)")
+    p.add_argument("--n-eval-uds", type=int, default=25, help="UDs per setting in each evaluation")
+    p.add_argument("--eval-pool", default=None, choices=["val", "test"],
+                   help="pool of the evaluations: val (disjoint from train and test; default of a "
+                        "new run) or test (runs made before the validation pool); a resumed run "
+                        "keeps its own")
     p.add_argument("--resume", default=None, help="run folder or checkpoint .zip to continue")
     p.add_argument("--hyperparams", default=None, help="hyperparameter YAML (default hyperparams/dqn.yml)")
     p.add_argument("--mun", nargs="*", default=None, metavar="KEY=VALUE",
@@ -87,6 +92,7 @@ def main(argv: Optional[List[str]] = None) -> int:
               total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
               device=args.device, tensorboard_log=args.tensorboard_log, run_dir=args.run_dir,
               save_freq=args.save_freq, eval_freq=args.eval_freq, n_eval_uds=args.n_eval_uds,
+              eval_pool=args.eval_pool,
               resume=args.resume, hyperparams=args.hyperparams, overrides=overrides,
               rb_model=args.rb_model, num_cpus=args.num_cpus,
               amp=None if args.amp == "none" else args.amp,

@@ -4,8 +4,8 @@ Protocol (the paper's Table II, with statistics):
 
 - cells: every (pool, setting), columns ``trS1 trS2 trS3 teS1 teS2 teS3``; a cell's UDs are the
   first ``n_uds`` of ``make_pool(cfg, 75, seed=0, split)`` of the preset (the same UDs as
-  ``paper_pool([setting], split)``, the pools the models were trained and selected on), or of
-  the generalisation family ``--ud FAMILY`` (``MUNConfig(ud_family=...)``);
+  ``paper_pool([setting], split)``, the pools the models were trained on; ``--pool val`` gives
+  the validation pool, columns ``vaS1 vaS2 vaS3``), or of the generalisation family ``--ud FAMILY`` (``MUNConfig(ud_family=...)``);
 - models: one deterministic episode per UD (``episode_steps`` moves) from seeded random start
   intersections (:func:`sb3_mun.rollout.start_positions_for` with ``seed``), or, in the
   K-means-start mode, from the K-means placement (its own row ``"K-means + <model>"``); the
@@ -54,10 +54,17 @@ __all__ = [
     "Episode", "rollout", "rollout_many", "load_model", "LoadedModel", "BaselineCache",
     "cache_dir", "Cell", "make_cells", "baseline_placements", "evaluate", "summarize",
     "format_table", "write_results", "column_name", "BASELINES", "SETTINGS", "POOLS",
+    "ALL_POOLS",
 ]
 
 SETTINGS = ("setting1", "setting2", "setting3")
+#: the pools of the paper's Table II (the default columns)
 POOLS = ("train", "test")
+#: every pool a cell can draw from: the table's, and the validation pool that training uses to
+#: pick ``best_model.zip`` (column ``vaS1`` ...), disjoint from both
+ALL_POOLS = ("train", "val", "test")
+#: column prefix of each pool
+_POOL_PREFIX = {"train": "tr", "val": "va", "test": "te"}
 #: baseline rows, in the table's order (K-means first, then the models, then these)
 BASELINES = ("K-means", "greedy", "best known", "random")
 #: bump when a baseline's algorithm changes: old cache entries are then ignored
@@ -295,8 +302,11 @@ class BaselineCache:
 
 # --------------------------------------------------------------------------- cells / baselines
 def column_name(setting: str, pool: str) -> str:
-    """``("setting1", "train") -> "trS1"``, ``("setting3", "test") -> "teS3"``."""
-    return f"{'tr' if pool == 'train' else 'te'}S{setting[-1]}"
+    """``("setting1", "train") -> "trS1"``, ``("setting2", "val") -> "vaS2"``,
+    ``("setting3", "test") -> "teS3"``."""
+    if pool not in _POOL_PREFIX:
+        raise ValueError(f"pool={pool!r}: expected one of {ALL_POOLS}")
+    return f"{_POOL_PREFIX[pool]}S{setting[-1]}"
 
 
 @dataclass
@@ -305,7 +315,7 @@ class Cell:
 
     :param column: e.g. ``"teS1"``
     :param setting: preset name
-    :param pool: ``"train"`` or ``"test"``
+    :param pool: ``"train"``, ``"val"`` or ``"test"``
     :param cfg: the scenario (preset + ``ud_family`` / ``n_uavs`` / ``rb_model`` overrides)
     :param uds: the UDs ``(n, U, 2)`` (m)
     """
@@ -320,10 +330,10 @@ class Cell:
 def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = 75,
                ud_family: Optional[str] = None, n_uavs: Optional[int] = None,
                rb_model: str = "full_load", pool_seed: int = 0) -> List[Cell]:
-    """The table's columns, pools outer (train, then test) and settings inner.
+    """The table's columns, pools outer (in the given order) and settings inner.
 
     :param settings: preset names
-    :param pools: ``"train"`` and/or ``"test"``
+    :param pools: any of ``"train"``, ``"val"``, ``"test"`` (:data:`ALL_POOLS`)
     :param n_uds: UDs per cell (the first ``n_uds`` of the 75-UD pool; the pools are prefix-stable)
     :param ud_family: a generalisation family (``None``: the presets' hot spots)
     :param n_uavs: UAV count replacing the presets' (``None``: keep it)
@@ -334,8 +344,8 @@ def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS,
         if s not in SETTINGS:
             raise ValueError(f"setting={s!r}: expected one of {SETTINGS}")
     for p in pools:
-        if p not in POOLS:
-            raise ValueError(f"pool={p!r}: expected one of {POOLS}")
+        if p not in ALL_POOLS:
+            raise ValueError(f"pool={p!r}: expected one of {ALL_POOLS}")
     if not settings or not pools:
         raise ValueError("settings and pools must each name at least one entry")
     if not (isinstance(n_uds, (int, np.integer)) and n_uds >= 1):

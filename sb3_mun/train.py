@@ -217,7 +217,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
           arch: Optional[str] = None, total_timesteps: Optional[int] = None, seed: int = 0,
           n_envs: Optional[int] = None, device: str = "auto", tensorboard_log: str = "runs",
           run_dir: Optional[Path] = None, save_freq: int = 100_000, eval_freq: int = 50_000,
-          n_eval_uds: int = 25, resume: Optional[Path] = None,
+          n_eval_uds: int = 25, eval_pool: Optional[str] = None, resume: Optional[Path] = None,
           hyperparams: Optional[Path] = None, overrides: Optional[Dict[str, Any]] = None,
           rb_model: str = "full_load", num_cpus: int = 0, amp: Optional[str] = None,
           progress_bar: bool = True, overwrite: bool = False, max_minutes: Optional[float] = None,
@@ -238,7 +238,11 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     :param run_dir: the run folder (default ``<tensorboard_log>/<run_name>``)
     :param save_freq: timesteps between checkpoints
     :param eval_freq: timesteps between evaluations on the test pool
-    :param n_eval_uds: test UDs per setting used by the evaluations
+    :param n_eval_uds: UDs per setting used by the evaluations (the first of the eval pool)
+    :param eval_pool: the pool of the evaluations that pick ``best_model.zip``: ``"val"`` (a
+        validation pool disjoint from the train and test pools, the default of new runs) or
+        ``"test"`` (what runs before the validation pool used: a resumed run keeps the pool
+        its ``config.yaml`` records, and refuses another)
     :param resume: a run folder (its last checkpoint) or a checkpoint ``.zip``
     :param hyperparams: hyperparameter YAML (default ``hyperparams/dqn.yml``)
     :param overrides: hyperparameters replacing the YAML's
@@ -277,13 +281,14 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     run_dir.mkdir(parents=True, exist_ok=True)
     if resume_entry is not None:
         _check_resumed_scenario(run_dir, cfgs)
+    eval_pool = _resolve_eval_pool(eval_pool, run_dir if resume_entry is not None else None)
 
     n_train_uds = hp.get("train_uds_per_setting", 75)
     if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
         raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
     # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
     train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in groups]
-    test_pools = [np.concatenate([paper_pool([s], "test", 75, seed=0)[:n_eval_uds] for s in g])
+    eval_pools = [np.concatenate([paper_pool([s], eval_pool, 75, seed=0)[:n_eval_uds] for s in g])
                   for g in groups]
     venv = make_mixed_vec_env([(c, n_envs, pool) for c, pool in zip(cfgs, train_pools)],
                               seed=seed, num_cpus=num_cpus,
@@ -311,13 +316,13 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     model.amp = amp
     model.set_logger(configure(str(run_dir), ["tensorboard", "csv"]))
     _write_run_config(run_dir, cfgs, groups, settings, hp, arch, extractor_kwargs, n_envs, seed,
-                      total, amp)
+                      total, amp, eval_pool)
 
     kmeans = [KMeansScores(c, pool) for c, pool in zip(cfgs, train_pools)]
     # one entry per env copy, in sub-env order (part by part)
     connectivity = ConnectivityCallback([c.n_uavs for c in cfgs for _ in range(n_envs)],
                                         [k for k in kmeans for _ in range(n_envs)])
-    evaluator = EvalConnectivityCallback(cfgs, test_pools, eval_freq, run_dir, seed=seed,
+    evaluator = EvalConnectivityCallback(cfgs, eval_pools, eval_freq, run_dir, seed=seed,
                                          verbose=verbose)
     checkpoints = AtomicCheckpointCallback(save_freq, run_dir)
     callbacks = [connectivity, evaluator, checkpoints]
@@ -399,6 +404,29 @@ def _check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
                              "--rb-model and --mun")
 
 
+#: pools the training-time evaluations may use (never the training pool)
+EVAL_POOLS = ("val", "test")
+
+
+def _resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) -> str:
+    """The evaluation pool of a run: the asked one (default ``"val"``), or for a resumed run
+    the one its ``config.yaml`` records (``"test"`` when it records none: runs made before the
+    validation pool); a resumed run asked for another pool is refused, since ``best_model.zip``
+    and ``evaluations.jsonl`` would then mix two pools."""
+    if eval_pool is not None and eval_pool not in EVAL_POOLS:
+        raise ValueError(f"eval_pool={eval_pool!r}: expected one of {EVAL_POOLS}")
+    if resumed_run is None:
+        return eval_pool or "val"
+    path = resumed_run / "config.yaml"
+    if not path.is_file():  # a bare checkpoint zip: nothing recorded
+        return eval_pool or "val"
+    recorded = (yaml.safe_load(path.read_text()) or {}).get("eval_pool", "test")
+    if eval_pool is not None and eval_pool != recorded:
+        raise ValueError(f"eval_pool={eval_pool!r}: the resumed run {resumed_run} evaluates on "
+                         f"the {recorded!r} pool; resume without --eval-pool")
+    return recorded
+
+
 def _resume_entry(path: Path) -> Dict[str, Any]:
     """Model (and replay buffer) to resume from: a run folder's last checkpoint or a zip."""
     if path.is_dir():
@@ -421,7 +449,7 @@ def _resume_entry(path: Path) -> Dict[str, Any]:
 def _write_run_config(run_dir: Path, cfgs: List[MUNConfig], groups: List[List[str]],
                       settings: List[str], hp: Dict[str, Any], arch: str,
                       extractor_kwargs: Dict[str, Any], n_envs: int, seed: int, total: int,
-                      amp: Optional[str]) -> None:
+                      amp: Optional[str], eval_pool: str) -> None:
     import stable_baselines3
     import supersuit
 
@@ -432,6 +460,7 @@ def _write_run_config(run_dir: Path, cfgs: List[MUNConfig], groups: List[List[st
         "arch": arch,
         "extractor": extractor_kwargs,
         "amp": amp,
+        "eval_pool": eval_pool,
         "hyperparams": {**hp, "n_envs": n_envs, "arch": arch},
         # the first group's scenario; its observation fields (reward_mode, heatmap) are the
         # model's, whatever scenario it is evaluated on

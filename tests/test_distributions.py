@@ -54,16 +54,16 @@ def test_pool_prefix_independent_of_size():
 
 
 @pytest.mark.parametrize("name", PRESETS)
-def test_train_and_test_pools_disjoint(name):
+def test_train_val_and_test_pools_disjoint(name):
     cfg = MUNConfig.preset(name)
-    train = make_pool(cfg, 75, seed=0, split="train")
-    test = make_pool(cfg, 75, seed=0, split="test")
-    train_keys = {ud.tobytes() for ud in train}
-    test_keys = {ud.tobytes() for ud in test}
-    assert len(train_keys) == 75 and len(test_keys) == 75
-    assert not train_keys & test_keys
-    # not even a single user position in common
-    assert not {tuple(p) for p in train.reshape(-1, 2)} & {tuple(p) for p in test.reshape(-1, 2)}
+    pools = {split: make_pool(cfg, 75, seed=0, split=split) for split in ("train", "val", "test")}
+    keys = {split: {ud.tobytes() for ud in pool} for split, pool in pools.items()}
+    points = {split: {tuple(p) for p in pool.reshape(-1, 2)} for split, pool in pools.items()}
+    assert all(len(k) == 75 for k in keys.values())
+    for a, b in (("train", "val"), ("train", "test"), ("val", "test")):
+        assert not keys[a] & keys[b], (a, b)
+        # not even a single user position in common
+        assert not points[a] & points[b], (a, b)
 
 
 def test_families_give_different_pools():

@@ -321,7 +321,13 @@ def test_make_cells_options_and_errors():
     assert [c.column for c in cells] == ["teS2"]
     assert cells[0].cfg.ud_family == "ring" and cells[0].cfg.n_uavs == 4
     assert cells[0].uds.shape == (2, 100, 2)
-    for kwargs, field in [(dict(settings=["setting9"]), "setting"), (dict(pools=["val"]), "pool"),
+    val = ev.make_cells(["setting1", "setting3"], ["val"], n_uds=2)
+    assert [c.column for c in val] == ["vaS1", "vaS3"]
+    assert np.array_equal(val[0].uds, make_pool(MUNConfig.preset("setting1"), 2, 0, "val"))
+    assert ev.column_name("setting2", "train") == "trS2"
+    with pytest.raises(ValueError, match="pool='dev'"):
+        ev.column_name("setting1", "dev")
+    for kwargs, field in [(dict(settings=["setting9"]), "setting"), (dict(pools=["dev"]), "pool"),
                           (dict(n_uds=0), "n_uds"), (dict(ud_family="spiral"), "ud_family")]:
         with pytest.raises(ValueError, match=field):
             ev.make_cells(**kwargs)

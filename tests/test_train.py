@@ -56,6 +56,36 @@ def test_run_layout(tiny_run):
     assert "K-means" in proc.stdout and "tensorboard --logdir" in proc.stdout
 
 
+def test_evaluations_use_the_validation_pool(tiny_run):
+    """best_model.zip is picked on the validation pool, not on the test pool of Table II."""
+    from sb3_mun.callbacks import KMeansScores
+    from sb3_mun.envs.distributions import paper_pool
+
+    run_dir, _ = tiny_run
+    assert yaml.safe_load((run_dir / "config.yaml").read_text())["eval_pool"] == "val"
+    rows = [json.loads(line) for line in (run_dir / "evaluations.jsonl").read_text().splitlines()]
+    cfg = MUNConfig.preset("setting1")
+    kmeans = {split: np.mean([KMeansScores(cfg, paper_pool(["setting1"], split)[:3]).score(k)
+                              for k in range(3)]) for split in ("val", "test")}
+    assert kmeans["val"] != kmeans["test"]  # the check below can tell the pools apart
+    assert all(row["kmeans"] == pytest.approx(kmeans["val"]) for row in rows)
+
+
+def test_eval_pool_of_new_and_resumed_runs(tmp_path):
+    from sb3_mun.train import _resolve_eval_pool
+
+    assert _resolve_eval_pool(None, None) == "val"
+    assert _resolve_eval_pool("test", None) == "test"
+    assert _resolve_eval_pool(None, tmp_path) == "val"  # a bare checkpoint: nothing recorded
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"seed": 0}))  # a run from before "val"
+    assert _resolve_eval_pool(None, tmp_path) == "test"
+    assert _resolve_eval_pool("test", tmp_path) == "test"
+    with pytest.raises(ValueError, match="eval_pool='val': the resumed run .* 'test' pool"):
+        _resolve_eval_pool("val", tmp_path)
+    with pytest.raises(ValueError, match="eval_pool='train'"):
+        _resolve_eval_pool("train", None)
+
+
 def test_tensorboard_tags(tiny_run):
     run_dir, _ = tiny_run
     acc = EventAccumulator(str(run_dir), size_guidance={"scalars": 0, "images": 0})
@@ -136,7 +166,8 @@ def test_cli_errors_exit_2(tmp_path):
                       (["--mun", "d_pp=1"], "unknown key(s) ['d_pp']"),
                       (["--mun", "hotspot_std_m=50"], "fixed by the preset"),
                       (["--mun", "d_p=-1"], "MUNConfig.d_p=-1"),
-                      (["--device", "tpu"], "device")]:
+                      (["--device", "tpu"], "device"),
+                      (["--eval-pool", "train"], "--eval-pool: invalid choice: 'train'")]:
         proc = run_cli(*args, "--tensorboard-log", str(tmp_path))
         assert proc.returncode == 2, (args, proc.stderr)
         assert msg in proc.stderr and "Traceback" not in proc.stderr, proc.stderr

@@ -18,7 +18,9 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 
-SPLITS = {"train": 0, "test": 1}
+#: pool splits: the paper's training and test pools, and a validation pool (ours) that
+#: training uses to pick ``best_model.zip``, so that the test columns stay unseen
+SPLITS = {"train": 0, "test": 1, "val": 2}
 
 
 def validate_users(users_xy: np.ndarray, cfg: MUNConfig) -> np.ndarray:
@@ -192,7 +194,7 @@ def ud_rng(cfg: MUNConfig, seed: int, split: str, index: int) -> np.random.Gener
 
     :param cfg: the scenario
     :param seed: pool seed
-    :param split: ``"train"`` or ``"test"``
+    :param split: ``"train"``, ``"val"`` or ``"test"``
     :param index: position of the UD in the pool
     """
     if split not in SPLITS:
@@ -202,12 +204,13 @@ def ud_rng(cfg: MUNConfig, seed: int, split: str, index: int) -> np.random.Gener
 
 
 def make_pool(cfg: MUNConfig, n: int, seed: int = 0, split: str = "train") -> np.ndarray:
-    """A deterministic pool of ``n`` UDs; ``split="train"`` and ``"test"`` never share a UD.
+    """A deterministic pool of ``n`` UDs; the ``"train"``, ``"val"`` and ``"test"`` splits never
+    share a UD.
 
     :param cfg: the scenario (its ``ud_family`` and user counts)
     :param n: number of UDs
     :param seed: pool seed
-    :param split: ``"train"`` or ``"test"``
+    :param split: ``"train"``, ``"val"`` or ``"test"``
     :return: ``(n, U, 2)`` positions (m)
     """
     if not (isinstance(n, (int, np.integer)) and n >= 1):
@@ -220,7 +223,7 @@ def paper_pool(settings: Tuple[str, ...] | List[str], split: str, n_per_setting:
     """The paper's pools: ``n_per_setting`` UDs of each named preset, concatenated.
 
     :param settings: preset names, e.g. ``("setting1", "setting2")``
-    :param split: ``"train"`` or ``"test"``
+    :param split: ``"train"``, ``"val"`` or ``"test"``
     :param n_per_setting: UDs per setting (75 in the paper)
     :param seed: pool seed
     :return: ``(len(settings) * n_per_setting, U, 2)``; all settings must have the same ``U``
