@@ -1,8 +1,9 @@
 """Training cost of runs: wall time and env steps to reach the K-means level and the best level.
 
-Reads each run's ``evaluations.jsonl`` (the evaluation callback's log: test-pool mean final
-served users every ``eval_freq`` timesteps, with K-means on the same UDs) and prints a
-Markdown table. Wall times are those of the run (2 CPU cores, two runs side by side, one
+Reads each run's ``evaluations.jsonl`` (the evaluation callback's log: mean final served users
+on the run's evaluation pool every ``eval_freq`` timesteps, with K-means on the same UDs; the
+pool is ``config.yaml``'s ``eval_pool``: ``val``, or ``test`` for runs made before the
+validation pool) and prints a Markdown table. Wall times are those of the run (2 CPU cores, two runs side by side, one
 torch thread each, unless the run says otherwise).
 
     python scripts/training_cost.py                      # the shipped models
@@ -43,14 +44,15 @@ def cost(run_dir: Path) -> Dict[str, object]:
     rows = read_evaluations(run_dir)
     reach: Optional[Dict[str, float]] = next((r for r in rows if r["served_final"] >= r["kmeans"]), None)
     best = max(rows, key=lambda r: r["served_final"])
-    settings = "?"
+    settings, pool = "?", "?"
     cfg = run_dir / "config.yaml"
     if cfg.is_file():
         content = yaml.safe_load(cfg.read_text()) or {}
+        pool = content.get("eval_pool", "test")
         settings = "+".join(s.replace("setting", "") for s in content.get("settings", [])) or "?"
         mode = "w/ HM" if (content.get("mun") or {}).get("reward_mode") == "heatmap" else "non-HM"
         settings = f"{mode}, setting {settings}, {content.get('arch', '?')} arch"
-    return {"run": run_dir.name, "what": settings, "kmeans": rows[-1]["kmeans"],
+    return {"run": run_dir.name, "what": settings, "kmeans": rows[-1]["kmeans"], "pool": pool,
             "reach_min": None if reach is None else reach["wall_s"] / 60,
             "reach_steps": None if reach is None else reach["timesteps"],
             "best": best["served_final"], "best_min": best["wall_s"] / 60, "best_steps": best["timesteps"],
@@ -64,7 +66,7 @@ def table(costs: List[Dict[str, object]]) -> str:
     for c in costs:
         reach = ("not reached" if c["reach_min"] is None
                  else f"{c['reach_min']:.0f} min, {c['reach_steps'] / 1e3:.0f}k steps")
-        lines.append(f"| {c['run']} | {c['what']} | {c['kmeans']:.2f} | {reach} | {c['best']:.2f} | "
+        lines.append(f"| {c['run']} | {c['what']} | {c['kmeans']:.2f} ({c['pool']}) | {reach} | {c['best']:.2f} | "
                      f"{c['best_min']:.0f} min, {c['best_steps'] / 1e3:.0f}k steps | "
                      f"{c['end_min']:.0f} min, {c['end_steps'] / 1e3:.0f}k steps |")
     return "\n".join(lines)

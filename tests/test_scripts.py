@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.mun_env import coverage_stencil
@@ -54,6 +55,11 @@ def test_training_cost_reach_and_best(tmp_path):
     assert c["best"] == 51.0 and c["best_steps"] == 150_000
     assert c["end_min"] == pytest.approx(50.0)
     assert "| run |" in tc.table([c]) and "30 min, 90k steps" in tc.table([c])
+    assert c["pool"] == "?"  # no config.yaml: the pool is unknown
+    (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"settings": ["setting1"]}))
+    assert tc.cost(tmp_path / "run")["pool"] == "test"  # a run from before the validation pool
+    (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"eval_pool": "val"}))
+    assert "| 49.00 (val) |" in tc.table([tc.cost(tmp_path / "run")])
 
 
 def test_training_cost_not_reached_and_bad_folder(tmp_path, capsys):
