@@ -138,3 +138,41 @@ def test_atomic_write_csv_round_trip_and_errors(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
     with pytest.raises(ValueError, match="table.csv"):
         atomic_write_csv(path, [])
+
+
+def test_paired_difference_hand_computed():
+    """d = a - b = (2, 0, 3): mean 5/3, s = sqrt(7/3), half-width t_{0.975,2} s / sqrt(3); for 2
+    degrees of freedom the two-sided p-value is 1 - t / sqrt(t^2 + 2), t = mean / (s / sqrt(3))."""
+    pr = load_script("paired")
+    out = pr.paired([3, 5, 7], [1, 5, 4])
+    s = np.sqrt(7 / 3)
+    t = (5 / 3) / (s / np.sqrt(3))
+    assert out["mean"] == pytest.approx(5 / 3)
+    assert out["ci95"] == pytest.approx(4.302652729911275 * s / np.sqrt(3))
+    assert (out["wins"], out["ties"], out["losses"], out["n"]) == (2, 1, 0, 3)
+    assert out["p"] == pytest.approx(1 - t / np.sqrt(t * t + 2))
+    assert pr.paired([4, 4], [4, 4])["p"] is None  # no spread: no test
+    with pytest.raises(ValueError, match="the same UDs"):
+        pr.paired([1, 2, 3], [1, 2])
+
+
+def test_paired_compare_rows_and_errors(tmp_path, capsys):
+    pr = load_script("paired")
+    cell = lambda v: {"per_ud": v, "mean": float(np.mean(v))}  # noqa: E731
+    results = {"columns": {"teS1": {}, "teS3": {}},
+               "rows": [{"name": "A", "cells": {"teS1": cell([50, 52]), "teS3": cell([80, 79])}},
+                        {"name": "K-means", "cells": {"teS1": cell([49, 52]), "teS3": cell([80, 81])}}]}
+    rows = pr.compare(results, "A", "K-means")
+    assert [r["column"] for r in rows] == ["teS1", "teS3"]
+    assert rows[0]["mean"] == pytest.approx(0.5) and rows[1]["mean"] == pytest.approx(-1.0)
+    assert "| teS3 | 2 | -1.00 ± " in pr.table("A", "K-means", rows)
+    with pytest.raises(ValueError, match="row 'B' is not in the results"):
+        pr.compare(results, "A", "B")
+    with pytest.raises(ValueError, match="column 'vaS1'"):
+        pr.compare(results, "A", "K-means", ["vaS1"])
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(results))
+    assert pr.main([str(path), "A", "K-means", "--columns", "teS1"]) == 0
+    assert "| teS1 | 2 | +0.50 ± " in capsys.readouterr().out
+    assert pr.main([str(tmp_path / "none.json"), "A", "K-means"]) == 2
+    assert "does not exist" in capsys.readouterr().err
