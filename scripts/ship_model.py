@@ -2,7 +2,8 @@
 small reference record that ``tests/test_shipped_models.py`` reproduces. The shipped zip
 leaves out Adam's moment estimates (half the file; see :func:`slim_copy`).
 
-``models/<name>/`` gets ``best_model.zip``, ``config.yaml``, ``evaluations.jsonl`` (the
+``models/<name>/`` gets ``best_model.zip`` (the run's ``--model-file``, by default its
+``best_model.zip``; ``reference.json`` names the source), ``config.yaml``, ``evaluations.jsonl`` (the
 training-time evaluations) and ``reference.json``: the model's and K-means' final served users
 on the first ``--n-uds`` test UDs of each setting the model was trained on (deterministic, so
 the test compares exactly).
@@ -81,6 +82,11 @@ def main() -> None:
         if (args.run / "evaluations.jsonl").exists():
             shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
     record = reference_record(dest / "best_model.zip", args.n_uds)
+    previous = dest / "reference.json"
+    if args.run.resolve() != dest.resolve():  # which file of which run was shipped
+        record["source"] = f"{args.run.name}/{args.model_file}"
+    elif previous.is_file() and "source" in json.loads(previous.read_text()):
+        record["source"] = json.loads(previous.read_text())["source"]
     atomic_write_text(dest / "reference.json", json.dumps(record, indent=1))
     for s, r in record["settings"].items():
         print(f"{args.name} {s}: model {np.mean(r['model_final_served']):.2f}, + sym "

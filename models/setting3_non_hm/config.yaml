@@ -1,7 +1,7 @@
 settings:
 - setting3
 seed: 0
-total_timesteps: 800000
+total_timesteps: 1600000
 arch: cpu
 extractor:
   channels: 16
