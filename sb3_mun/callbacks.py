@@ -8,8 +8,8 @@ TensorBoard tags (``tensorboard --logdir runs/``):
 - ``connectivity/kmeans``, ``connectivity/ratio_vs_kmeans``: the K-means baseline's served
   users on the same UDs, and served_final / kmeans;
 - ``eval/served_final``, ``eval/served_mean``, ``eval/kmeans``, ``eval/ratio_vs_kmeans``,
-  ``eval/best_served_final``: deterministic greedy policy on the held-out test pool;
-- ``eval/deployment``: image of one test UD (users, heatmap, UAVs, coverage circles);
+  ``eval/best_served_final``: deterministic greedy policy on the evaluation pool (validation UDs);
+- ``eval/deployment``: image of one evaluation UD (users, heatmap, UAVs, coverage circles);
 - SB3's own ``rollout/ep_rew_mean`` (per UAV, paper reward units), ``train/loss``, ...
 """
 

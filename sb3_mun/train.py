@@ -4,7 +4,7 @@ Run layout (``runs/<settings>_<mode>_<seed>/``)::
 
     config.yaml            MUNConfig + hyperparameters + architecture used
     final_model.zip        model at the end of training
-    best_model.zip         best mean final served users on the held-out test pool
+    best_model.zip         best mean final served users on the evaluation pool (validation)
     evaluations.jsonl      one line per evaluation
     checkpoints/           model_<t>.zip + replay_buffer_<t>.pkl + latest.json (atomic)
     events.out.tfevents.*  TensorBoard (``tensorboard --logdir runs/``)
@@ -55,8 +55,9 @@ class TrainResult:
     :param best_model: path of ``best_model.zip`` (``None`` if no evaluation ran)
     :param timesteps: timesteps trained in total
     :param wall_s: wall time of this call (s)
-    :param best_served: best mean final served users on the test pool
+    :param best_served: best mean final served users on the evaluation pool
     :param kmeans_served: K-means mean served users on the same pool
+    :param eval_pool: the evaluation pool (``"val"``, or ``"test"`` for runs made before it)
     """
 
     run_dir: Path
@@ -67,6 +68,7 @@ class TrainResult:
     best_served: Optional[float] = None
     kmeans_served: Optional[float] = None
     evaluations: List[Dict[str, float]] = field(default_factory=list)
+    eval_pool: str = "val"
 
 
 def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
@@ -237,7 +239,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     :param tensorboard_log: base folder of runs
     :param run_dir: the run folder (default ``<tensorboard_log>/<run_name>``)
     :param save_freq: timesteps between checkpoints
-    :param eval_freq: timesteps between evaluations on the test pool
+    :param eval_freq: timesteps between evaluations on the evaluation pool
     :param n_eval_uds: UDs per setting used by the evaluations (the first of the eval pool)
     :param eval_pool: the pool of the evaluations that pick ``best_model.zip``: ``"val"`` (a
         validation pool disjoint from the train and test pools, the default of new runs) or
@@ -354,7 +356,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                          timesteps=int(model.num_timesteps), wall_s=time.time() - t0,
                          best_served=float(evaluator.best_served),
                          kmeans_served=evaluator.evaluations[-1]["kmeans"],
-                         evaluations=evaluator.evaluations)
+                         evaluations=evaluator.evaluations, eval_pool=eval_pool)
     if verbose:
         print(summary(result))
     return result
@@ -371,7 +373,7 @@ def summary(result: TrainResult) -> str:
     ]
     if result.best_served is not None and result.kmeans_served:
         ratio = result.best_served / result.kmeans_served
-        lines.append(f"best test-pool served users {result.best_served:.2f} vs K-means "
+        lines.append(f"best {result.eval_pool}-pool served users {result.best_served:.2f} vs K-means "
                      f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
     lines.append(f"TensorBoard     tensorboard --logdir {result.run_dir.parent}")
     return "\n".join(lines)

@@ -54,6 +54,7 @@ def test_run_layout(tiny_run):
     assert (run_dir / "checkpoints" / latest["model"]).exists()
     assert (run_dir / "checkpoints" / latest["replay_buffer"]).exists()
     assert "K-means" in proc.stdout and "tensorboard --logdir" in proc.stdout
+    assert "best val-pool served users" in proc.stdout
 
 
 def test_evaluations_use_the_validation_pool(tiny_run):
