@@ -5,7 +5,8 @@ Protocol (the paper's Table II, with statistics):
 - cells: every (pool, setting), columns ``trS1 trS2 trS3 teS1 teS2 teS3``; a cell's UDs are the
   first ``n_uds`` of ``make_pool(cfg, 75, seed=0, split)`` of the preset (the same UDs as
   ``paper_pool([setting], split)``, the pools the models were trained on; ``--pool val`` gives
-  the validation pool, columns ``vaS1 vaS2 vaS3``), or of the generalisation family ``--ud FAMILY`` (``MUNConfig(ud_family=...)``);
+  the validation pool, columns ``vaS1 vaS2 vaS3``), or of the generalisation family
+  ``--ud FAMILY`` (``MUNConfig(ud_family=...)``);
 - models: one deterministic episode per UD (``episode_steps`` moves) from seeded random start
   intersections (:func:`sb3_mun.rollout.start_positions_for` with ``seed``), or, in the
   K-means-start mode, from the K-means placement (its own row ``"K-means + <model>"``); the

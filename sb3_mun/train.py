@@ -280,10 +280,10 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     if resume_entry is None and (run_dir / "config.yaml").exists() and not overwrite:
         raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
                               "--overwrite to start again, or another --seed / --run-dir")
+    eval_pool = _resolve_eval_pool(eval_pool, run_dir if resume_entry is not None else None)
     run_dir.mkdir(parents=True, exist_ok=True)
     if resume_entry is not None:
         _check_resumed_scenario(run_dir, cfgs)
-    eval_pool = _resolve_eval_pool(eval_pool, run_dir if resume_entry is not None else None)
 
     n_train_uds = hp.get("train_uds_per_setting", 75)
     if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
