@@ -3,7 +3,7 @@ settings:
 - setting2
 - setting3
 seed: 0
-total_timesteps: 700000
+total_timesteps: 850000
 arch: cpu
 extractor:
   channels: 16
@@ -12,12 +12,13 @@ extractor:
   features_dim: 256
   head_channels: 8
 amp: null
+eval_pool: val
 hyperparams:
-  n_timesteps: 1500000
+  n_timesteps: 600000
   policy: CnnPolicy
   arch: cpu
   n_envs: 3
-  learning_rate: 0.00035
+  learning_rate: lin_3.5e-4
   batch_size: 128
   gamma: 0.95
   buffer_size: 50000
@@ -34,6 +35,7 @@ hyperparams:
   reward_scale: 0.02
   episodes_per_ud: 1
   train_uds_per_setting: 75
+  symmetry_augment: true
   policy_kwargs: {}
 mun:
   grid_cells: 10
@@ -66,7 +68,7 @@ mun:
   alpha1: 1.0
   alpha2: 0.5
   alpha3: 1.0
-  d_p: 3.0
+  d_p: 1.0
   reward_mode: heatmap
 versions:
   python: 3.11.7
@@ -111,7 +113,7 @@ parts:
     alpha1: 1.0
     alpha2: 0.5
     alpha3: 1.0
-    d_p: 3.0
+    d_p: 1.0
     reward_mode: heatmap
 - settings:
   - setting3
@@ -149,5 +151,5 @@ parts:
     alpha1: 1.0
     alpha2: 0.5
     alpha3: 1.0
-    d_p: 3.0
+    d_p: 1.0
     reward_mode: heatmap
