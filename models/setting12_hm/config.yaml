@@ -2,7 +2,7 @@ settings:
 - setting1
 - setting2
 seed: 0
-total_timesteps: 300000
+total_timesteps: 900000
 arch: cpu
 extractor:
   channels: 16
@@ -11,6 +11,7 @@ extractor:
   features_dim: 256
   head_channels: 8
 amp: null
+eval_pool: test
 hyperparams:
   n_timesteps: 600000
   policy: CnnPolicy
