@@ -1,9 +1,10 @@
-"""Learning curve of a training run: test-pool mean final served users against wall time and
+"""Learning curve of a training run: evaluation-pool mean final served users against wall time and
 env timesteps, with the K-means and best-known placements on the same UDs as lines.
 
 Reads ``evaluations.jsonl`` of one or more run folders (written by ``train.py`` at every
-evaluation) and their ``config.yaml``; the best-known line is computed on the same test UDs
-(``sb3_mun.baselines.best_known_positions``, cached).
+evaluation) and their ``config.yaml``; the best-known line is computed on the same UDs
+(``sb3_mun.baselines.best_known_positions``) of the run's ``eval_pool``: the validation pool,
+or the test pool for runs made before it.
 
 Run: ``python scripts/plot_learning_curve.py runs/setting1_hm_0 --out docs/learning_curve.png``
 """
@@ -40,7 +41,7 @@ def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     scores = []
     for s in settings:
         cfg = build_config([s], conf["mun"]["reward_mode"], conf["mun"]["rb_model"])
-        for users in paper_pool([s], "test", 75, seed=0)[:n_eval_uds]:
+        for users in paper_pool([s], conf.get("eval_pool", "test"), 75, seed=0)[:n_eval_uds]:
             pos = best_known_positions(users, cfg)
             scores.append(served_count(users, grid_to_xy(pos, cfg), cfg, np.random.default_rng(0)))
     return float(np.mean(scores))
@@ -50,7 +51,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="run folders")
     parser.add_argument("--out", type=Path, default=Path("learning_curve.png"))
-    parser.add_argument("--n-eval-uds", type=int, default=25, help="test UDs per setting used in training")
+    parser.add_argument("--n-eval-uds", type=int, default=25, help="evaluation UDs per setting used in training")
     parser.add_argument("--no-best-known", action="store_true")
     args = parser.parse_args()
     fig, (ax_t, ax_s) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
@@ -72,7 +73,7 @@ def main() -> None:
                      f"best known {best if best is None else round(best, 2)}")
     ax_t.set_xlabel("wall time (min, 2 CPU cores)")
     ax_s.set_xlabel("env timesteps (transitions over all UAVs)")
-    ax_t.set_ylabel("test-pool mean final served users")
+    ax_t.set_ylabel("evaluation-pool mean final served users")
     for ax in (ax_t, ax_s):
         ax.grid(alpha=0.3)
     ax_s.legend(fontsize=8, loc="lower right")
