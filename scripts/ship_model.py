@@ -85,8 +85,10 @@ def main() -> None:
     previous = dest / "reference.json"
     if args.run.resolve() != dest.resolve():  # which file of which run was shipped
         record["source"] = f"{args.run.name}/{args.model_file}"
-    elif previous.is_file() and "source" in json.loads(previous.read_text()):
-        record["source"] = json.loads(previous.read_text())["source"]
+    elif previous.is_file():  # a refresh keeps the recorded source
+        source = json.loads(previous.read_text()).get("source")
+        if source is not None:
+            record["source"] = source
     atomic_write_text(dest / "reference.json", json.dumps(record, indent=1))
     for s, r in record["settings"].items():
         print(f"{args.name} {s}: model {np.mean(r['model_final_served']):.2f}, + sym "
