@@ -31,7 +31,7 @@ from sb3_mun.algorithm import MUNDQN
 from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                EvalConnectivityCallback, KMeansScores, StopOnWallTime,
                                latest_checkpoint)
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import MUNConfig, run_eval_pool
 from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
@@ -422,7 +422,7 @@ def _resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) ->
     path = resumed_run / "config.yaml"
     if not path.is_file():  # a bare checkpoint zip: nothing recorded
         return eval_pool or "val"
-    recorded = (yaml.safe_load(path.read_text()) or {}).get("eval_pool", "test")
+    recorded = run_eval_pool(yaml.safe_load(path.read_text()) or {})
     if eval_pool is not None and eval_pool != recorded:
         raise ValueError(f"eval_pool={eval_pool!r}: the resumed run {resumed_run} evaluates on "
                          f"the {recorded!r} pool; resume without --eval-pool")

@@ -33,6 +33,7 @@ def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     except ImportError:
         return None
     from sb3_mun.envs.distributions import paper_pool
+    from sb3_mun.config import run_eval_pool
     from sb3_mun.envs.physics import served_count
     from sb3_mun.train import build_config
 
@@ -41,7 +42,7 @@ def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     scores = []
     for s in settings:
         cfg = build_config([s], conf["mun"]["reward_mode"], conf["mun"]["rb_model"])
-        for users in paper_pool([s], conf.get("eval_pool", "test"), 75, seed=0)[:n_eval_uds]:
+        for users in paper_pool([s], run_eval_pool(conf), 75, seed=0)[:n_eval_uds]:
             pos = best_known_positions(users, cfg)
             scores.append(served_count(users, grid_to_xy(pos, cfg), cfg, np.random.default_rng(0)))
     return float(np.mean(scores))

@@ -3,8 +3,8 @@
 Reads each run's ``evaluations.jsonl`` (the evaluation callback's log: mean final served users
 on the run's evaluation pool every ``eval_freq`` timesteps, with K-means on the same UDs; the
 pool is ``config.yaml``'s ``eval_pool``: ``val``, or ``test`` for runs made before the
-validation pool) and prints a Markdown table. Wall times are those of the run (2 CPU cores, two runs side by side, one
-torch thread each, unless the run says otherwise).
+validation pool) and prints a Markdown table. Wall times are those of the run (2 CPU cores,
+two runs side by side, one torch thread each, unless the run says otherwise).
 
     python scripts/training_cost.py                      # the shipped models
     python scripts/training_cost.py runs/setting1_hm_0 runs/other_run
@@ -21,6 +21,9 @@ from typing import Dict, List, Optional
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sb3_mun.config import run_eval_pool  # noqa: E402  (light: no torch)
 
 
 def read_evaluations(run_dir: Path) -> List[Dict[str, float]]:
@@ -48,7 +51,7 @@ def cost(run_dir: Path) -> Dict[str, object]:
     cfg = run_dir / "config.yaml"
     if cfg.is_file():
         content = yaml.safe_load(cfg.read_text()) or {}
-        pool = content.get("eval_pool", "test")
+        pool = run_eval_pool(content)
         settings = "+".join(s.replace("setting", "") for s in content.get("settings", [])) or "?"
         mode = "w/ HM" if (content.get("mun") or {}).get("reward_mode") == "heatmap" else "non-HM"
         settings = f"{mode}, setting {settings}, {content.get('arch', '?')} arch"
