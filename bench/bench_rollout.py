@@ -1,13 +1,20 @@
-"""Evaluation rollouts: channels-last against the default layout, plain and ``+ sym``.
+"""Evaluation rollouts: the default against stepping every episode in SB3's own layout.
 
 For each shipped model given (default ``models/setting1_hm`` on teS1 and
 ``models/setting3_hm`` on teS3) and each policy (plain greedy, :class:`SymmetrizedPolicy`),
 one process times :func:`sb3_mun.rollout.rollout_many` on the 75 test UDs of the model's
-setting with ``fast_layout=False`` (the reference: SB3's contiguous weights) and
-``fast_layout=True`` (channels-last, the default), interleaved, and prints the best of
-``--repeats`` times and the ratio. It first checks that both layouts play the same episodes.
+setting in three ways, interleaved:
 
-Run: ``python bench/bench_rollout.py`` (about a minute; ``--threads 2`` as ``evaluate.py``
+- ``reference``: ``fast_layout=False, stop_on_cycle=False`` (SB3's contiguous weights, every
+  episode stepped to the end);
+- ``channels-last``: ``fast_layout=True, stop_on_cycle=False``;
+- ``default``: ``fast_layout=True, stop_on_cycle=True`` (episodes stop at their first
+  repeated placement and the cycle is filled in),
+
+and prints the best of ``--repeats`` times and the ratios to the reference. It first checks
+that all three play the same episodes (positions and served users at every step).
+
+Run: ``python bench/bench_rollout.py`` (about two minutes; ``--threads 2`` as ``evaluate.py``
 uses on 2 cores).
 """
 
@@ -17,6 +24,7 @@ import argparse
 import time
 from typing import List, Tuple
 
+import numpy as np
 import torch
 
 from sb3_mun.evaluation import load_model, make_cells
@@ -26,10 +34,16 @@ from sb3_mun.symmetry import SymmetrizedPolicy
 DEFAULT_CASES = ["models/setting1_hm:setting1", "models/setting3_hm:setting3"]
 
 
-def timed(policy, cell, fast_layout: bool) -> Tuple[float, List[int]]:
+VARIANTS = {"reference": dict(fast_layout=False, stop_on_cycle=False),
+            "channels-last": dict(fast_layout=True, stop_on_cycle=False),
+            "default": dict(fast_layout=True, stop_on_cycle=True)}
+
+
+def timed(policy, cell, **kwargs) -> Tuple[float, List[np.ndarray]]:
     t0 = time.perf_counter()
-    episodes = rollout_many(policy, cell.cfg, list(cell.uds), fast_layout=fast_layout)
-    return time.perf_counter() - t0, [e.final_served for e in episodes]
+    episodes = rollout_many(policy, cell.cfg, list(cell.uds), **kwargs)
+    elapsed = time.perf_counter() - t0
+    return elapsed, [np.concatenate([e.positions.ravel(), e.served_total]) for e in episodes]
 
 
 def main() -> None:
@@ -41,22 +55,26 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch threads: {torch.get_num_threads()}; {args.n_uds} test UDs per case; best of {args.repeats}")
-    print(f"{'model':22s} {'setting':9s} {'policy':6s} {'contiguous s':>13s} {'channels-last s':>16s} {'ratio':>6s}")
+    print(f"{'model':22s} {'setting':9s} {'policy':6s} {'reference s':>12s} {'ch-last s':>10s} "
+          f"{'default s':>10s} {'ch-last x':>10s} {'default x':>10s}")
     for case in args.cases:
         path, setting = case.rsplit(":", 1)
         model, _ = load_model(path)
         cell = make_cells([setting], ["test"], args.n_uds)[0]
         for name, policy in (("plain", model), ("sym", SymmetrizedPolicy(model))):
-            ref, fast = [], []
+            best = {v: float("inf") for v in VARIANTS}
             for _ in range(args.repeats):
-                t_ref, served_ref = timed(policy, cell, False)
-                t_fast, served_fast = timed(policy, cell, True)
-                if served_ref != served_fast:
-                    raise SystemExit(f"{path} {name}: the layouts played different episodes")
-                ref.append(t_ref)
-                fast.append(t_fast)
-            print(f"{path.split('/')[-1]:22s} {setting:9s} {name:6s} {min(ref):13.2f} {min(fast):16.2f} "
-                  f"{min(ref) / min(fast):6.2f}", flush=True)
+                played = {}
+                for variant, kwargs in VARIANTS.items():
+                    t, played[variant] = timed(policy, cell, **kwargs)
+                    best[variant] = min(best[variant], t)
+                for variant in VARIANTS:
+                    if not all(np.array_equal(a, b) for a, b in zip(played[variant], played["reference"])):
+                        raise SystemExit(f"{path} {name}: {variant} played different episodes")
+            ref = best["reference"]
+            print(f"{path.split('/')[-1]:22s} {setting:9s} {name:6s} {ref:12.2f} {best['channels-last']:10.2f} "
+                  f"{best['default']:10.2f} {ref / best['channels-last']:10.2f} {ref / best['default']:10.2f}",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,13 @@ For these batches the policy's convolutions run in channels-last layout: the sam
 (checked by the tests and ``bench/bench_rollout.py``), 1.25-1.4x faster on a CPU for the
 large batches of :class:`sb3_mun.symmetry.SymmetrizedPolicy`, about even for plain ones; the
 model is given back in its own layout.
+
+A deterministic policy on a deterministic env (``rb_model="full_load"``) is a function of the
+UAV positions alone: the observation is the UD's fixed map plus the positions. So once an
+episode's positions repeat an earlier step's, the rest of the episode is that cycle over
+again, and :func:`rollout_many` fills it in instead of stepping it (``stop_on_cycle``): the
+same positions, served users and final association as the full episode (checked by the
+tests), for the 8-15 steps of 30 an episode usually takes to settle.
 """
 
 from __future__ import annotations
@@ -85,7 +92,7 @@ def channels_last(model) -> Iterator[None]:
 
 def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
                  start_positions: Optional[Sequence[np.ndarray]] = None,
-                 seed: int = 0, fast_layout: bool = True) -> List[Episode]:
+                 seed: int = 0, fast_layout: bool = True, stop_on_cycle: bool = True) -> List[Episode]:
     """Deterministic greedy episodes of ``model`` on each UD, batched across UDs.
 
     :param model: an SB3 model (``predict`` on ``(n, 3, M, M)`` observations)
@@ -96,10 +103,15 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
     :param seed: seed of the default start positions (and of ``rb_model="random"``)
     :param fast_layout: run the policy in channels-last layout (:func:`channels_last`) for
         the episodes; ``False`` keeps the model's own layout (same actions, slower)
+    :param stop_on_cycle: stop stepping an episode once its UAV positions repeat an earlier
+        step's and fill the remaining steps in from the cycle (exact for a deterministic
+        policy; ignored under ``rb_model="random"``, whose served users vary from step to
+        step); ``False`` steps every episode to the end
     """
     if fast_layout:
         with channels_last(model):
-            return rollout_many(model, cfg, uds, start_positions, seed, fast_layout=False)
+            return rollout_many(model, cfg, uds, start_positions, seed, fast_layout=False,
+                                stop_on_cycle=stop_on_cycle)
     expected = model.observation_space.shape
     envs = [MUNParallelEnv(cfg) for _ in uds]
     if envs and envs[0].observation_space("uav_0").shape != expected:
@@ -109,26 +121,56 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
         start_positions = [start_positions_for(cfg, seed, k) for k in range(len(uds))]
     if len(start_positions) != len(uds):
         raise ValueError(f"start_positions has {len(start_positions)} entries for {len(uds)} UDs")
-    n_uavs = cfg.n_uavs
-    obs_all, pos_hist, served_hist = [], [], []
+    n_uavs, n_steps = cfg.n_uavs, cfg.episode_steps
+    skip_cycles = stop_on_cycle and cfg.rb_model == "full_load"
+    obs_all, pos_hist, served_hist, serving_hist, seen = [], [], [], [], []
     for k, (env, users, start) in enumerate(zip(envs, uds, start_positions)):
         obs, infos = env.reset(seed=seed + k, options={"users": users, "uav_positions": np.asarray(start)})
         obs_all.append(np.stack([obs[a] for a in env.possible_agents]))
         pos_hist.append([env.uav_positions])
         served_hist.append([infos["uav_0"]["served_total"]])
-    for _ in range(cfg.episode_steps):
-        batch = np.concatenate(obs_all, axis=0)
+        serving_hist.append([env.serving])
+        seen.append({pos_hist[k][0].tobytes(): 0})
+    active = list(range(len(envs)))
+    for t in range(1, n_steps + 1):
+        if not active:
+            break
+        batch = np.concatenate([obs_all[k] for k in active], axis=0)
         actions, _ = model.predict(batch, deterministic=True)
-        obs_all = []
-        for k, env in enumerate(envs):
-            act = actions[k * n_uavs:(k + 1) * n_uavs]
+        still_active = []
+        for j, k in enumerate(active):
+            env = envs[k]
+            act = actions[j * n_uavs:(j + 1) * n_uavs]
             obs, _, _, _, infos = env.step({a: int(act[i]) for i, a in enumerate(env.possible_agents)})
-            obs_all.append(np.stack([obs[a] for a in env.possible_agents]))
+            obs_all[k] = np.stack([obs[a] for a in env.possible_agents])
             pos_hist[k].append(env.uav_positions)
             served_hist[k].append(infos["uav_0"]["served_total"])
+            serving_hist[k].append(env.serving)
+            first = seen[k].get(pos_hist[k][t].tobytes()) if skip_cycles else None
+            if first is None:
+                seen[k][pos_hist[k][t].tobytes()] = t
+                still_active.append(k)
+            else:  # step t repeats step `first`: steps t+1.. repeat first+1.. with this period
+                _fill_cycle(pos_hist[k], served_hist[k], serving_hist[k], first=first, repeat=t,
+                            n_steps=n_steps)
+        active = still_active
     return [Episode(positions=np.stack(p), served_total=np.asarray(s, dtype=np.int64),
-                    serving=env.serving, users_xy=np.asarray(env.users_xy))
-            for p, s, env in zip(pos_hist, served_hist, envs)]
+                    serving=serving[-1], users_xy=np.asarray(env.users_xy))
+            for p, s, serving, env in zip(pos_hist, served_hist, serving_hist, envs)]
+
+
+def _fill_cycle(*histories: List, first: int, repeat: int, n_steps: int) -> None:
+    """Extend per-step histories (index 0: the start) to ``n_steps + 1`` entries, given that
+    step ``repeat`` is in the same state as the earlier step ``first``.
+
+    :param histories: lists of ``repeat + 1`` per-step entries
+    :param first: the earlier step
+    :param repeat: the step that repeats it (the last one recorded)
+    :param n_steps: steps per episode
+    """
+    period = repeat - first
+    for hist in histories:
+        hist.extend(hist[first + (i - first) % period] for i in range(repeat + 1, n_steps + 1))
 
 
 def rollout(model, cfg: MUNConfig, users_xy: np.ndarray, start_positions: Optional[np.ndarray] = None,

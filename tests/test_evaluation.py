@@ -124,6 +124,61 @@ def test_load_model_errors(run_dir, tmp_path):
 
 
 # --------------------------------------------------------------------------- rollout
+class _OscillatingPolicy:
+    """A hand-made deterministic policy: each UAV moves +y from an even row and -y from an
+    odd one, so an episode settles into a 2-cycle after at most one step."""
+
+    def __init__(self, cfg: MUNConfig) -> None:
+        import gymnasium
+
+        m = cfg.grid_m
+        self.observation_space = gymnasium.spaces.Box(0.0, 1.0, (3, m, m))
+        self.batch_sizes: list = []
+
+    def predict(self, obs, deterministic=True):
+        self.batch_sizes.append(len(obs))
+        flat = obs[:, 1].reshape(len(obs), -1).argmax(axis=1)  # own position, x-major
+        y = flat % obs.shape[-1]
+        return np.where(y % 2 == 0, 0, 1), None
+
+
+def test_stop_on_cycle_fills_in_a_hand_computed_two_cycle():
+    from sb3_mun.rollout import rollout_many
+
+    cfg = MUNConfig()  # grid_m = 11, T = 30
+    top = cfg.grid_m - 1
+    starts = [np.array([[0, 2], [5, 7], [3, 3]]), np.array([[1, top], [2, 4], [9, 1]])]
+    uds = list(paper_pool(["setting1"], "test", 2))
+    for stop in (True, False):
+        policy = _OscillatingPolicy(cfg)
+        eps = rollout_many(policy, cfg, uds, start_positions=starts, stop_on_cycle=stop)
+        # by hand: y=2 -> 3 -> 2 ...; 7 -> 6 -> 7 ...; 3 -> 2 -> 3 ...; y=top (even) cannot
+        # move +y and stays; 4 -> 5 -> 4 ...; 1 -> 0 -> 1 ... (x never changes)
+        for ep, start in zip(eps, starts):
+            assert ep.positions.shape == (cfg.episode_steps + 1, 3, 2)
+            assert np.array_equal(ep.positions[:, :, 0], np.repeat(start[None, :, 0], 31, axis=0))
+            assert np.array_equal(ep.positions[0::2], np.repeat(start[None], 16, axis=0))
+        assert list(eps[0].positions[1, :, 1]) == [3, 6, 2]
+        assert list(eps[1].positions[1, :, 1]) == [top, 5, 0]
+        for ep in eps:
+            assert ep.served_total[0] == placement_served(ep.users_xy, ep.positions[0], cfg)
+            assert ep.served_total[1] == placement_served(ep.users_xy, ep.positions[1], cfg)
+            assert np.array_equal(ep.served_total[2:], ep.served_total[:-2])  # period 2
+            assert ep.final_served == ep.served_total[0]  # T = 30 is even
+            assert (ep.serving >= 0).sum() == ep.final_served
+        # stopped: steps 1 and 2 were simulated (step 2 repeats the start); else all 30
+        assert policy.batch_sizes == ([6, 6] if stop else [6] * cfg.episode_steps)
+
+
+def test_stop_on_cycle_is_ignored_under_random_resource_blocks():
+    from sb3_mun.rollout import rollout_many
+
+    cfg = MUNConfig(rb_model="random")
+    policy = _OscillatingPolicy(cfg)
+    rollout_many(policy, cfg, list(paper_pool(["setting1"], "test", 2)), stop_on_cycle=True)
+    assert policy.batch_sizes == [6] * cfg.episode_steps
+
+
 def test_rollout_is_reexported_and_deterministic(loaded):
     m = loaded[0]
     assert ev.rollout is not None and ev.Episode is not None

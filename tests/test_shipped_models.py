@@ -45,3 +45,19 @@ def test_shipped_model_reproduces_its_record(folder):
         assert sym == rec["sym_final_served"]
         if rec["sym_beats_kmeans"]:
             assert np.mean(sym) > np.mean(km)
+
+
+@pytest.mark.skipif(not MODELS, reason="no shipped models")
+def test_stopping_episodes_at_their_first_cycle_changes_nothing():
+    """Trained policies settle (or fall into a cycle) early: filling the cycle in gives the
+    same positions, served users and association as stepping every episode to the end."""
+    folder = next(p for p in MODELS if p.name.startswith("setting3"))
+    model, cfg = load_model(folder / "best_model.zip")
+    uds = list(paper_pool(["setting3"], "test", 6, seed=0))
+    for policy in (model, SymmetrizedPolicy(model)):
+        fast = rollout_many(policy, cfg, uds, stop_on_cycle=True)
+        full = rollout_many(policy, cfg, uds, stop_on_cycle=False)
+        for a, b in zip(fast, full):
+            assert np.array_equal(a.positions, b.positions)
+            assert np.array_equal(a.served_total, b.served_total)
+            assert np.array_equal(a.serving, b.serving)
