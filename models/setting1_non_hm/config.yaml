@@ -1,7 +1,7 @@
 settings:
 - setting1
 seed: 0
-total_timesteps: 1500000
+total_timesteps: 900000
 arch: cpu
 extractor:
   channels: 16
@@ -10,12 +10,13 @@ extractor:
   features_dim: 256
   head_channels: 8
 amp: null
+eval_pool: val
 hyperparams:
-  n_timesteps: 1500000
+  n_timesteps: 600000
   policy: CnnPolicy
   arch: cpu
   n_envs: 4
-  learning_rate: 0.00035
+  learning_rate: lin_3.5e-4
   batch_size: 128
   gamma: 0.95
   buffer_size: 50000
@@ -31,6 +32,8 @@ hyperparams:
   n_steps: 3
   reward_scale: 0.02
   episodes_per_ud: 1
+  train_uds_per_setting: 75
+  symmetry_augment: true
   policy_kwargs: {}
 mun:
   grid_cells: 10
