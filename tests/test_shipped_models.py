@@ -61,3 +61,21 @@ def test_stopping_episodes_at_their_first_cycle_changes_nothing():
             assert np.array_equal(a.positions, b.positions)
             assert np.array_equal(a.served_total, b.served_total)
             assert np.array_equal(a.serving, b.serving)
+
+
+@pytest.mark.skipif(not MODELS, reason="no shipped models")
+@pytest.mark.parametrize("setting", ["setting1", "setting2", "setting3"])
+def test_each_paper_setting_has_a_shipped_heatmap_model_that_beats_kmeans(setting):
+    """The claim the README makes, as an invariant of what is shipped: for every setting of
+    Table II some w/ HM model trained on it beats K-means on the fixed test UDs of its record
+    (plain or + sym; the records themselves are reproduced by the test above)."""
+    margins = {}
+    for folder in MODELS:
+        conf = yaml.safe_load((folder / "config.yaml").read_text())
+        rec = json.loads((folder / "reference.json").read_text())["settings"].get(setting)
+        if conf["mun"]["reward_mode"] != "heatmap" or rec is None:
+            continue
+        km = np.mean(rec["kmeans_served"])
+        margins[folder.name] = max(np.mean(rec["model_final_served"]), np.mean(rec["sym_final_served"])) - km
+    assert margins, f"no shipped w/ HM model trained on {setting}"
+    assert max(margins.values()) > 0, f"{setting}: no w/ HM model beats K-means: {margins}"
