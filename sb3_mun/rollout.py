@@ -146,9 +146,10 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
             pos_hist[k].append(env.uav_positions)
             served_hist[k].append(infos["uav_0"]["served_total"])
             serving_hist[k].append(env.serving)
-            first = seen[k].get(pos_hist[k][t].tobytes()) if skip_cycles else None
+            key = pos_hist[k][t].tobytes()
+            first = seen[k].get(key) if skip_cycles else None
             if first is None:
-                seen[k][pos_hist[k][t].tobytes()] = t
+                seen[k][key] = t
                 still_active.append(k)
             else:  # step t repeats step `first`: steps t+1.. repeat first+1.. with this period
                 _fill_cycle(pos_hist[k], served_hist[k], serving_hist[k], first=first, repeat=t,
