@@ -12,7 +12,7 @@ UAV positions alone: the observation is the UD's fixed map plus the positions. S
 episode's positions repeat an earlier step's, the rest of the episode is that cycle over
 again, and :func:`rollout_many` fills it in instead of stepping it (``stop_on_cycle``): the
 same positions, served users and final association as the full episode (checked by the
-tests), for the 8-15 steps of 30 an episode usually takes to settle.
+tests), for the 4-19 steps of 30 (on average) a trained policy takes to repeat itself.
 """
 
 from __future__ import annotations
