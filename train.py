@@ -5,6 +5,7 @@
     python train.py --setting setting1,setting2 --total-timesteps 2000000
     python train.py --setting setting3 --reward-mode non_hm --arch paper --device cuda
     python train.py --resume runs/setting1_hm_0
+    python train.py --setting general --max-minutes 65      # one policy for 2-6 UAVs, any UD
 
 See ``python train.py --help`` and hyperparams/dqn.yml.
 """
@@ -35,11 +36,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--setting", default="setting1",
                    help="preset(s), comma separated: setting1, setting2, setting3; "
                         "setting1,setting2 mixes their training pools (the paper's 3-UAV set); "
-                        "setting1,setting3 trains one policy on 3 and 5 UAVs")
+                        "setting1,setting3 trains one policy on 3 and 5 UAVs; general: the general "
+                        "policy (2-6 UAVs, the broad UD stream, --method)")
+    p.add_argument("--method", default="teacher", choices=["teacher", "dqn"],
+                   help="with --setting general: teacher-guided (DAgger on the best-known "
+                        "placements) or plain MA-CDQL (DQN on the reward)")
+    p.add_argument("--n-jobs", type=int, default=2,
+                   help="with --setting general: processes for the teacher's placements")
     p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
                    help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
-    p.add_argument("--arch", default=None, choices=["cpu", "paper"],
-                   help="network: cpu preset or the paper's 64x3x6 ResNet (default: hyperparams)")
+    p.add_argument("--arch", default=None, choices=["cpu", "paper", "general"],
+                   help="network: cpu preset, the paper's 64x3x6 ResNet or the general policy's "
+                        "(default: hyperparams; general with --setting general)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--total-timesteps", type=int, default=None,
                    help="timesteps (transitions over all UAVs); default: hyperparams n_timesteps")
@@ -86,6 +94,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             import torch
 
             torch.set_num_threads(args.threads)
+        if settings == ["general"]:
+            return _train_general(args, overrides)
         from sb3_mun.train import train
 
         train(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
@@ -102,6 +112,33 @@ def main(argv: Optional[List[str]] = None) -> int:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     except KeyboardInterrupt:
         return 130
+    return 0
+
+
+def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
+    """``--setting general``: :func:`sb3_mun.general.train_general`."""
+    from sb3_mun.general import train_general
+    from sb3_mun.imitation import ImitationConfig
+
+    if args.resume is not None:
+        raise ValueError("--resume: a general-policy run is trained in one go (--max-minutes)")
+    if args.n_jobs < 1:
+        raise ValueError(f"--n-jobs={args.n_jobs}: must be >= 1")
+    known = {f for f in ImitationConfig.__dataclass_fields__}
+    imitation = {k: v for k, v in overrides.items() if k in known} if args.method == "teacher" else {}
+    dqn = {k: v for k, v in overrides.items() if k not in known}
+    if args.method == "teacher" and dqn:
+        raise ValueError(f"--params {sorted(dqn)}: unknown for --method teacher; known keys are {sorted(known)}")
+    if args.total_timesteps is not None:
+        if args.method != "dqn":
+            raise ValueError("--total-timesteps: --method teacher is bounded by --max-minutes")
+        dqn["n_timesteps"] = args.total_timesteps
+    train_general(method=args.method, reward_mode=args.reward_mode, arch=args.arch or "general",
+                  max_minutes=args.max_minutes if args.max_minutes is not None else 65.0,
+                  seed=args.seed, run_dir=args.run_dir, tensorboard_log=args.tensorboard_log,
+                  n_jobs=args.n_jobs, overwrite=args.overwrite, imitation=imitation,
+                  dqn_overrides=dqn, device=args.device if args.device != "auto" else "cpu",
+                  progress_bar=not args.no_progress_bar)
     return 0
 
 

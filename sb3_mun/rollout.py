@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.envs.mun_env import MUNParallelEnv, random_start_positions
 
 
 @dataclass
@@ -55,14 +55,15 @@ class Episode:
 
 
 def start_positions_for(cfg: MUNConfig, seed: int, index: int = 0) -> np.ndarray:
-    """Seeded random start intersections ``(I, 2)`` of UD ``index`` of an evaluation.
+    """Seeded random start intersections ``(I, 2)`` of UD ``index`` of an evaluation: distinct
+    intersections (:func:`sb3_mun.envs.mun_env.random_start_positions`).
 
     :param cfg: the scenario
     :param seed: evaluation seed
     :param index: UD index
     """
     rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(index,)))
-    return rng.integers(0, cfg.grid_m, size=(cfg.n_uavs, 2)).astype(np.int64)
+    return random_start_positions(rng, cfg.n_uavs, cfg.grid_m)
 
 
 @contextmanager

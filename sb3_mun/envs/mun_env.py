@@ -8,7 +8,7 @@ rewarded with the paper's four-part reward.
 from __future__ import annotations
 
 import functools
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import gymnasium
 import numpy as np
@@ -53,6 +53,21 @@ def observation_map(users_xy: np.ndarray, cfg: MUNConfig) -> Tuple[np.ndarray, n
     return (dens / peak if peak > 0 else dens), dens
 
 
+def random_start_positions(rng: np.random.Generator, n_uavs: int, grid_m: int) -> np.ndarray:
+    """``n_uavs`` distinct intersections drawn uniformly (the UAVs are distinct agents at
+    distinct positions: two UAVs on one intersection would see the same state).
+
+    :param rng: random generator
+    :param n_uavs: UAVs ``I``
+    :param grid_m: intersections per side ``M``
+    :return: ``(I, 2)`` int64 grid indices ``[x, y]``
+    """
+    if n_uavs > grid_m * grid_m:
+        raise ValueError(f"n_uavs={n_uavs}: more UAVs than the {grid_m * grid_m} intersections")
+    flat = rng.choice(grid_m * grid_m, size=n_uavs, replace=False)
+    return np.stack([flat // grid_m, flat % grid_m], axis=1).astype(np.int64)
+
+
 class MUNParallelEnv(ParallelEnv):
     """Multi-UAV network user-connectivity environment (PettingZoo parallel API).
 
@@ -68,6 +83,9 @@ class MUNParallelEnv(ParallelEnv):
         generated from ``cfg.ud_family``
     :param episodes_per_ud: consecutive episodes on one UD before a new one is drawn (the
         paper trains 150 episodes per UD; 1 draws a new UD every episode)
+    :param ud_sampler: optional ``rng -> (U, 2)`` UD generator used at reset instead of the
+        pool and of ``cfg.ud_family`` (e.g. the broad stream,
+        :func:`sb3_mun.envs.distributions.sample_stream_ud`); ``U`` may vary between UDs
     """
 
     metadata = {"name": "mun_v0", "render_modes": ["human", "rgb_array"], "is_parallelizable": True,
@@ -75,7 +93,8 @@ class MUNParallelEnv(ParallelEnv):
 
     def __init__(self, cfg: Optional[MUNConfig] = None, render_mode: Optional[str] = None,
                  ud_pool: Optional[Sequence[np.ndarray] | np.ndarray] = None,
-                 episodes_per_ud: int = 1) -> None:
+                 episodes_per_ud: int = 1,
+                 ud_sampler: Optional[Callable[[np.random.Generator], np.ndarray]] = None) -> None:
         self.cfg = cfg if cfg is not None else MUNConfig()
         if not isinstance(self.cfg, MUNConfig):
             raise ValueError(f"cfg must be a MUNConfig, got {type(self.cfg).__name__}")
@@ -84,8 +103,12 @@ class MUNParallelEnv(ParallelEnv):
                              f"{self.metadata['render_modes']}")
         if not (isinstance(episodes_per_ud, int) and episodes_per_ud >= 1):
             raise ValueError(f"episodes_per_ud={episodes_per_ud!r}: must be an int >= 1")
+        if ud_sampler is not None and (ud_pool is not None or not callable(ud_sampler)):
+            raise ValueError("ud_sampler must be a callable rng -> (U, 2) users, and not be "
+                             "combined with ud_pool")
         self.render_mode = render_mode
         self.episodes_per_ud = episodes_per_ud
+        self.ud_sampler = ud_sampler
         self.ud_pool = None if ud_pool is None else np.stack([validate_users(u, self.cfg) for u in ud_pool])
         self.possible_agents = [f"uav_{i}" for i in range(self.cfg.n_uavs)]
         self.agents: list = []
@@ -104,6 +127,7 @@ class MUNParallelEnv(ParallelEnv):
         self._pool_maps: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
         self._ud_index: Optional[int] = None
         self._episodes_on_ud = 0
+        self._stream_ud: Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]] = None
         self.np_random, self.np_random_seed = seeding.np_random(None)
         self._users = np.zeros((0, 2))
         self._pos = np.zeros((self.cfg.n_uavs, 2), dtype=np.int64)
@@ -180,6 +204,7 @@ class MUNParallelEnv(ParallelEnv):
             self.np_random, self.np_random_seed = seeding.np_random(seed)
             self._episodes_on_ud = 0
             self._ud_index = None
+            self._stream_ud = None
         options = dict(options or {})
         unknown = sorted(set(options) - {"users", "uav_positions"})
         if unknown:  # PettingZoo's API test passes arbitrary options: warn, do not fail
@@ -190,6 +215,13 @@ class MUNParallelEnv(ParallelEnv):
             self._users = validate_users(options["users"], cfg)
             self._ud_index = None
             self._obs_map, self._density = observation_map(self._users, cfg)
+        elif self.ud_sampler is not None:
+            if self._stream_ud is None or self._episodes_on_ud >= self.episodes_per_ud:
+                users = validate_users(self.ud_sampler(self.np_random), cfg)
+                self._stream_ud = (users, *observation_map(users, cfg))
+                self._episodes_on_ud = 0
+            self._users, self._obs_map, self._density = self._stream_ud
+            self._ud_index = None
         elif self.ud_pool is not None:
             if self._ud_index is None or self._episodes_on_ud >= self.episodes_per_ud:
                 self._ud_index = int(self.np_random.integers(len(self.ud_pool)))
@@ -206,7 +238,7 @@ class MUNParallelEnv(ParallelEnv):
         if options.get("uav_positions") is not None:
             self._pos = self._check_positions(options["uav_positions"])
         else:
-            self._pos = self.np_random.integers(0, cfg.grid_m, size=(cfg.n_uavs, 2)).astype(np.int64)
+            self._pos = random_start_positions(self.np_random, cfg.n_uavs, cfg.grid_m)
         self._users_c = np.ascontiguousarray(self._users, dtype=np.float64)
         self._obs_map_f32 = self._obs_map.astype(np.float32)
         self.agents = list(self.possible_agents)

@@ -161,7 +161,8 @@ def make_mixed_vec_env(parts: Sequence[Tuple[MUNConfig, int, Optional[np.ndarray
     and copies are numbered across parts for seeding (copy ``c`` gets ``seed + c``). All
     scenarios must share the grid (the observation shape).
 
-    :param parts: ``(cfg, n_envs, ud_pool)`` per part (``ud_pool`` may be ``None``)
+    :param parts: ``(cfg, n_envs, ud_pool)`` per part (``ud_pool`` may be ``None``, or a
+        callable ``rng -> (U, 2)`` users that draws a fresh UD at each reset)
     :param seed: base seed; ``None`` draws one
     :param num_cpus: sampling processes of each part (0 or 1: in this process)
     :param episodes_per_ud: consecutive episodes per drawn UD
@@ -183,7 +184,10 @@ def make_mixed_vec_env(parts: Sequence[Tuple[MUNConfig, int, Optional[np.ndarray
     for cfg, n_envs, ud_pool in parts:
         if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
             raise ValueError(f"n_envs={n_envs!r}: must be an int >= 1")
-        par_env = MUNParallelEnv(cfg, ud_pool=ud_pool, episodes_per_ud=episodes_per_ud)
+        if callable(ud_pool):  # a UD generator rng -> users (e.g. the broad stream)
+            par_env = MUNParallelEnv(cfg, ud_sampler=ud_pool, episodes_per_ud=episodes_per_ud)
+        else:
+            par_env = MUNParallelEnv(cfg, ud_pool=ud_pool, episodes_per_ud=episodes_per_ud)
         markov = ss.pettingzoo_env_to_vec_env_v1(par_env)
         concat = ss.concat_vec_envs_v1(markov, n_envs, num_cpus=num_cpus, base_class="gymnasium")
         venvs.append(SharedUAVVecEnv(concat, n_envs, cfg.n_uavs, seed + first_copy))

@@ -31,6 +31,10 @@ ARCH_PRESETS: Dict[str, Dict[str, Any]] = {
     # trains on 2 CPU cores: 16 channels, 1 layer x 2 blocks, 1x1 head to 8 maps (small
     # model: ~1 MB); 32 channels learned no better per step and ran ~2x slower here
     "cpu": dict(channels=16, layers=1, blocks=2, features_dim=256, head_channels=8),
+    # the general policy (2-6 UAVs, any UD): 32 channels, 3 blocks, a 1x1 head to 16 maps and
+    # two coordinate channels, so that a filter knows where on the area it looks (~2 MB)
+    "general": dict(channels=32, layers=1, blocks=3, features_dim=256, head_channels=16,
+                    coord_channels=True),
 }
 
 
@@ -77,11 +81,13 @@ class ResNetExtractor(BaseFeaturesExtractor):
     :param blocks: basic blocks per layer
     :param head_channels: maps of a 1x1 conv before flattening (``None``: flatten the
         ``channels`` maps directly); shrinks the linear layer, hence the saved model
+    :param coord_channels: append two constant input channels, the row and column coordinate
+        scaled to ``[-1, 1]`` (CoordConv), so that convolutions see absolute positions
     """
 
     def __init__(self, observation_space: gym.spaces.Box, features_dim: int = 256,
                  channels: int = 64, layers: int = 3, blocks: int = 6,
-                 head_channels: Optional[int] = None) -> None:
+                 head_channels: Optional[int] = None, coord_channels: bool = False) -> None:
         if not isinstance(observation_space, gym.spaces.Box) or len(observation_space.shape) != 3:
             raise ValueError(
                 f"ResNetExtractor needs a channel-first Box of shape (C, H, W), got {observation_space}; "
@@ -94,8 +100,16 @@ class ResNetExtractor(BaseFeaturesExtractor):
                 raise ValueError(f"{name}={value!r}: must be an int >= 0")
         if head_channels is not None and not (isinstance(head_channels, int) and head_channels >= 1):
             raise ValueError(f"head_channels={head_channels!r}: must be None or an int >= 1")
+        if not isinstance(coord_channels, bool):
+            raise ValueError(f"coord_channels={coord_channels!r}: must be true or false")
         super().__init__(observation_space, features_dim)
-        in_channels = observation_space.shape[0]
+        in_channels = observation_space.shape[0] + (2 if coord_channels else 0)
+        self.coord_channels = coord_channels
+        if coord_channels:
+            h, w = observation_space.shape[1:]
+            rows = torch.linspace(-1.0, 1.0, h).view(1, 1, h, 1).expand(1, 1, h, w)
+            cols = torch.linspace(-1.0, 1.0, w).view(1, 1, 1, w).expand(1, 1, h, w)
+            self.register_buffer("coords", torch.cat([rows, cols], dim=1).contiguous(), persistent=False)
         modules = [nn.Conv2d(in_channels, channels, 3, padding=1, bias=False),
                    nn.BatchNorm2d(channels), nn.ReLU()]
         modules += [BasicBlock(channels) for _ in range(layers * blocks)]
@@ -105,8 +119,16 @@ class ResNetExtractor(BaseFeaturesExtractor):
         modules.append(nn.Flatten())
         self.cnn = nn.Sequential(*modules)
         with torch.no_grad():  # flattened size from one dummy pass, as SB3's NatureCNN
-            n_flatten = self.cnn(torch.zeros((2, *observation_space.shape))).shape[1]
+            n_flatten = self.cnn(self._inputs(torch.zeros((2, *observation_space.shape)))).shape[1]
         self.linear = nn.Sequential(nn.Linear(n_flatten, features_dim), nn.ReLU())
 
+    def _inputs(self, observations: torch.Tensor) -> torch.Tensor:
+        if not self.coord_channels:
+            return observations
+        coords = self.coords.to(dtype=observations.dtype).expand(observations.shape[0], -1, -1, -1)
+        if observations.is_contiguous(memory_format=torch.channels_last):
+            coords = coords.contiguous(memory_format=torch.channels_last)
+        return torch.cat([observations, coords], dim=1)
+
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return self.linear(self.cnn(observations))
+        return self.linear(self.cnn(self._inputs(observations)))
