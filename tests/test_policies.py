@@ -142,3 +142,71 @@ def test_reuse_in_a2c_on_another_env():
     model = A2C("CnnPolicy", env, policy_kwargs=SMALL, n_steps=8, seed=0)
     model.learn(32)
     assert isinstance(model.policy.features_extractor, ResNetExtractor)
+
+
+# --------------------------------------------------------------------------- pre-wired policies
+@pytest.mark.parametrize("shape", [(3, 11, 11), (4, 6, 8), (5, 7, 4), (1, 1, 9), (2, 1, 1), (8, 84, 84),
+                                   (4, 8, 8), (16, 11, 11)])
+def test_channel_first_shapes_are_accepted(shape):
+    ResNetExtractor(gym.spaces.Box(0, 1, shape, np.float32), channels=4, layers=0, blocks=0, features_dim=8)
+
+
+@pytest.mark.parametrize("shape", [(84, 84, 3), (11, 11, 3), (64, 64, 1), (96, 96, 4)])
+def test_channel_last_shapes_raise_and_say_transpose(shape):
+    with pytest.raises(ValueError, match=r"looks channel-last .*VecTransposeImage") as info:
+        ResNetExtractor(gym.spaces.Box(0, 1, shape, np.float32))
+    h, w, c = shape
+    assert f"transpose it to {(c, h, w)}" in str(info.value)
+
+
+def test_prewired_policies_default_to_the_cpu_preset():
+    from sb3_mun.policies import ResNetActorCriticPolicy, ResNetDQNPolicy
+
+    env = sb3_make_vec_env(GridWorld, n_envs=2, seed=0)
+    dqn = DQN(ResNetDQNPolicy, env, buffer_size=300, learning_starts=40, batch_size=8, seed=0)
+    dqn.learn(100)
+    ppo = PPO(ResNetActorCriticPolicy, env, n_steps=16, batch_size=16, n_epochs=1, seed=0)
+    ppo.learn(32)
+    cpu = ARCH_PRESETS["cpu"]
+    for policy, extractor in ((dqn.policy, dqn.q_net.features_extractor), (ppo.policy, ppo.policy.features_extractor)):
+        assert isinstance(extractor, ResNetExtractor) and not policy.normalize_images
+        assert extractor.linear[0].in_features == cpu["head_channels"] * 6 * 8
+        assert n_convs(extractor) == 1 + cpu["layers"] * cpu["blocks"] * 2 + 1
+    # features_extractor_kwargs refine the preset; another extractor class is left alone
+    small = DQN(ResNetDQNPolicy, env, policy_kwargs=dict(features_extractor_kwargs=dict(channels=4)),
+                buffer_size=100, seed=0)
+    ext = small.q_net.features_extractor
+    assert ext.cnn[0].out_channels == 4 and ext.linear[0].in_features == cpu["head_channels"] * 6 * 8
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    flat = PPO(ResNetActorCriticPolicy, env, policy_kwargs=dict(features_extractor_class=FlattenExtractor),
+               n_steps=16, batch_size=16, seed=0)
+    assert isinstance(flat.policy.features_extractor, FlattenExtractor)
+
+
+def test_prewired_policy_survives_save_and_load(tmp_path):
+    from sb3_mun.policies import ResNetDQNPolicy
+
+    env = sb3_make_vec_env(GridWorld, n_envs=1, seed=0)
+    model = DQN(ResNetDQNPolicy, env, buffer_size=100, seed=0)
+    model.save(tmp_path / "m.zip")
+    loaded = DQN.load(tmp_path / "m.zip")
+    assert loaded.policy_class is ResNetDQNPolicy
+    obs = np.stack([env.observation_space.sample() for _ in range(4)])
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
+                                  loaded.predict(obs, deterministic=True)[0])
+
+
+def test_rl_zoo3_resolves_the_policy_path():
+    """rl-baselines3-zoo imports a policy given as a dotted path (``-params policy:"'...'"``)
+    with ``rl_zoo3.utils.get_class_by_name``."""
+    utils = pytest.importorskip("rl_zoo3.utils")
+    from sb3_mun.policies import ResNetActorCriticPolicy, ResNetDQNPolicy
+
+    assert utils.get_class_by_name("sb3_mun.policies.ResNetDQNPolicy") is ResNetDQNPolicy
+    assert utils.get_class_by_name("sb3_mun.policies.ResNetActorCriticPolicy") is ResNetActorCriticPolicy
+    env = sb3_make_vec_env(GridWorld, n_envs=1, seed=0)
+    model = utils.ALGOS["dqn"](utils.get_class_by_name("sb3_mun.policies.ResNetDQNPolicy"), env,
+                               buffer_size=100, learning_starts=20, batch_size=8, seed=0)
+    model.learn(40)
+    assert isinstance(model.q_net.features_extractor, ResNetExtractor)

@@ -1,5 +1,8 @@
 """Policies and features extractors."""
 
-from sb3_mun.policies.resnet import ARCH_PRESETS, BasicBlock, ResNetExtractor, arch_kwargs
+from sb3_mun.policies.resnet import (ARCH_PRESETS, BasicBlock, ResNetExtractor, arch_kwargs,
+                                     looks_channels_last)
+from sb3_mun.policies.resnet_policies import ResNetActorCriticPolicy, ResNetDQNPolicy
 
-__all__ = ["ARCH_PRESETS", "BasicBlock", "ResNetExtractor", "arch_kwargs"]
+__all__ = ["ARCH_PRESETS", "BasicBlock", "ResNetActorCriticPolicy", "ResNetDQNPolicy", "ResNetExtractor",
+           "arch_kwargs", "looks_channels_last"]

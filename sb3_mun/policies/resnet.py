@@ -6,6 +6,9 @@ Reusable in any SB3 algorithm over a channel-first image-like ``Box`` observatio
         features_extractor_class=ResNetExtractor,
         features_extractor_kwargs=dict(channels=32, layers=1, blocks=2)))
 
+or, with the ``"cpu"`` preset wired in, ``DQN(ResNetDQNPolicy, env)`` / ``PPO(ResNetActorCriticPolicy,
+env)`` (:mod:`sb3_mun.policies.resnet_policies`).
+
 BatchNorm and SB3's train/eval modes: SB3 calls ``policy.set_training_mode(True)`` only in
 ``train()`` (gradient updates: batch statistics, running statistics updated) and
 ``set_training_mode(False)`` for rollouts and ``predict`` (running statistics, so an action
@@ -17,10 +20,12 @@ never switches it; at every target update it copies BatchNorm running statistics
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+import warnings
+from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import torch
+from stable_baselines3.common.preprocessing import is_image_space_channels_first
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
@@ -46,6 +51,26 @@ def arch_kwargs(name: str) -> Dict[str, Any]:
     if name not in ARCH_PRESETS:
         raise ValueError(f"arch={name!r}: unknown architecture, expected one of {sorted(ARCH_PRESETS)}")
     return dict(ARCH_PRESETS[name])
+
+
+def looks_channels_last(shape: Tuple[int, ...]) -> bool:
+    """Whether a 3-D observation shape is clearly an image stored ``(H, W, C)``.
+
+    SB3's heuristic (:func:`~stable_baselines3.common.preprocessing.is_image_space_channels_first`:
+    the smallest dimension is the channels) says channel-last, the last dimension is smaller
+    than both others and at most 4 (grey, RGB, RGBA, 4 stacked frames), and both others are
+    at least 8. ``(3, 11, 11)`` (``mun_v0``), ``(4, 6, 8)`` or ``(5, 7, 4)`` are channel-first;
+    ``(84, 84, 3)`` or ``(11, 11, 3)`` are channel-last.
+
+    :param shape: the observation shape
+    """
+    if len(shape) != 3:
+        return False
+    with warnings.catch_warnings():  # SB3 warns when the middle dimension is the smallest
+        warnings.simplefilter("ignore")
+        sb3_first = is_image_space_channels_first(gym.spaces.Box(0.0, 1.0, tuple(shape)))
+    h, w, c = shape
+    return not sb3_first and c < min(h, w) and c <= 4 and min(h, w) >= 8
 
 
 class BasicBlock(nn.Module):
@@ -92,6 +117,13 @@ class ResNetExtractor(BaseFeaturesExtractor):
             raise ValueError(
                 f"ResNetExtractor needs a channel-first Box of shape (C, H, W), got {observation_space}; "
                 "for image observations stored (H, W, C) wrap the env with VecTransposeImage")
+        if looks_channels_last(observation_space.shape):
+            h, w, c = observation_space.shape
+            raise ValueError(
+                f"ResNetExtractor needs channel-first observations (C, H, W); shape "
+                f"{observation_space.shape} looks channel-last (H={h}, W={w}, C={c}) and would be read "
+                f"as {h} channels of a {w}x{c} map: transpose it to {(c, h, w)}, e.g. wrap the vec env "
+                "with stable_baselines3.common.vec_env.VecTransposeImage")
         for name, value in (("features_dim", features_dim), ("channels", channels)):
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"{name}={value!r}: must be an int >= 1")
