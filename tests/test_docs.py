@@ -1,0 +1,190 @@
+"""The README and docs/: generated tables equal their data, links resolve, no development
+history, and the README's code runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+
+
+def load_make_docs():
+    spec = importlib.util.spec_from_file_location("make_docs", ROOT / "scripts" / "make_docs.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it loads
+    spec.loader.exec_module(module)
+    return module
+
+
+make_docs = load_make_docs()
+DOCS = make_docs.doc_files(ROOT)
+
+
+def test_generated_tables_match_the_committed_data():
+    stale = make_docs.stale_files(ROOT)
+    assert not stale, (f"{sorted(str(p.relative_to(ROOT)) for p in stale)} differ from what "
+                       "scripts/make_docs.py writes from the data files: run python scripts/make_docs.py")
+    assert make_docs.main(["--check"]) == 0
+
+
+def test_every_registered_table_appears_in_the_docs():
+    text = "".join(p.read_text() for p in DOCS)
+    unused = [name for name in make_docs.TABLES if f"<!-- table:{name} -->" not in text]
+    assert not unused, f"registered tables no document shows: {unused}"
+
+
+def test_readme_is_short():
+    n = len(README.read_text().splitlines())
+    assert n <= 300, f"README.md has {n} lines; results and details belong in docs/"
+
+
+# patterns of a development diary, not of documentation ("session" alone is a fine word)
+HISTORY = [r"\bsession[ -]?\d", r"(?<![\w&/])#\d+\b", r"\bissue \d", r"\bbefore the fix\b",
+           r"\bround of work\b", r"\bpredates? a fix\b"]
+
+
+@pytest.mark.parametrize("path", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_development_history(path):
+    text = path.read_text()
+    for pattern in HISTORY:
+        m = re.search(pattern, text, re.IGNORECASE)
+        assert m is None, (f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}: "
+                           f"{m.group(0)!r} reads as development history; it belongs in CHANGELOG.md")
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading."""
+    text = re.sub(r"[^\w\- ]", "", heading.strip().lower())
+    return text.replace(" ", "-")
+
+
+def _anchors(path: Path) -> set:
+    return {_slug(m.group(1)) for m in re.finditer(r"^#+ (.+)$", path.read_text(), re.MULTILINE)}
+
+
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+@pytest.mark.parametrize("path", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
+def test_local_links_and_anchors_resolve(path):
+    for target in LINK.findall(path.read_text()):
+        if re.match(r"[a-z]+://", target):
+            continue
+        file, _, anchor = target.partition("#")
+        dest = (path.parent / file).resolve() if file else path
+        assert dest.exists(), f"{path.relative_to(ROOT)} links to {target}, which does not exist"
+        if anchor and dest.suffix == ".md":
+            assert anchor in _anchors(dest), f"{path.relative_to(ROOT)} links to {target}: no such heading"
+
+
+def test_every_figure_appears_once():
+    seen = {}
+    for path in DOCS:
+        for m in re.finditer(r"!\[[^\]]*\]\(([^)\s]+\.png)\)", path.read_text()):
+            fig = (path.parent / m.group(1)).resolve()
+            seen.setdefault(fig, []).append(path.name)
+    assert seen, "no figure is shown"
+    twice = {str(f.relative_to(ROOT)): where for f, where in seen.items() if len(where) > 1}
+    assert not twice, f"figures shown more than once: {twice}"
+
+
+def test_readme_python_example_runs(tmp_path):
+    code = "\n".join(re.findall(r"```python\n(.*?)```", README.read_text(), re.DOTALL))
+    assert "mun_v0.parallel_env" in code and "ResNetExtractor" in code
+    script = tmp_path / "example.py"
+    script.write_text("import torch\ntorch.set_num_threads(1)\n" + code)
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+# ----------------------------------------------------------------------------- the script
+def _mini_repo(tmp_path: Path, readme: str) -> Path:
+    (tmp_path / "docs").mkdir()
+    shutil.copy(ROOT / "docs" / "results_table2.json", tmp_path / "docs" / "results_table2.json")
+    (tmp_path / "README.md").write_text(readme)
+    return tmp_path
+
+
+def test_rewrite_then_check(tmp_path, capsys):
+    root = _mini_repo(tmp_path, "# x\n\n<!-- table:table2 -->\nstale\n<!-- /table:table2 -->\n")
+    assert make_docs.main(["--check", "--root", str(root)]) == 1
+    assert "stale" in (root / "README.md").read_text()  # --check writes nothing
+    assert make_docs.main(["--root", str(root)]) == 0
+    text = (root / "README.md").read_text()
+    assert "stale" not in text and "| K-means |" in text and "`docs/results_table2.json`" in text
+    assert make_docs.main(["--check", "--root", str(root)]) == 0
+
+
+@pytest.mark.parametrize("text, match", [
+    ("<!-- table:no_such_table -->\n<!-- /table:no_such_table -->\n", "unknown table 'no_such_table'"),
+    ("<!-- table:table2 -->\nnever closed\n", "no closing"),
+])
+def test_bad_markers_fail_with_the_line(tmp_path, text, match):
+    with pytest.raises(ValueError, match=match):
+        make_docs.render_text("intro\n" + text, tmp_path, "README.md")
+    root = _mini_repo(tmp_path, "intro\n" + text)
+    assert make_docs.main(["--check", "--root", str(root)]) == 2
+
+
+def _benchmark_results() -> dict:
+    columns, cells = {}, {"K-means": {}, "general": {}, "best known": {}}
+    for family, held_out in (("hotspots", False), ("spiral", True)):
+        for k in (2, 3):
+            col = f"{family}_{k}"
+            columns[col] = {"ud_family": family, "n_uavs": k, "held_out": held_out, "n_uds": 10}
+            cells["K-means"][col] = {"mean": 40.0, "ci95": 1.0, "pct_best_known": 80.0}
+            cells["general"][col] = {"mean": 45.0, "ci95": 1.0, "pct_best_known": 90.0,
+                                     "paired_diff_kmeans": {"mean": 5.0, "ci95": 0.5}}
+            cells["best known"][col] = {"mean": 50.0, "ci95": 0.5, "pct_best_known": 100.0}
+    rows = [{"name": n, "kind": "baseline" if n != "general" else "model", "cells": c} for n, c in cells.items()]
+    return {"columns": columns, "rows": rows}
+
+
+def test_benchmark_table_is_optional_then_generated(tmp_path):
+    table = make_docs.TABLES["benchmark"]
+    assert table.optional
+    assert "Not generated yet" in table.markdown(tmp_path)
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "benchmark.json").write_text(json.dumps(_benchmark_results()))
+    text = table.markdown(tmp_path)
+    assert "**2 UAVs** (10 UDs per family)" in text and "**3 UAVs**" in text
+    assert "spiral (held out)" in text and "hotspots (held out)" not in text
+    assert "45.00 ± 1.00 (90.0 %); vs K-means +5.00 ± 0.50" in text
+    summary = text.split("\n\n")[1]
+    assert "2 UAVs, held out" in summary and "90.0 %" in summary
+
+
+def test_benchmark_schema_errors_name_the_column(tmp_path):
+    results = _benchmark_results()
+    del results["columns"]["spiral_3"]["n_uavs"]
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "benchmark.json").write_text(json.dumps(results))
+    with pytest.raises(ValueError, match="spiral_3.*n_uavs"):
+        make_docs.TABLES["benchmark"].markdown(tmp_path)
+
+
+def test_register_adds_a_table(tmp_path):
+    (tmp_path / "data.csv").write_text("row,mean\na,1.5\n")
+
+    @make_docs.register("test_only_table", "data.csv")
+    def test_only_table(path: Path) -> str:
+        return make_docs.md_table(["row", "mean"], [[r["row"], r["mean"]] for r in make_docs.read_csv(path)])
+
+    try:
+        out = make_docs.render_text("<!-- table:test_only_table -->\n<!-- /table:test_only_table -->\n",
+                                    tmp_path)
+        assert "| a | 1.5 |" in out and "`data.csv`" in out
+        with pytest.raises(ValueError, match="registered twice"):
+            make_docs.register("test_only_table")(test_only_table)
+    finally:
+        del make_docs.TABLES["test_only_table"]
