@@ -42,6 +42,7 @@ from threadpoolctl import threadpool_limits
 
 from sb3_mun.baselines import (best_known_search, greedy_positions, kmeans_positions,
                                placement_served, random_positions)
+from sb3_mun.callbacks import latest_checkpoint
 from sb3_mun.config import UD_FAMILIES, MUNConfig
 from sb3_mun.envs.distributions import make_pool
 from sb3_mun.io_utils import atomic_write_text
@@ -105,12 +106,19 @@ class LoadedModel:
 
 
 def _resolve_model_file(path: Path) -> Path:
-    """A run folder stands for its ``best_model.zip`` (else ``final_model.zip``)."""
+    """A run folder stands for its ``best_model.zip``, else ``final_model.zip``, else (with a
+    warning) the latest checkpoint of ``checkpoints/latest.json``."""
     if path.is_dir():
         for name in ("best_model.zip", "final_model.zip"):
             if (path / name).is_file():
                 return path / name
-        raise ValueError(f"{path} is a folder without best_model.zip or final_model.zip")
+        entry = latest_checkpoint(path)
+        if entry is not None and Path(entry["model"]).is_file():
+            warnings.warn(f"{path} has no best_model.zip or final_model.zip: evaluating its latest "
+                          f"checkpoint {entry['model']} ({entry.get('timesteps')} timesteps)", stacklevel=3)
+            return Path(entry["model"])
+        raise ValueError(f"{path} is a folder without best_model.zip, final_model.zip or a checkpoint "
+                         "(checkpoints/latest.json)")
     return path
 
 
@@ -318,14 +326,18 @@ class Cell:
     :param setting: preset name
     :param pool: ``"train"``, ``"val"`` or ``"test"``
     :param cfg: the scenario (preset + ``ud_family`` / ``n_uavs`` / ``rb_model`` overrides)
-    :param uds: the UDs ``(n, U, 2)`` (m)
+    :param uds: the UDs ``(n, U, 2)`` (m), or a list of ``(U_k, 2)`` when user counts vary
+    :param ud_family: the UD family's name when it is not ``cfg.ud_family`` (benchmark cells)
+    :param held_out: for benchmark cells, whether the family is held out from training
     """
 
     column: str
     setting: str
     pool: str
     cfg: MUNConfig
-    uds: np.ndarray
+    uds: Union[np.ndarray, List[np.ndarray]]
+    ud_family: Optional[str] = None
+    held_out: Optional[bool] = None
 
 
 def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = 75,
@@ -362,9 +374,21 @@ def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS,
             if n_uavs is not None:
                 overrides["n_uavs"] = n_uavs
             cfg = MUNConfig.preset(s, **overrides)
+            _check_uav_count(cfg, s)
             uds = make_pool(cfg, int(n_uds), pool_seed, pool)
             cells.append(Cell(column_name(s, pool), s, pool, cfg, uds))
     return cells
+
+
+def _check_uav_count(cfg: MUNConfig, setting: str) -> None:
+    """Every row places ``cfg.n_uavs`` UAVs on distinct intersections (the models' start
+    positions) and K-means makes one cluster of users per UAV."""
+    if cfg.n_uavs > cfg.grid_m ** 2:
+        raise ValueError(f"n_uavs={cfg.n_uavs}: more UAVs than the {cfg.grid_m ** 2} intersections of "
+                         f"the {cfg.grid_m}x{cfg.grid_m} grid")
+    if cfg.n_uavs > cfg.n_users:
+        raise ValueError(f"n_uavs={cfg.n_uavs}: more UAVs than the {cfg.n_users} users of {setting} "
+                         "(K-means needs a user per UAV)")
 
 
 def _baseline_specs(seed: int, budget_s: float, max_restarts: int
@@ -456,7 +480,8 @@ def summarize(values: Sequence[float], kmeans: Optional[Sequence[float]] = None,
     :param kmeans: K-means' served users on the same UDs (for wins / ties / losses)
     :param best_known: best known served users on the same UDs (for ``pct_best_known``)
     :return: ``mean``, ``ci95`` (half-width; ``None`` for one UD), ``std``, ``n``,
-        ``pct_best_known``, ``wins``, ``ties``, ``losses``
+        ``pct_best_known``, ``wins``, ``ties``, ``losses``, and with ``kmeans``
+        ``paired_diff_kmeans``: the mean per-UD difference to K-means with its 95 % t-interval
     """
     from scipy import stats
 
@@ -479,7 +504,27 @@ def summarize(values: Sequence[float], kmeans: Optional[Sequence[float]] = None,
         out["wins"] = int((x > k).sum())
         out["ties"] = int((x == k).sum())
         out["losses"] = int((x < k).sum())
+        out["paired_diff_kmeans"] = paired_difference(x, k)
     return out
+
+
+def paired_difference(values: Sequence[float], reference: Sequence[float]) -> Dict[str, Any]:
+    """Mean of the per-UD differences ``values - reference`` with a 95 % t-interval.
+
+    :param values: a row's per-UD values
+    :param reference: the reference row's values on the same UDs
+    :return: ``mean``, ``ci95`` (half-width; ``None`` for one UD), ``beyond`` (the interval
+        excludes 0: ``1`` above, ``-1`` below, ``0`` inside)
+    """
+    from scipy import stats
+
+    d = np.asarray(values, dtype=np.float64) - np.asarray(reference, dtype=np.float64)
+    n = int(d.size)
+    mean = float(d.mean())
+    if n < 2:
+        return {"mean": mean, "ci95": None, "beyond": 0}
+    ci = float(stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
+    return {"mean": mean, "ci95": ci, "beyond": int(mean - ci > 0) - int(mean + ci < 0)}
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -511,7 +556,8 @@ class EvalRun:
 
 
 def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0,
-             kmeans_start: bool = False, symmetrize: bool = False,
+             kmeans_start: Union[bool, Sequence[str]] = False,
+             symmetrize: Union[bool, Sequence[str]] = False,
              cache: Optional[BaselineCache] = None,
              budget_s: float = 5.0, max_restarts: int = 20, baseline_seed: int = 0,
              verbose: int = 0) -> Tuple[Dict[str, Any], EvalRun]:
@@ -522,8 +568,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     :param seed: seed of the models' random start positions (and of the env's RB draws under
         ``rb_model="random"``)
     :param kmeans_start: also roll out each model from the K-means placement, as its own row
-        ``"K-means + <model>"``
-    :param symmetrize: also roll out each model with symmetry-averaged Q-values
+        ``"K-means + <model>"``; or the names of the models to do so for
+    :param symmetrize: (or the names of the models to do so for) also roll out each model
+        with symmetry-averaged Q-values
         (:class:`sb3_mun.symmetry.SymmetrizedPolicy`), as its own row ``"<model> + sym"``
         (and ``"K-means + <model> + sym"`` with ``kmeans_start``)
     :param cache: baseline cache (``None``: compute everything)
@@ -536,11 +583,17 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     """
     t_start = time.perf_counter()
     row_names = ["K-means"]
-    variants = [("", False)] + ([(" + sym", True)] if symmetrize else [])
+
+    def wants(flag: Union[bool, Sequence[str]], m: LoadedModel) -> bool:
+        return flag if isinstance(flag, bool) else m.name in flag
+
+    def variants_of(m: LoadedModel) -> List[Tuple[str, bool]]:
+        return [("", False)] + ([(" + sym", True)] if wants(symmetrize, m) else [])
+
     for m in models:
-        for suffix, _ in variants:
+        for suffix, _ in variants_of(m):
             row_names.append(m.name + suffix)
-            if kmeans_start:
+            if wants(kmeans_start, m):
                 row_names.append(f"K-means + {m.name}{suffix}")
     row_names += ["greedy", "best known", "random"]
     if len(set(row_names)) != len(row_names):
@@ -552,9 +605,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         info = {"path": str(m.path), "run_dir": str(m.run_dir),
                 "trained_settings": m.run_config.get("settings"),
                 "trained_n_uavs": m.cfg.n_uavs, "reward_mode": m.cfg.reward_mode}
-        for suffix, sym in variants:
+        for suffix, sym in variants_of(m):
             rows[m.name + suffix].update(info, kind="model_symmetrized" if sym else "model")
-            if kmeans_start:
+            if wants(kmeans_start, m):
                 rows[f"K-means + {m.name}{suffix}"].update(
                     info, kind="model_kmeans_start_symmetrized" if sym else "model_kmeans_start")
     raw = EvalRun(list(cells), {}, {})
@@ -576,10 +629,10 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         kmeans_starts = list(base["K-means"]["positions"])
         for m in models:
             mcfg = model_cell_cfg(m.cfg, cell.cfg)
-            for suffix, sym in variants:
+            for suffix, sym in variants_of(m):
                 policy = SymmetrizedPolicy(m.model) if sym else m.model
                 episodes[m.name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=seed)
-                if kmeans_start:
+                if wants(kmeans_start, m):
                     episodes[f"K-means + {m.name}{suffix}"] = rollout_many(
                         policy, mcfg, list(cell.uds), start_positions=kmeans_starts, seed=seed)
         for name, eps in episodes.items():
@@ -597,11 +650,16 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
             rows[name]["cells"][cell.column] = stats
         n_optimal = sum(bool(e.get("optimal")) for e in base["best known"]["entries"])
         methods = sorted({e.get("method", "?") for e in base["best known"]["entries"]})
+        user_counts = sorted({len(u) for u in cell.uds})
         columns[cell.column] = {"setting": cell.setting, "pool": cell.pool, "n_uds": int(len(cell.uds)),
-                                "n_uavs": cell.cfg.n_uavs, "n_users": cell.cfg.n_users,
-                                "ud_family": cell.cfg.ud_family,
+                                "n_uavs": cell.cfg.n_uavs,
+                                "n_users": user_counts[0] if len(user_counts) == 1 else
+                                [user_counts[0], user_counts[-1]],
+                                "ud_family": cell.ud_family or cell.cfg.ud_family,
                                 "best_known_method": methods[0] if len(methods) == 1 else methods,
                                 "best_known_optimal_uds": n_optimal}
+        if cell.held_out is not None:
+            columns[cell.column]["held_out"] = bool(cell.held_out)
         timings[cell.column] = {"baselines_s": round(t_base, 3), "models_s": round(t_models, 3),
                                 "cache_hits": (cache.hits - hits0) if cache is not None else 0}
         raw.baselines[cell.column] = base
@@ -613,8 +671,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         "schema": SCHEMA,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "protocol": {
-            "seed": seed, "baseline_seed": baseline_seed, "kmeans_start": bool(kmeans_start),
-            "symmetrize": bool(symmetrize),
+            "seed": seed, "baseline_seed": baseline_seed,
+            "kmeans_start": kmeans_start if isinstance(kmeans_start, bool) else sorted(kmeans_start),
+            "symmetrize": symmetrize if isinstance(symmetrize, bool) else sorted(symmetrize),
             "ud_family": first.ud_family, "n_uavs": sorted({c.cfg.n_uavs for c in cells}),
             "rb_model": first.rb_model, "episode_steps": first.episode_steps,
             "score": "served users after the last step (final); episode_mean: mean over the steps",

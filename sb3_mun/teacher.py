@@ -10,8 +10,8 @@ UAVs, a local search for more). Its labels for a state (the UAV positions of one
    the x-before-y order of a path is arbitrary); at its target, hovering is the one correct move;
 3. moves onto an intersection another UAV stands on are dropped: two UAVs on one
    intersection see the same state, so a shared deterministic policy could never separate
-   them. When that leaves none, the sideways moves onto free intersections are correct (a
-   detour), and when there are none either, hovering.
+   them. When that leaves none, every move one step longer onto a free intersection is correct
+   (a detour: sideways or back), and when there are none either, hovering.
 
 Teacher placements are computed in parallel over processes (joblib) and cached on disk in
 the baseline cache (:class:`sb3_mun.evaluation.BaselineCache`), keyed by the UD and the
@@ -162,6 +162,7 @@ def move_labels(positions: np.ndarray, targets: np.ndarray, grid_m: int) -> np.n
         closer = inside[i] & (dist_next[i] < dist_now[i])
         good = closer & ~occupied[i]
         if not good.any():
+            # a detour: one step longer (sideways or back), onto a free intersection
             side = inside[i] & ~occupied[i] & (dist_next[i] == dist_now[i] + 1)
             side[HOVER] = False
             good = side

@@ -1,0 +1,132 @@
+"""The UD benchmark: every benchmark family x UAV counts 2-6, held-out families marked.
+
+A cell is one family's fixed test pool (:func:`sb3_mun.envs.distributions.benchmark_pool`,
+75 UDs by default, 50-200 users each) flown by ``k`` UAVs under the paper's physics (Table I);
+its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.evaluate`
+like Table II's, so every row has a mean with its 95 % interval, % of best known, W/T/L and
+the paired difference to K-means on the same UDs. :func:`benchmark_summary` condenses a
+results dict into the targets' terms (per row: % of best known averaged over the families,
+the worst family, where it beats K-means beyond the interval).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import (BENCHMARK_FAMILIES, BENCHMARK_N_UAVS, HELD_OUT_FAMILIES,
+                                        benchmark_pool)
+from sb3_mun.evaluation import Cell
+
+#: benchmark UDs per family (the pool is prefix-stable: fewer UDs are its first ones)
+BENCHMARK_N_UDS = 75
+
+
+def benchmark_column(family: str, n_uavs: int) -> str:
+    """``("ring", 4) -> "ring/4"``."""
+    return f"{family}/{n_uavs}"
+
+
+def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
+                    n_uavs: Sequence[int] = BENCHMARK_N_UAVS, n_uds: int = BENCHMARK_N_UDS,
+                    split: str = "test", rb_model: str = "full_load") -> List[Cell]:
+    """The benchmark's cells, families outer, UAV counts inner.
+
+    :param families: names of :data:`~sb3_mun.envs.distributions.BENCHMARK_FAMILIES`
+    :param n_uavs: UAV counts
+    :param n_uds: UDs per family (the same UDs for every UAV count)
+    :param split: ``"test"`` (the benchmark) or ``"val"``
+    :param rb_model: ``"full_load"`` or ``"random"``
+    """
+    unknown = [f for f in families if f not in BENCHMARK_FAMILIES]
+    if unknown or not families:
+        raise ValueError(f"families={list(families)}: expected names from {BENCHMARK_FAMILIES}")
+    bad = [k for k in n_uavs if not (isinstance(k, (int, np.integer)) and 1 <= k <= min(BENCHMARK_N_UAVS[-1], 50))]
+    if bad or not n_uavs:
+        raise ValueError(f"n_uavs={list(n_uavs)}: UAV counts must lie in 1..{BENCHMARK_N_UAVS[-1]} "
+                         "(a benchmark UD has at least that many users)")
+    cells = []
+    for family in families:
+        uds = benchmark_pool(family, n_uds, split=split)
+        for k in n_uavs:
+            cfg = MUNConfig(n_uavs=int(k), rb_model=rb_model)
+            cells.append(Cell(benchmark_column(family, int(k)), "benchmark", split, cfg, uds,
+                              ud_family=family, held_out=family in HELD_OUT_FAMILIES))
+    return cells
+
+
+def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dict[str, Any]:
+    """Each row of a benchmark evaluation in the targets' terms.
+
+    Per row: ``pct_best_known`` (per UAV count and overall: the mean over families of the
+    cells' % of best known), ``worst_family`` (lowest family mean over UAV counts), and
+    ``beats_kmeans``: on the cells where K-means is more than ``margin_users`` below best
+    known, how many the row beats K-means on beyond the paired 95 % interval.
+
+    :param results: :func:`sb3_mun.evaluation.evaluate`'s results on :func:`benchmark_cells`
+    :param margin_users: K-means' gap to best known (users) that makes a cell count
+    """
+    columns = results["columns"]
+    rows = {r["name"]: r for r in results["rows"]}
+    kmeans, best = rows["K-means"]["cells"], rows["best known"]["cells"]
+    weak_cells = [c for c in columns if best[c]["mean"] - kmeans[c]["mean"] > margin_users]
+    out: Dict[str, Any] = {"weak_kmeans_cells": weak_cells, "rows": {}}
+    families = list(dict.fromkeys(columns[c]["ud_family"] for c in columns))
+    counts = sorted({columns[c]["n_uavs"] for c in columns})
+    for name, row in rows.items():
+        cells = row["cells"]
+        per_family = {f: float(np.mean([cells[c]["pct_best_known"] for c in columns
+                                        if columns[c]["ud_family"] == f]))
+                      for f in families}
+        per_count = {str(k): float(np.mean([cells[c]["pct_best_known"] for c in columns
+                                            if columns[c]["n_uavs"] == k]))
+                     for k in counts}
+        beyond = [c for c in weak_cells
+                  if (cells[c].get("paired_diff_kmeans") or {}).get("beyond") == 1]
+        worst = min(per_family, key=per_family.get)
+        out["rows"][name] = {
+            "pct_best_known": float(np.mean(list(per_family.values()))),
+            "pct_best_known_per_family": per_family,
+            "pct_best_known_per_n_uavs": per_count,
+            "worst_family": worst, "worst_family_pct": per_family[worst],
+            "held_out_pct": (float(np.mean([per_family[f] for f in families if f in HELD_OUT_FAMILIES]))
+                             if any(f in HELD_OUT_FAMILIES for f in families) else None),
+            "mean_served": float(np.mean([cells[c]["mean"] for c in columns])),
+            "beats_kmeans_beyond_ci": len(beyond) if name != "K-means" else None,
+            "weak_kmeans_cells": len(weak_cells),
+        }
+    return out
+
+
+def format_benchmark(results: Dict[str, Any], rows: Optional[Sequence[str]] = None) -> str:
+    """A plain-text table: families (held-out marked ``*``) x rows, % of best known averaged
+    over the UAV counts, then the summary per row.
+
+    :param results: the benchmark's results
+    :param rows: row names to show (default all)
+    """
+    summary = benchmark_summary(results)
+    names = list(rows) if rows is not None else [r["name"] for r in results["rows"]]
+    columns = results["columns"]
+    families = list(dict.fromkeys(columns[c]["ud_family"] for c in columns))
+    width = max([18] + [len(f) + 2 for f in families])
+    cw = max(12, *(len(n) + 2 for n in names))
+    lines = ["% of best known, mean over UAV counts (* held out from training)",
+             "".ljust(width) + "".join(n.rjust(cw) for n in names)]
+    for f in families:
+        label = f + (" *" if f in HELD_OUT_FAMILIES else "")
+        lines.append(label.ljust(width) + "".join(
+            f"{summary['rows'][n]['pct_best_known_per_family'][f]:.1f}".rjust(cw) for n in names))
+    lines.append("mean".ljust(width) + "".join(f"{summary['rows'][n]['pct_best_known']:.1f}".rjust(cw)
+                                                for n in names))
+    lines.append("served users".ljust(width) + "".join(f"{summary['rows'][n]['mean_served']:.2f}".rjust(cw)
+                                                        for n in names))
+    n_weak = len(summary["weak_kmeans_cells"])
+    lines.append(f"beats K-means beyond the 95 % interval (of {n_weak} cells where K-means is > 1 user "
+                 "below best known)".ljust(0))
+    lines.append("".ljust(width) + "".join(
+        ("-" if summary["rows"][n]["beats_kmeans_beyond_ci"] is None
+         else str(summary["rows"][n]["beats_kmeans_beyond_ci"])).rjust(cw) for n in names))
+    return "\n".join(lines)

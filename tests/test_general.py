@@ -1,0 +1,154 @@
+"""The general policy's plumbing: distinct starts, the stream env, the extractor's coordinate
+channels, the benchmark cells and summary, and tiny runs of both training methods."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from sb3_mun.benchmark import benchmark_cells, benchmark_summary, format_benchmark
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import HELD_OUT_FAMILIES, sample_stream_ud
+from sb3_mun.envs.mun_env import MUNParallelEnv, random_start_positions
+from sb3_mun.evaluation import paired_difference, summarize
+from sb3_mun.policies import ResNetExtractor, arch_kwargs
+from sb3_mun.rollout import start_positions_for
+
+
+def test_start_intersections_are_distinct():
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 6, 121):
+        pos = random_start_positions(rng, n, 11)
+        assert len({tuple(p) for p in pos}) == n
+        assert pos.min() >= 0 and pos.max() <= 10
+    with pytest.raises(ValueError, match="n_uavs=122"):
+        random_start_positions(rng, 122, 11)
+    cfg = MUNConfig(n_uavs=6)
+    for k in range(200):
+        assert len({tuple(p) for p in start_positions_for(cfg, 0, k)}) == 6
+    env = MUNParallelEnv(cfg)
+    for seed in range(100):
+        env.reset(seed=seed)
+        assert len({tuple(p) for p in env.uav_positions}) == 6
+
+
+def test_env_draws_a_fresh_stream_ud_each_episode():
+    env = MUNParallelEnv(MUNConfig(n_uavs=4), ud_sampler=lambda rng: sample_stream_ud(rng)[0])
+    env.reset(seed=1)
+    sizes, first = set(), env.users_xy.copy()
+    for _ in range(5):
+        sizes.add(len(env.users_xy))
+        obs, *_ = env.step({a: 4 for a in env.agents})
+        env.reset()
+    assert len(sizes) > 1  # user counts vary
+    env.reset(seed=1)
+    assert np.array_equal(env.users_xy, first)  # a reseed replays the stream
+    with pytest.raises(ValueError, match="ud_sampler"):
+        MUNParallelEnv(MUNConfig(), ud_sampler=3)
+
+
+def test_coordinate_channels():
+    space = gym.spaces.Box(0.0, 1.0, (3, 11, 11), np.float32)
+    ex = ResNetExtractor(space, **arch_kwargs("general"))
+    assert ex.cnn[0].in_channels == 5
+    assert torch.allclose(ex.coords[0, 0, :, 0], torch.linspace(-1, 1, 11))
+    assert torch.allclose(ex.coords[0, 1, 0, :], torch.linspace(-1, 1, 11))
+    ex.eval()
+    x = torch.rand(4, 3, 11, 11)
+    with torch.no_grad():
+        a = ex(x)
+        ex.to(memory_format=torch.channels_last)
+        b = ex(x.contiguous(memory_format=torch.channels_last))
+    assert a.shape == (4, 256)
+    assert torch.allclose(a, b, atol=1e-5)
+    # the state dict of a saved model holds no coordinate buffer (it is rebuilt)
+    assert not any("coords" in k for k in ex.state_dict())
+    with pytest.raises(ValueError, match="coord_channels"):
+        ResNetExtractor(space, coord_channels=1)
+
+
+def test_paired_difference_hand_computed():
+    # differences 1, 2, 3: mean 2, s = 1, t(0.975, 2) = 4.302653
+    d = paired_difference([3, 5, 7], [2, 3, 4])
+    assert d["mean"] == pytest.approx(2.0)
+    assert d["ci95"] == pytest.approx(4.302653 / np.sqrt(3), rel=1e-5)
+    assert d["beyond"] == 0
+    d = paired_difference([10, 11, 12, 10], [1, 1, 1, 1])
+    assert d["beyond"] == 1
+    assert summarize([1, 2], kmeans=[2, 3])["paired_diff_kmeans"]["mean"] == pytest.approx(-1.0)
+
+
+def test_benchmark_cells_mark_held_out_families():
+    cells = benchmark_cells(["ring", "spiral"], [2, 6], n_uds=2)
+    assert [c.column for c in cells] == ["ring/2", "ring/6", "spiral/2", "spiral/6"]
+    assert [c.held_out for c in cells] == [False, False, True, True]
+    assert cells[0].uds is cells[1].uds or all(np.array_equal(a, b) for a, b in zip(cells[0].uds, cells[1].uds))
+    assert cells[1].cfg.n_uavs == 6 and cells[1].ud_family == "ring"
+    with pytest.raises(ValueError, match="families"):
+        benchmark_cells(["moon"])
+    with pytest.raises(ValueError, match="n_uavs"):
+        benchmark_cells(["ring"], [0])
+
+
+def _fake_results():
+    cols = {"a/2": {"ud_family": "a", "n_uavs": 2}, "a/3": {"ud_family": "a", "n_uavs": 3},
+            "spiral/2": {"ud_family": "spiral", "n_uavs": 2}, "spiral/3": {"ud_family": "spiral", "n_uavs": 3}}
+
+    def row(name, means, pcts, beyond=None):
+        return {"name": name, "kind": "x", "cells": {
+            c: {"mean": m, "pct_best_known": p,
+                "paired_diff_kmeans": {"mean": 0, "ci95": 1, "beyond": b} if beyond else None}
+            for c, m, p, b in zip(cols, means, pcts, beyond or [0] * 4)}}
+
+    return {"columns": cols, "rows": [
+        row("K-means", [10, 20, 30, 40], [50, 100, 75, 100]),
+        row("policy", [20, 20, 40, 40], [100, 100, 100, 100], beyond=[1, 0, 1, 0]),
+        row("best known", [20, 20, 40, 40], [100, 100, 100, 100])]}
+
+
+def test_benchmark_summary_hand_computed():
+    s = benchmark_summary(_fake_results())
+    assert s["weak_kmeans_cells"] == ["a/2", "spiral/2"]  # K-means > 1 user below best known
+    km = s["rows"]["K-means"]
+    assert km["pct_best_known_per_family"] == {"a": 75.0, "spiral": 87.5}
+    assert km["pct_best_known"] == pytest.approx(81.25)
+    assert km["worst_family"] == "a" and km["held_out_pct"] == 87.5
+    assert km["pct_best_known_per_n_uavs"] == {"2": 62.5, "3": 100.0}
+    assert s["rows"]["policy"]["beats_kmeans_beyond_ci"] == 2
+    text = format_benchmark(_fake_results())
+    assert "spiral *" in text and "81.2" in text
+    assert "spiral" in HELD_OUT_FAMILIES
+
+
+@pytest.mark.parametrize("method", ["teacher", "dqn"])
+def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatch, method):
+    from sb3_mun.evaluation import load_model
+    from sb3_mun.general import train_general
+    from sb3_mun.rollout import rollout_many
+
+    monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
+    run = tmp_path / "run"
+    out = train_general(method, max_minutes=0.05, run_dir=run, n_jobs=1, verbose=0,
+                        imitation=dict(first_round_uds=8, uds_per_round=4, gradient_steps=3,
+                                       n_val_uds=5, eval_every_s=1.0, batch_size=16),
+                        dqn_overrides=dict(n_timesteps=400, learning_starts=50, batch_size=16))
+    assert (run / "best_model.zip").is_file() and (run / "final_model.zip").is_file()
+    rows = [json.loads(line) for line in (run / "evaluations.jsonl").read_text().splitlines()]
+    assert rows and all(0.0 <= r["frac_best_known"] <= 1.0 + 1e-9 for r in rows)
+    assert out["best_frac_best_known"] == max(r["frac_best_known"] for r in rows)
+    conf = yaml.safe_load((run / "config.yaml").read_text())
+    assert conf["method"] == method and conf["n_uavs"] == [2, 3, 4, 5, 6]
+    model, cfg = load_model(run / "best_model.zip")
+    users = sample_stream_ud(np.random.default_rng(0))[0]
+    for k in (2, 3, 4, 5, 6):
+        ep = rollout_many(model, dataclasses.replace(cfg, n_uavs=k), [users])[0]
+        assert ep.positions.shape == (cfg.episode_steps + 1, k, 2)
+        assert 0 <= ep.final_served <= min(len(users), 20 * k)
+    with pytest.raises(FileExistsError, match="already holds a run"):
+        train_general(method, max_minutes=0.05, run_dir=run, verbose=0)

@@ -1,0 +1,147 @@
+"""The teacher's labels, the imitation data set and loss, and a tiny general-policy run."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings, strategies as st
+
+from sb3_mun.baselines import best_known_positions
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import benchmark_pool
+from sb3_mun.envs.mun_env import MUNParallelEnv, random_start_positions
+from sb3_mun.envs.reward import apply_moves, position_channels
+from sb3_mun.imitation import LabelledStates, multilabel_loss, rollin_episode
+from sb3_mun.symmetry import ELEMENTS, action_permutation, transform_grid_points
+from sb3_mun.teacher import (HOVER, follow_labels, match_targets, move_labels, teacher_positions,
+                             teacher_positions_many)
+
+M = 11
+
+
+def test_match_targets_minimises_total_moves():
+    pos = np.array([[0, 0], [10, 10]])
+    targets = np.array([[9, 10], [1, 0]])  # listed crosswise
+    assert match_targets(pos, targets).tolist() == [[1, 0], [9, 10]]
+    # brute force on a random case
+    rng = np.random.default_rng(0)
+    pos, targets = random_start_positions(rng, 4, M), random_start_positions(rng, 4, M)
+    got = np.abs(match_targets(pos, targets) - pos).sum()
+    best = min(np.abs(targets[list(p)] - pos).sum() for p in itertools.permutations(range(4)))
+    assert got == best
+
+
+def test_move_labels_hand_cases():
+    # UAV 0 at its target hovers; UAV 1 must go +x (action 3); UAV 2 must go +y and -x
+    pos = np.array([[0, 0], [4, 4], [8, 2]])
+    targets = np.array([[0, 0], [6, 4], [7, 5]])
+    lab = move_labels(pos, targets, M)
+    assert lab[0].tolist() == [False, False, False, False, True]
+    assert lab[1].tolist() == [False, False, False, True, False]
+    assert lab[2].tolist() == [True, False, True, False, False]
+
+
+def test_move_labels_never_step_onto_another_uav():
+    # UAV 1 needs +x but UAV 0 stands there (at its own target): a detour, +y, -y or -x
+    pos = np.array([[5, 5], [4, 5]])
+    targets = np.array([[5, 5], [6, 5]])
+    lab = move_labels(pos, targets, M)
+    assert lab[0, HOVER]
+    assert not lab[1, 3]  # +x is occupied
+    assert lab[1].tolist() == [True, True, True, False, False]
+    # in a corner with the only sideways move blocked too: hover
+    pos = np.array([[1, 0], [0, 0], [0, 1]])
+    targets = np.array([[1, 0], [2, 0], [0, 1]])
+    lab = move_labels(pos, targets, M)
+    assert lab[1].tolist() == [False, False, False, False, True]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(1, 6))
+def test_following_the_labels_reaches_the_teachers_placement(seed, n):
+    rng = np.random.default_rng(seed)
+    start, targets = random_start_positions(rng, n, M), random_start_positions(rng, n, M)
+    pos = start
+    for _ in range(3 * 2 * M):
+        lab = move_labels(pos, targets, M)
+        assert lab.any(axis=1).all()
+        # a correct move never leaves the area (then it would be void) nor joins another UAV
+        pos = apply_moves(pos, follow_labels(pos, lab, rng), M)
+        if {tuple(p) for p in pos} == {tuple(t) for t in targets}:
+            break
+    assert {tuple(p) for p in pos} == {tuple(t) for t in targets}
+
+
+@pytest.mark.parametrize("k", range(len(ELEMENTS)))
+def test_labels_are_equivariant_under_the_squares_symmetries(k):
+    """The labels of a transformed state are the transformed labels (what the symmetry
+    augmentation of the imitation loop relies on)."""
+    g = ELEMENTS[k]
+    perm = action_permutation(g)
+    rng = np.random.default_rng(k)
+    for _ in range(20):
+        pos, targets = random_start_positions(rng, 4, M), random_start_positions(rng, 4, M)
+        lab = move_labels(pos, targets, M)
+        lab_g = move_labels(transform_grid_points(pos, M, g), transform_grid_points(targets, M, g), M)
+        expected = np.zeros_like(lab)
+        expected[:, perm] = lab
+        assert np.array_equal(lab_g, expected)
+
+
+def test_teacher_is_the_exact_optimum_for_three_uavs_and_is_cached(tmp_path):
+    from sb3_mun.evaluation import BaselineCache
+
+    cfg = MUNConfig()
+    uds = benchmark_pool("hotspots", 3)
+    for u in uds:
+        assert np.array_equal(teacher_positions(u, cfg), best_known_positions(u, cfg))
+    cache = BaselineCache(tmp_path)
+    served: list = []
+    first = teacher_positions_many(uds, [2, 3, 4], cfg, cache=cache, served=served)
+    assert cache.misses == 3 and len(served) == 3
+    again = teacher_positions_many(uds, [2, 3, 4], cfg, cache=cache)
+    assert cache.hits == 3
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    assert [len(p) for p in first] == [2, 3, 4]
+    with pytest.raises(ValueError, match="one count per UD"):
+        teacher_positions_many(uds, [2], cfg)
+
+
+def test_labelled_states_rebuild_the_envs_observations():
+    cfg = MUNConfig()
+    users = benchmark_pool("ring", 1)[0]
+    env = MUNParallelEnv(dataclasses.replace(cfg, n_uavs=4))
+    obs, _ = env.reset(seed=0, options={"users": users})
+    data = LabelledStates(M, 1000)
+    ud = data.add_map(env._obs_map_f32)
+    targets = random_start_positions(np.random.default_rng(1), 4, M)
+    pos, lab = rollin_episode(targets, env.uav_positions, 5, M, np.random.default_rng(0), 0.3)
+    data.add_episode(ud, pos, lab)
+    assert len(data) == 6 * 4
+    arrays = data._arrays()
+    got = data.observations(*arrays[:4])
+    want = np.concatenate([position_channels(env._obs_map_f32, p) for p in pos])
+    assert np.array_equal(got, want)
+    assert np.array_equal(arrays[4], lab.reshape(-1, 5))
+    # the start state is the env's own observation
+    assert np.array_equal(got[:4], np.stack([obs[a] for a in env.possible_agents]))
+
+
+def test_labelled_states_keep_the_newest_samples():
+    data = LabelledStates(M, max_samples=10)
+    ud = data.add_map(np.zeros((M, M)))
+    for _ in range(3):
+        data.add_episode(ud, np.zeros((2, 2, 2), dtype=np.int64), np.ones((2, 2, 5), dtype=bool))
+    data.sample(4, np.random.default_rng(0))
+    assert len(data) == 10
+
+
+def test_multilabel_loss_hand_computed():
+    q = torch.tensor([[0.0, 0.0, 0.0, 0.0, 0.0], [2.0, 0.0, 0.0, 0.0, 0.0]])
+    lab = torch.tensor([[True, True, False, False, False], [True, False, False, False, False]])
+    expected = (np.log(5 / 2) + np.log((np.exp(2) + 4) / np.exp(2))) / 2
+    assert float(multilabel_loss(q, lab)) == pytest.approx(expected)

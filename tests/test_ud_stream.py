@@ -1,0 +1,99 @@
+"""The broad UD stream and the UD benchmark: bounds, determinism, the held-out rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from sb3_mun.envs import distributions as D
+from sb3_mun.envs.distributions import (BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, IN_STREAM_FAMILIES,
+                                        STREAM_GENERATORS, STREAM_KINDS, STREAM_USERS, benchmark_pool,
+                                        sample_stream_ud, stream_rng)
+
+
+def test_held_out_families_are_not_stream_kinds():
+    assert len(HELD_OUT_FAMILIES) >= 3
+    assert not set(HELD_OUT_FAMILIES) & set(STREAM_KINDS)
+    assert not set(HELD_OUT_FAMILIES) & set(STREAM_GENERATORS)
+    assert set(BENCHMARK_FAMILIES) == set(IN_STREAM_FAMILIES) | set(HELD_OUT_FAMILIES)
+    # the held-out generators are none of the stream's functions
+    held = {D.BENCHMARK_GENERATORS[f] for f in HELD_OUT_FAMILIES}
+    assert not held & set(STREAM_GENERATORS.values())
+
+
+def test_stream_never_draws_a_held_out_family_and_draws_every_kind():
+    kinds = [sample_stream_ud(stream_rng(0, "train", k))[1] for k in range(600)]
+    assert set(kinds) == set(STREAM_KINDS)
+    assert not set(kinds) & set(HELD_OUT_FAMILIES)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), side=st.sampled_from([500.0, 1000.0, 2000.0]))
+def test_stream_uds_lie_inside_the_area_with_enough_users(seed, side):
+    users, kind = sample_stream_ud(np.random.default_rng(seed), side)
+    assert kind in STREAM_KINDS
+    lo, hi = STREAM_USERS
+    assert lo <= len(users) <= hi
+    assert users.shape == (len(users), 2) and np.all(np.isfinite(users))
+    assert np.all((users >= 0) & (users <= side))
+
+
+@pytest.mark.parametrize("kind", STREAM_KINDS)
+def test_each_stream_kind_is_seeded(kind):
+    a, _ = sample_stream_ud(np.random.default_rng(3), kind=kind)
+    b, _ = sample_stream_ud(np.random.default_rng(3), kind=kind)
+    c, _ = sample_stream_ud(np.random.default_rng(4), kind=kind)
+    assert np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_stream_splits_differ_and_bad_arguments_are_refused():
+    a = sample_stream_ud(stream_rng(0, "train", 5))[0]
+    b = sample_stream_ud(stream_rng(0, "val", 5))[0]
+    assert a.shape != b.shape or not np.array_equal(a, b)
+    with pytest.raises(ValueError, match="split='dev'"):
+        stream_rng(0, "dev", 0)
+    with pytest.raises(ValueError, match="users_range"):
+        sample_stream_ud(np.random.default_rng(0), users_range=(4, 10), min_users=6)
+    with pytest.raises(ValueError, match="kind='spiral'"):
+        sample_stream_ud(np.random.default_rng(0), kind="spiral")
+
+
+def test_hotspot_stream_reaches_the_corners():
+    """Centres anywhere: some hot-spot UDs crowd a corner (>= 10 users within 100 m of it,
+    about 1 under uniform users)."""
+    near_corner = 0
+    for k in range(300):
+        users, _ = sample_stream_ud(np.random.default_rng(k), kind="hotspots")
+        corners = np.array([[0, 0], [0, 1000], [1000, 0], [1000, 1000]])
+        d = np.min(np.hypot(*(users[:, None, :] - corners[None]).transpose(2, 0, 1)), axis=1)
+        near_corner += int(np.sum(d < 100) >= 10)
+    assert near_corner >= 10
+
+
+@pytest.mark.parametrize("family", BENCHMARK_FAMILIES)
+def test_benchmark_pools_are_fixed_prefix_stable_and_inside(family):
+    a = benchmark_pool(family, 6)
+    b = benchmark_pool(family, 3)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert all(np.array_equal(x, y) for x, y in zip(a, benchmark_pool(family, 6)))
+    for users in a:
+        assert STREAM_USERS[0] <= len(users) <= STREAM_USERS[1]
+        assert np.all((users >= 0) & (users <= 1000.0))
+    val = benchmark_pool(family, 3, split="val")
+    assert not any(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(a, val))
+
+
+def test_benchmark_pool_refuses_train_split_and_unknown_family():
+    with pytest.raises(ValueError, match="split='train'"):
+        benchmark_pool("ring", 2, split="train")
+    with pytest.raises(ValueError, match="family='moon'"):
+        benchmark_pool("moon", 2)
+    with pytest.raises(ValueError, match="n=0"):
+        benchmark_pool("ring", 0)
+
+
+def test_inside_raises_when_the_shape_lies_outside():
+    with pytest.raises(ValueError, match="could not draw"):
+        D._inside(lambda m: np.full((m, 2), -5.0), 3, 100.0)
