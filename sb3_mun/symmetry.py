@@ -23,9 +23,10 @@ from typing import List, Tuple
 
 import numpy as np
 import torch
-from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_mun.buffers import CompactNStepReplayBuffer
 
 #: the eight elements ``(transpose, flip_x, flip_y)``; index 0 is the identity
 ELEMENTS: List[Tuple[bool, bool, bool]] = [tuple(bool(b) for b in e) for e in product((0, 1), repeat=3)]
@@ -137,11 +138,12 @@ def transform_observations(obs: torch.Tensor, gather: torch.Tensor, elements: to
     return torch.gather(obs.reshape(n, c, m * m), 2, index).reshape(n, c, m, m)
 
 
-class SymmetricNStepReplayBuffer(NStepReplayBuffer):
+class SymmetricNStepReplayBuffer(CompactNStepReplayBuffer):
     """SB3's :class:`~stable_baselines3.common.buffers.NStepReplayBuffer` whose samples are
     each seen under a random symmetry of the square area.
 
-    Storage is unchanged (transitions are stored once, as collected); at sampling time every
+    Transitions are stored once, as collected (observations as ``obs_dtype``, see
+    :class:`~sb3_mun.buffers.CompactNStepReplayBuffer`); at sampling time every
     transition of the batch draws one of the eight elements of D4 (uniformly, from numpy's
     global generator like SB3's own sampling) and its observation, next observation and action
     are transformed by it. Rewards, dones and discounts are invariant. With ``n_steps=1`` it
@@ -150,12 +152,14 @@ class SymmetricNStepReplayBuffer(NStepReplayBuffer):
     ``Discrete(5)`` in ``mun_v0``'s order.
 
     :param args: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
+    :param obs_dtype: storage of the observations, ``"float32"`` (SB3's) or ``"float16"``
+        (half the memory; ``train.py`` runs use it, ``replay_obs_dtype`` in the hyperparameters)
     :param kwargs: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
         (``n_steps``, ``gamma``, ...)
     """
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, *args, obs_dtype: str = "float32", **kwargs) -> None:
+        super().__init__(*args, obs_dtype=obs_dtype, **kwargs)
         check_spaces(self.obs_shape, self.action_space, type(self).__name__)
         self._gather, self._action_perm = symmetry_tables(self.obs_shape[1], self.device)
 
