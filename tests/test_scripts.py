@@ -75,7 +75,6 @@ def test_reward_landscape_climb_stops_at_a_local_optimum():
     climb stays (the myopic limit the script measures); climbs serve a valid count."""
     land = load_script("reward_landscape")
     from sb3_mun.envs.mun_env import MUNParallelEnv
-    from sb3_mun.envs.reward import apply_moves
     cfg = MUNConfig()
     rng = np.random.default_rng(0)
     users = np.clip(rng.normal([750.0, 250.0], 40.0, size=(20, 2)), 0, 1000)
