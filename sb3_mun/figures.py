@@ -1,10 +1,12 @@
 """Evaluation figures (matplotlib, Agg, PNG written atomically).
 
-(a) :func:`deployment_figure`: final placements side by side for one UD, in the style of the
-    paper's Fig. 4 (users coloured by serving UAV, coverage circles, UD heatmap underneath);
+(a) :func:`deployment_figure`: final placements of one UD in a grid of panels, in the style of
+    the paper's Fig. 4 (users coloured by serving UAV, coverage circles, the models' paths, UD
+    heatmap underneath);
 (b) :func:`convergence_figure`: the training curve of the paper's Fig. 3 from a run's
     TensorBoard events (served users per epoch of 150 episodes; the held-out evaluations);
-(c) :func:`trajectory_figure`: the UAV paths of one episode and its served users per step.
+(c) :func:`trajectory_figure`: the UAV paths of one episode and its served users per step;
+(d) :func:`episode_gif`: one episode as an animated GIF (matplotlib's PillowWriter).
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot state,
 no display needed).
@@ -61,41 +63,101 @@ def _heatmap(users_xy: np.ndarray, cfg: MUNConfig) -> np.ndarray:
                       cfg.coh_r_m, cfg.broad_r, cfg.heatmap_iters)
 
 
+def _paths_xy(positions: np.ndarray, cfg: MUNConfig) -> np.ndarray:
+    """``(T + 1, I, 2)`` grid indices -> metres, UAVs spread a little so that paths shared by
+    several UAVs stay visible."""
+    traj = grid_to_xy(np.asarray(positions).reshape(-1, 2), cfg).reshape(np.shape(positions))
+    n_uavs = traj.shape[1]
+    offsets = (np.arange(n_uavs) - (n_uavs - 1) / 2) * 0.04 * cfg.cell_m
+    return traj + offsets[None, :, None]
+
+
 def deployment_figure(cfg: MUNConfig, users_xy: np.ndarray,
-                      panels: Sequence[Tuple[str, np.ndarray]], path: PathLike,
-                      title: Optional[str] = None,
-                      rng_seed: int = 0) -> Path:
-    """Placements of one UD side by side (the paper's Fig. 4).
+                      panels: Sequence[Tuple], path: PathLike,
+                      title: Optional[str] = None, rng_seed: int = 0, columns: int = 4) -> Path:
+    """Placements of one UD in a grid of panels, ``columns`` per row (the paper's Fig. 4).
 
     Each panel: the UD's heatmap (Algorithm 1 at ``cfg.heatmap_n`` pixels) underneath, users
-    coloured by their serving UAV (grey crosses: unserved), UAVs with their coverage circles;
-    its title gets the served count.
+    coloured by their serving UAV (grey crosses: unserved), UAVs with their coverage circles,
+    and for a model its UAVs' paths (o: start); its title gets the served count.
 
     :param cfg: the scenario (its ``n_uavs`` need not match a panel's UAV count)
     :param users_xy: the UD ``(U, 2)`` (m)
-    :param panels: ``(label, positions)`` with positions ``(I, 2)`` grid indices
+    :param panels: ``(label, positions)`` with positions ``(I, 2)`` grid indices, or
+        ``(label, positions, path)`` with the episode's positions ``(T + 1, I, 2)``
     :param path: destination ``.png``
     :param title: figure title
     :param rng_seed: RB seed under ``rb_model="random"``
+    :param columns: panels per row (>= 1)
     """
     if not panels:
         raise ValueError("panels is empty: give at least one (label, positions)")
+    if not (isinstance(columns, int) and columns >= 1):
+        raise ValueError(f"columns={columns!r}: must be an int >= 1")
     users = np.asarray(users_xy, dtype=np.float64)
     heat = _heatmap(users, cfg)
     n = len(panels)
-    fig = _new_figure(4.0 * n, 4.3)
-    for k, (label, positions) in enumerate(panels):
-        ax = fig.add_subplot(1, n, k + 1)
+    ncols = min(columns, n)
+    nrows = -(-n // ncols)
+    height = 4.2 * nrows + 0.4
+    fig = _new_figure(4.0 * ncols, height)
+    for k, panel in enumerate(panels):
+        label, positions = panel[0], panel[1]
+        trajectory = panel[2] if len(panel) > 2 else None
+        ax = fig.add_subplot(nrows, ncols, k + 1)
         uavs = grid_to_xy(np.asarray(positions).reshape(-1, 2), cfg)
         serving, _ = associate(users, uavs, cfg, np.random.default_rng(rng_seed))
         draw_deployment(ax, cfg, users, uavs, serving=serving, heatmap=heat,
+                        trajectories=None if trajectory is None else _paths_xy(trajectory, cfg),
                         title=f"{label}: {int((serving >= 0).sum())} served")
-        if k > 0:
+        if k % ncols:
             ax.set_ylabel("")
-    fig.subplots_adjust(wspace=0.3)
+        if k < n - ncols:
+            ax.set_xlabel("")
+    # the title just above the first row, whatever the number of rows
+    fig.subplots_adjust(wspace=0.25, hspace=0.3, top=1.0 - 0.75 / height)
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=11, y=1.0 - 0.2 / height)
     return save_png(fig, path)
+
+
+def episode_gif(cfg: MUNConfig, episode: Episode, path: PathLike, title: Optional[str] = None,
+                fps: float = 3.0, rng_seed: int = 0) -> Path:
+    """One episode as an animated GIF: a frame per step with the users coloured by their
+    serving UAV, the coverage circles and the paths so far (written atomically).
+
+    :param cfg: the scenario
+    :param episode: a :class:`sb3_mun.rollout.Episode`
+    :param path: destination ``.gif``
+    :param title: title above each frame's step counter
+    :param fps: frames per second (> 0)
+    :param rng_seed: RB seed under ``rb_model="random"``
+    """
+    from matplotlib.animation import PillowWriter
+
+    if not fps > 0:
+        raise ValueError(f"fps={fps!r}: must be > 0")
+    users = np.asarray(episode.users_xy, dtype=np.float64)
+    heat = _heatmap(users, cfg)
+    traj = _paths_xy(episode.positions, cfg)
+    fig = _new_figure(5.0, 5.2)
+    ax = fig.add_subplot()
+
+    def write(tmp: Path) -> None:
+        writer = PillowWriter(fps=fps)
+        with writer.saving(fig, str(tmp), dpi=80):
+            for t in range(len(traj)):
+                ax.clear()
+                uavs = grid_to_xy(episode.positions[t], cfg)
+                serving, _ = associate(users, uavs, cfg, np.random.default_rng(rng_seed))
+                step = f"step {t}/{len(traj) - 1}: {int((serving >= 0).sum())} served"
+                draw_deployment(ax, cfg, users, uavs, serving=serving, heatmap=heat,
+                                trajectories=traj[:t + 1],
+                                title=f"{title}\n{step}" if title else step)
+                writer.grab_frame()
+
+    atomic_write_with(Path(path), write, suffix=".gif")
+    return Path(path)
 
 
 def trajectory_figure(cfg: MUNConfig, episode: Episode, path: PathLike,
@@ -110,12 +172,9 @@ def trajectory_figure(cfg: MUNConfig, episode: Episode, path: PathLike,
     fig = _new_figure(9.0, 4.3)
     ax = fig.add_subplot(1, 2, 1)
     traj = grid_to_xy(episode.positions.reshape(-1, 2), cfg).reshape(episode.positions.shape)
-    # spread UAVs that share a path a little so every path stays visible
-    n_uavs = traj.shape[1]
-    offsets = (np.arange(n_uavs) - (n_uavs - 1) / 2) * 0.04 * cfg.cell_m
     draw_deployment(ax, cfg, episode.users_xy, traj[-1], serving=episode.serving,
                     heatmap=_heatmap(episode.users_xy, cfg),
-                    trajectories=traj + offsets[None, :, None],
+                    trajectories=_paths_xy(episode.positions, cfg),
                     title=f"paths over {len(traj) - 1} steps (o: start, ^: end)")
     ax2 = fig.add_subplot(1, 2, 2)
     ax2.plot(np.arange(len(episode.served_total)), episode.served_total, "-o", markersize=3)
@@ -254,7 +313,8 @@ def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> Lis
     """The figures of an evaluation, into ``out_dir``:
 
     - ``deployment_<column>.png`` per column: UD ``ud_index``'s final placements of K-means,
-      each model (and its K-means-start row), and the best known;
+      each model (with its UAVs' paths; and its K-means-start row), and the best known, four
+      panels per row;
     - ``trajectory_<column>_<model>.png`` per column and model: that UD's episode (and
       ``trajectory_<column>_<model>_kmeans-start.png`` for its K-means-start row);
     - ``convergence_<model>.png`` per model whose run folder holds TensorBoard events.
@@ -276,7 +336,7 @@ def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> Lis
         episodes = run.episodes[cell.column]
         panels = [("K-means", base["K-means"]["positions"][k])]
         for name, eps in episodes.items():
-            panels.append((name, eps[k].positions[-1]))
+            panels.append((name, eps[k].positions[-1], eps[k].positions))
         panels.append(("best known", base["best known"]["positions"][k]))
         # heatmap drawn with the first model's parameters (the env's), else the cell's
         cfg = model_cell_cfg(models[0].cfg, cell.cfg) if models else cell.cfg
@@ -295,3 +355,24 @@ def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> Lis
         if p is not None:
             written.append(p)
     return written
+
+
+def evaluation_gif(run, models, out_dir: PathLike, ud_index: int = 0) -> Path:
+    """``episode_<column>_<model>.gif`` in ``out_dir``: the first model's episode on UD
+    ``ud_index`` of the first column (:func:`episode_gif`).
+
+    :param run: the :class:`sb3_mun.evaluation.EvalRun` of :func:`sb3_mun.evaluation.evaluate`
+    :param models: the :class:`sb3_mun.evaluation.LoadedModel` list evaluated
+    :param out_dir: destination folder
+    :param ud_index: the UD shown
+    """
+    from sb3_mun.evaluation import model_cell_cfg
+
+    if not models or not run.cells:
+        raise ValueError("an evaluation GIF needs at least one model and one column")
+    cell, m = run.cells[0], models[0]
+    k = min(ud_index, len(cell.uds) - 1)
+    episode = run.episodes[cell.column][m.name][k]
+    return episode_gif(model_cell_cfg(m.cfg, cell.cfg), episode,
+                       Path(out_dir) / f"episode_{cell.column}_{safe_name(m.name)}.gif",
+                       title=f"{m.name} on {cell.column}, UD {k}")
