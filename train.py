@@ -1,145 +1,26 @@
 #!/usr/bin/env python
-"""Train MA-CDQL on the paper's settings.
+"""Train MA-CDQL on the paper's settings (the installed command is ``sb3-mun-train``).
 
     python train.py --setting setting1
     python train.py --setting setting1,setting2 --total-timesteps 2000000
-    python train.py --setting setting3 --reward-mode non_hm --arch paper --device cuda
     python train.py --resume runs/setting1_hm_0
     python train.py --setting general --max-minutes 65      # one policy for 2-6 UAVs, any UD
 
-See ``python train.py --help`` and hyperparams/dqn.yml.
+See ``python train.py --help`` and :mod:`sb3_mun.cli.train`.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-from typing import Any, Dict, List, Optional
+from typing import List, Optional
 
-import yaml
-
-
-def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
-    """``KEY=VALUE`` pairs (values parsed as YAML scalars) -> dict."""
-    out: Dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE")
-        key, value = item.split("=", 1)
-        out[key.strip()] = yaml.safe_load(value)
-    return out
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description="Train MA-CDQL (parameter-shared DQN over all UAVs).",
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--setting", default="setting1",
-                   help="preset(s), comma separated: setting1, setting2, setting3; "
-                        "setting1,setting2 mixes their training pools (the paper's 3-UAV set); "
-                        "setting1,setting3 trains one policy on 3 and 5 UAVs; general: the general "
-                        "policy (2-6 UAVs, the broad UD stream, --method)")
-    p.add_argument("--method", default="teacher", choices=["teacher", "dqn"],
-                   help="with --setting general: teacher-guided (DAgger on the best-known "
-                        "placements) or plain MA-CDQL (DQN on the reward)")
-    p.add_argument("--n-jobs", type=int, default=2,
-                   help="with --setting general: processes for the teacher's placements")
-    p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
-                   help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
-    p.add_argument("--arch", default=None, choices=["cpu", "paper", "general"],
-                   help="network: cpu preset, the paper's 64x3x6 ResNet or the general policy's "
-                        "(default: hyperparams; general with --setting general)")
-    p.add_argument("--device", default="auto", help="auto, cpu or cuda")
-    p.add_argument("--total-timesteps", type=int, default=None,
-                   help="timesteps (transitions over all UAVs); default: hyperparams n_timesteps")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-envs", type=int, default=None, help="env copies (default: hyperparams)")
-    p.add_argument("--num-cpus", type=int, default=0, help="sampling processes (0: this process)")
-    p.add_argument("--tensorboard-log", default="runs", help="base folder of runs")
-    p.add_argument("--run-dir", default=None, help="run folder (default: <tensorboard-log>/<setting>_<mode>_<seed>)")
-    p.add_argument("--save-freq", type=int, default=100_000, help="timesteps between checkpoints")
-    p.add_argument("--eval-freq", type=int, default=50_000,
-                   help="timesteps between evaluations (they pick best_model.zip)")
-    p.add_argument("--n-eval-uds", type=int, default=25, help="UDs per setting in each evaluation")
-    p.add_argument("--eval-pool", default=None, choices=["val", "test"],
-                   help="pool of the evaluations: val (disjoint from train and test; default of a "
-                        "new run) or test (runs made before the validation pool); a resumed run "
-                        "keeps its own")
-    p.add_argument("--resume", default=None, help="run folder or checkpoint .zip to continue")
-    p.add_argument("--hyperparams", default=None, help="hyperparameter YAML (default hyperparams/dqn.yml)")
-    p.add_argument("--mun", nargs="*", default=None, metavar="KEY=VALUE",
-                   help="override MUNConfig fields of the scenario, e.g. --mun d_p=1.0 coh_r_m=200")
-    p.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
-                   help="override hyperparameters, e.g. --params learning_rate=1e-4 n_steps=3")
-    p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
-    p.add_argument("--amp", default="none", choices=["none", "bf16"],
-                   help="bfloat16 autocast of the gradient updates")
-    p.add_argument("--max-minutes", type=float, default=None,
-                   help="stop after this much wall time, then evaluate and save as usual")
-    p.add_argument("--threads", type=int, default=None,
-                   help="torch CPU threads (default: torch's choice, all cores)")
-    p.add_argument("--no-progress-bar", action="store_true")
-    p.add_argument("--overwrite", action="store_true", help="start afresh in an existing run folder")
-    return p
+from sb3_mun.cli.train import build_parser, parse_params  # noqa: F401 - scripts and tests use them
+from sb3_mun.cli.train import main as _main
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        overrides = parse_params(args.params)
-        settings = [s.strip() for s in args.setting.split(",") if s.strip()]
-        if args.threads is not None:
-            if args.threads < 1:
-                raise ValueError(f"--threads={args.threads}: must be >= 1")
-            import torch
-
-            torch.set_num_threads(args.threads)
-        if settings == ["general"]:
-            return _train_general(args, overrides)
-        from sb3_mun.train import train
-
-        train(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
-              total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
-              device=args.device, tensorboard_log=args.tensorboard_log, run_dir=args.run_dir,
-              save_freq=args.save_freq, eval_freq=args.eval_freq, n_eval_uds=args.n_eval_uds,
-              eval_pool=args.eval_pool,
-              resume=args.resume, hyperparams=args.hyperparams, overrides=overrides,
-              rb_model=args.rb_model, num_cpus=args.num_cpus,
-              amp=None if args.amp == "none" else args.amp,
-              progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-              max_minutes=args.max_minutes, mun_overrides=parse_params(args.mun, "--mun"))
-    except (ValueError, FileNotFoundError, FileExistsError) as exc:
-        parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    except KeyboardInterrupt:
-        return 130
-    return 0
-
-
-def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
-    """``--setting general``: :func:`sb3_mun.general.train_general`."""
-    from sb3_mun.general import train_general
-    from sb3_mun.imitation import ImitationConfig
-
-    if args.resume is not None:
-        raise ValueError("--resume: a general-policy run is trained in one go (--max-minutes)")
-    if args.n_jobs < 1:
-        raise ValueError(f"--n-jobs={args.n_jobs}: must be >= 1")
-    known = {f for f in ImitationConfig.__dataclass_fields__}
-    imitation = {k: v for k, v in overrides.items() if k in known} if args.method == "teacher" else {}
-    dqn = {k: v for k, v in overrides.items() if k not in known}
-    if args.method == "teacher" and dqn:
-        raise ValueError(f"--params {sorted(dqn)}: unknown for --method teacher; known keys are {sorted(known)}")
-    if args.total_timesteps is not None:
-        if args.method != "dqn":
-            raise ValueError("--total-timesteps: --method teacher is bounded by --max-minutes")
-        dqn["n_timesteps"] = args.total_timesteps
-    train_general(method=args.method, reward_mode=args.reward_mode, arch=args.arch or "general",
-                  max_minutes=args.max_minutes if args.max_minutes is not None else 65.0,
-                  seed=args.seed, run_dir=args.run_dir, tensorboard_log=args.tensorboard_log,
-                  n_jobs=args.n_jobs, overwrite=args.overwrite, imitation=imitation,
-                  dqn_overrides=dqn, device=args.device if args.device != "auto" else "cpu",
-                  progress_bar=not args.no_progress_bar)
-    return 0
+    """``sb3_mun.cli.train.main`` under this file's name."""
+    return _main(argv, prog="train.py")
 
 
 if __name__ == "__main__":

@@ -85,3 +85,43 @@ def atomic_write_with(path: PathLike, writer: Callable[[Path], None], suffix: st
     """
     with atomic_path(path, suffix=suffix) as tmp:
         writer(tmp)
+
+
+def numbered_paths(base: PathLike) -> Iterator[Path]:
+    """``base``, then ``base_1``, ``base_2``, ... (SB3's numbering of run folders).
+
+    :param base: the first path
+    """
+    base = Path(base)
+    yield base
+    k = 1
+    while True:
+        yield base.with_name(f"{base.name}_{k}")
+        k += 1
+
+
+def next_free_path(base: PathLike, in_use: Callable[[Path], bool]) -> Path:
+    """The first of :func:`numbered_paths` that is not ``in_use``.
+
+    :param base: the preferred path
+    :param in_use: whether a candidate is taken (e.g. a run folder that holds ``config.yaml``)
+    """
+    return next(p for p in numbered_paths(base) if not in_use(p))
+
+
+def claim_free_dir(base: PathLike) -> Path:
+    """Create and return the first of :func:`numbered_paths` that does not exist.
+
+    Each candidate is created with ``mkdir(exist_ok=False)``, so two processes never get the
+    same folder.
+
+    :param base: the preferred folder
+    """
+    for path in numbered_paths(base):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise AssertionError("unreachable")  # numbered_paths never ends

@@ -46,7 +46,7 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
             # SB3 warns that n_steps "is ignored" because the saved replay_buffer_class is
             # NStepReplayBuffer; its saved kwargs carry n_steps, so n-step returns do continue
             warnings.filterwarnings("ignore", message=".*n_steps.*ignored")
-            # target_update_interval=1 means every vec step on purpose (hyperparams/dqn.yml)
+            # target_update_interval=1 means every vec step on purpose (sb3_mun/hyperparams/dqn.yml)
             warnings.filterwarnings("ignore", message="The number of environments used is greater")
             model = MUNDQN.load(path, env=None, device=device)
     except Exception as exc:  # corrupt archive members, foreign pickles, ...

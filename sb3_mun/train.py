@@ -3,20 +3,26 @@
 Run layout (``runs/<settings>_<mode>_<seed>/``)::
 
     config.yaml            MUNConfig + hyperparameters + architecture used
-    final_model.zip        model at the end of training
+    final_model.zip        model at the end of training (or where it was interrupted)
     best_model.zip         best mean final served users on the evaluation pool (validation)
     evaluations.jsonl      one line per evaluation
+    progress.csv           SB3's logged values (continued by a resumed run)
     checkpoints/           model_<t>.zip + replay_buffer_<t>.pkl + latest.json (atomic)
     events.out.tfevents.*  TensorBoard (``tensorboard --logdir runs/``)
+
+A new run whose default folder already holds a run goes to the first free ``<name>_1``,
+``<name>_2``, ... (SB3's numbering); a folder named with ``run_dir`` is refused instead.
 """
 
 from __future__ import annotations
 
+import csv
 import json
 import platform
 import time
 import warnings
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 
@@ -24,26 +30,31 @@ import numpy as np
 import torch
 import yaml
 from stable_baselines3.common.callbacks import CallbackList
-from stable_baselines3.common.logger import configure
+from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_mun.algorithm import MUNDQN
+from sb3_mun.buffers import OBS_DTYPES, CompactNStepReplayBuffer
 from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                EvalConnectivityCallback, KMeansScores, StopOnWallTime,
                                latest_checkpoint)
 from sb3_mun.config import MUNConfig, run_eval_pool
 from sb3_mun.envs.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_mixed_vec_env
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.io_utils import atomic_write_text, atomic_write_with, next_free_path
 from sb3_mun.model_io import load_dqn
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.symmetry import SymmetricNStepReplayBuffer
 
-DEFAULT_HYPERPARAMS = Path(__file__).resolve().parent.parent / "hyperparams" / "dqn.yml"
+#: the default hyperparameters, package data (``sb3_mun/hyperparams/dqn.yml``)
+DEFAULT_HYPERPARAMS = resources.files("sb3_mun") / "hyperparams" / "dqn.yml"
 
 #: keys of the YAML that are not DQN constructor arguments
 NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_ud", "policy",
-                "train_uds_per_setting", "symmetry_augment")
+                "train_uds_per_setting", "symmetry_augment", "replay_obs_dtype")
+
+#: a run of at most this many times ``learning_starts`` is a smoke run (see :func:`smoke_learning_starts`)
+SMOKE_FACTOR = 2
 
 
 @dataclass
@@ -58,6 +69,7 @@ class TrainResult:
     :param best_served: best mean final served users on the evaluation pool
     :param kmeans_served: K-means mean served users on the same pool
     :param eval_pool: the evaluation pool (``"val"``, or ``"test"`` for runs made before it)
+    :param smoke: a run too short to learn (:func:`smoke_learning_starts`)
     """
 
     run_dir: Path
@@ -69,6 +81,7 @@ class TrainResult:
     kmeans_served: Optional[float] = None
     evaluations: List[Dict[str, float]] = field(default_factory=list)
     eval_pool: str = "val"
+    smoke: bool = False
 
 
 def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
@@ -76,7 +89,7 @@ def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
     """Hyperparameters for a run: ``default``, then each setting's entry, then ``overrides``.
 
     :param settings: preset names of the run
-    :param path: the YAML file (default ``hyperparams/dqn.yml``)
+    :param path: the YAML file (default :data:`DEFAULT_HYPERPARAMS`, ``sb3_mun/hyperparams/dqn.yml``)
     :param overrides: key -> value replacing the file's values
     """
     path = Path(path) if path is not None else DEFAULT_HYPERPARAMS
@@ -118,9 +131,11 @@ def learning_rate_schedule(value: Any) -> Union[float, Callable[[float], float]]
 def dqn_arguments(hp: Dict[str, Any]) -> Dict[str, Any]:
     """The DQN constructor arguments of a run's hyperparameters (``policy_kwargs`` aside).
 
-    Turns ``learning_rate`` into a number or schedule (:func:`learning_rate_schedule`) and
+    Turns ``learning_rate`` into a number or schedule (:func:`learning_rate_schedule`),
     ``symmetry_augment: true`` into :class:`~sb3_mun.symmetry.SymmetricNStepReplayBuffer`
-    with the run's ``n_steps`` and ``gamma``.
+    and ``replay_obs_dtype: float16`` (without augmentation) into
+    :class:`~sb3_mun.buffers.CompactNStepReplayBuffer`, each with the run's ``n_steps``,
+    ``gamma`` and ``replay_obs_dtype`` (absent: ``float32``, SB3's storage).
 
     :param hp: hyperparameters (:func:`load_hyperparams`)
     """
@@ -130,11 +145,30 @@ def dqn_arguments(hp: Dict[str, Any]) -> Dict[str, Any]:
     augment = hp.get("symmetry_augment", False)
     if not isinstance(augment, bool):
         raise ValueError(f"symmetry_augment={augment!r}: expected true or false")
-    if augment:
-        kwargs["replay_buffer_class"] = SymmetricNStepReplayBuffer
+    obs_dtype = hp.get("replay_obs_dtype", "float32")
+    if obs_dtype not in OBS_DTYPES:
+        raise ValueError(f"replay_obs_dtype={obs_dtype!r}: expected one of {OBS_DTYPES}")
+    if augment or obs_dtype != "float32":
+        kwargs["replay_buffer_class"] = SymmetricNStepReplayBuffer if augment else CompactNStepReplayBuffer
         kwargs["replay_buffer_kwargs"] = {"n_steps": int(kwargs.get("n_steps", 1)),
-                                          "gamma": float(kwargs.get("gamma", 0.99))}
+                                          "gamma": float(kwargs.get("gamma", 0.99)),
+                                          "obs_dtype": obs_dtype}
     return kwargs
+
+
+def smoke_learning_starts(total_timesteps: int, learning_starts: int) -> Optional[int]:
+    """The ``learning_starts`` of a run too short to learn, or ``None`` for a normal run.
+
+    A run of at most :data:`SMOKE_FACTOR` ``* learning_starts`` timesteps would make a handful
+    of gradient steps, or none: it starts learning after ``max(100, total // 10)`` timesteps
+    instead, so that a smoke test exercises the updates.
+
+    :param total_timesteps: timesteps of the run
+    :param learning_starts: the hyperparameters' ``learning_starts``
+    """
+    if total_timesteps > SMOKE_FACTOR * learning_starts:
+        return None
+    return min(int(learning_starts), max(100, total_timesteps // 10))
 
 
 def resolve_device(device: str) -> str:
@@ -246,7 +280,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         ``"test"`` (what runs before the validation pool used: a resumed run keeps the pool
         its ``config.yaml`` records, and refuses another)
     :param resume: a run folder (its last checkpoint) or a checkpoint ``.zip``
-    :param hyperparams: hyperparameter YAML (default ``hyperparams/dqn.yml``)
+    :param hyperparams: hyperparameter YAML (default :data:`DEFAULT_HYPERPARAMS`)
     :param overrides: hyperparameters replacing the YAML's
     :param rb_model: ``full_load`` or ``random``
     :param num_cpus: sampling processes (0: this process)
@@ -276,10 +310,17 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     resume_entry = _resume_entry(Path(resume)) if resume is not None else None
     if resume_entry is not None and run_dir is None:
         run_dir = resume_entry["run_dir"]
-    run_dir = Path(run_dir) if run_dir is not None else Path(tensorboard_log) / run_name(settings, reward_mode, seed)
-    if resume_entry is None and (run_dir / "config.yaml").exists() and not overwrite:
-        raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
-                              "--overwrite to start again, or another --seed / --run-dir")
+    run_dir = choose_run_dir(run_dir, Path(tensorboard_log) / run_name(settings, reward_mode, seed),
+                             resuming=resume_entry is not None, overwrite=overwrite)
+    smoke_from = None
+    if resume_entry is None and "learning_starts" in hp:
+        adjusted = smoke_learning_starts(total, int(hp["learning_starts"]))
+        if adjusted is not None and "learning_starts" not in (overrides or {}):
+            smoke_from, hp["learning_starts"] = int(hp["learning_starts"]), adjusted
+            dqn_kwargs["learning_starts"] = adjusted
+            if verbose:
+                print(f"smoke run: {total} timesteps <= {SMOKE_FACTOR} x learning_starts={smoke_from}: "
+                      f"learning starts after {adjusted} timesteps instead (config.yaml records it)")
     eval_pool = _resolve_eval_pool(eval_pool, run_dir if resume_entry is not None else None)
     run_dir.mkdir(parents=True, exist_ok=True)
     if resume_entry is not None:
@@ -307,6 +348,9 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         if resume_entry.get("replay_buffer"):
             model.load_replay_buffer(resume_entry["replay_buffer"])
         model.set_random_seed(seed + model.num_timesteps)
+        # the model's own, whatever the hyperparameter file says now
+        hp["learning_starts"] = int(model.learning_starts)
+        smoke_from = _recorded_smoke(run_dir)
     else:
         with warnings.catch_warnings():
             # target_update_interval=1 means "after every vec step" on purpose (see dqn.yml)
@@ -316,9 +360,9 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
             model = MUNDQN(hp["policy"], venv, seed=seed, device=device, policy_kwargs=policy_kwargs,
                            verbose=0, **dqn_kwargs)
     model.amp = amp
-    model.set_logger(configure(str(run_dir), ["tensorboard", "csv"]))
+    model.set_logger(run_logger(run_dir, resume=resume_entry is not None))
     _write_run_config(run_dir, cfgs, groups, settings, hp, arch, extractor_kwargs, n_envs, seed,
-                      total, amp, eval_pool)
+                      total, amp, eval_pool, smoke_from)
 
     kmeans = [KMeansScores(c, pool) for c, pool in zip(cfgs, train_pools)]
     # one entry per env copy, in sub-env order (part by part)
@@ -331,6 +375,9 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     if max_minutes is not None:
         callbacks.append(StopOnWallTime(max_minutes))
     remaining = total - model.num_timesteps
+    if verbose:
+        print(banner(run_dir, settings, cfgs, reward_mode, device, total, model.num_timesteps), flush=True)
+    final_path = run_dir / "final_model.zip"
     try:
         if remaining > 0:
             model.learn(remaining, callback=CallbackList(callbacks),
@@ -340,14 +387,17 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                         log_interval=venv.num_envs)
     except KeyboardInterrupt:
         checkpoints.save()
+        atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
+        model.logger.close()
         if verbose:
-            print(f"\ninterrupted: checkpoint saved, continue with --resume {run_dir}")
+            print(f"\ninterrupted at {model.num_timesteps} timesteps: {final_path} and a checkpoint "
+                  f"saved; continue with --resume {run_dir}")
         raise
     finally:
         venv.close()
-    evaluator.evaluate()  # final evaluation (may also update best_model.zip)
+    if not evaluator.evaluations or evaluator.evaluations[-1]["timesteps"] != model.num_timesteps:
+        evaluator.evaluate()  # final evaluation (may also update best_model.zip)
     checkpoints.save()
-    final_path = run_dir / "final_model.zip"
     atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
     model.logger.close()
     best = run_dir / "best_model.zip"
@@ -356,10 +406,30 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
                          timesteps=int(model.num_timesteps), wall_s=time.time() - t0,
                          best_served=float(evaluator.best_served),
                          kmeans_served=evaluator.evaluations[-1]["kmeans"],
-                         evaluations=evaluator.evaluations, eval_pool=eval_pool)
+                         evaluations=evaluator.evaluations, eval_pool=eval_pool,
+                         smoke=smoke_from is not None)
     if verbose:
         print(summary(result))
     return result
+
+
+def banner(run_dir: Path, settings: Sequence[str], cfgs: Sequence[MUNConfig], reward_mode: str,
+           device: str, total: int, done: int) -> str:
+    """The line printed when a run starts: where it goes and what it trains.
+
+    :param run_dir: the run folder
+    :param settings: preset names
+    :param cfgs: the scenario of each UAV-count group
+    :param reward_mode: ``heatmap`` or ``non_hm``
+    :param device: the resolved torch device
+    :param total: timesteps of the whole run
+    :param done: timesteps already trained (a resumed run)
+    """
+    uavs = "/".join(str(c.n_uavs) for c in cfgs)
+    budget = f"{total} timesteps" + (f" (resumed at {done})" if done else "")
+    return (f"run {run_dir}: {','.join(settings)} ({uavs} UAVs, {reward_mode}), device {device}, "
+            f"{torch.get_num_threads()} torch thread(s), {budget}; TensorBoard logs in {run_dir} "
+            f"(tensorboard --logdir {run_dir.parent})")
 
 
 def summary(result: TrainResult) -> str:
@@ -373,10 +443,92 @@ def summary(result: TrainResult) -> str:
     ]
     if result.best_served is not None and result.kmeans_served:
         ratio = result.best_served / result.kmeans_served
-        lines.append(f"best {result.eval_pool}-pool served users {result.best_served:.2f} vs K-means "
-                     f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
+        if result.smoke:
+            lines.append(f"smoke run: too short to learn; served {result.best_served:.2f} users on the "
+                         f"{result.eval_pool} pool vs K-means {result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
+        else:
+            lines.append(f"best {result.eval_pool}-pool served users {result.best_served:.2f} vs K-means "
+                         f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
     lines.append(f"TensorBoard     tensorboard --logdir {result.run_dir.parent}")
     return "\n".join(lines)
+
+
+class AppendingCSVOutputFormat(CSVOutputFormat):
+    """SB3's ``progress.csv`` writer continuing an existing file (a resumed run).
+
+    SB3's :class:`~stable_baselines3.common.logger.CSVOutputFormat` opens with ``"w+"`` and
+    starts the file afresh; this one opens it ``"r+"`` at its end and takes its header as the
+    known keys, so a new key rewrites the header (and pads the old rows) as SB3 does within a
+    run. A last row cut short (a killed run) is dropped.
+
+    :param filename: the CSV file (created when missing)
+    """
+
+    def __init__(self, filename: Union[str, Path]) -> None:
+        path = Path(filename)
+        if not path.is_file() or path.stat().st_size == 0:
+            super().__init__(str(path))
+            return
+        text = path.read_text()
+        if not text.endswith("\n"):
+            text = text[:text.rfind("\n") + 1]
+            atomic_write_text(path, text)
+        first = text.split("\n", 1)[0]
+        self.keys = next(csv.reader([first])) if first else []
+        self.separator = ","
+        self.quotechar = '"'
+        self.file = open(path, "r+")
+        self.file.seek(0, 2)
+
+
+def run_logger(run_dir: Path, resume: bool = False) -> Logger:
+    """The SB3 logger of a run: TensorBoard events and ``progress.csv`` in ``run_dir``.
+
+    :param run_dir: the run folder
+    :param resume: continue ``progress.csv`` (:class:`AppendingCSVOutputFormat`) instead of
+        starting it afresh
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    csv_path = run_dir / "progress.csv"
+    csv_out = AppendingCSVOutputFormat(csv_path) if resume else CSVOutputFormat(str(csv_path))
+    return Logger(folder=str(run_dir), output_formats=[make_output_format("tensorboard", str(run_dir)), csv_out])
+
+
+def _holds_run(path: Path) -> bool:
+    return (path / "config.yaml").exists()
+
+
+def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = False,
+                   overwrite: bool = False) -> Path:
+    """The folder of a run.
+
+    A named ``run_dir`` is used as it is; one that holds a run (``config.yaml``) is refused for
+    a new run unless ``overwrite``. Without one, a new run takes ``default``, or when that
+    holds a run the first free ``default_1``, ``default_2``, ... (``overwrite``: ``default``).
+
+    :param run_dir: the folder asked for (``--run-dir``, or the resumed run's)
+    :param default: ``<tensorboard_log>/<run_name>``
+    :param resuming: a resumed run (its folder holds the run by design)
+    :param overwrite: start afresh in a folder that holds a run
+    :raises FileExistsError: a named folder that holds a run, for a new run without ``overwrite``
+    """
+    if run_dir is not None:
+        run_dir = Path(run_dir)
+        if not resuming and not overwrite and _holds_run(run_dir):
+            raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
+                                  "--overwrite to start again, or another --run-dir (or none: a new "
+                                  "numbered folder)")
+        return run_dir
+    return Path(default) if overwrite else next_free_path(default, _holds_run)
+
+
+def _recorded_smoke(run_dir: Path) -> Optional[int]:
+    """The hyperparameters' ``learning_starts`` that a smoke run replaced (its ``config.yaml``)."""
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        return None
+    value = (yaml.safe_load(path.read_text()) or {}).get("smoke_run", {})
+    return value.get("learning_starts_from") if isinstance(value, dict) else None
 
 
 def _check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
@@ -451,7 +603,7 @@ def _resume_entry(path: Path) -> Dict[str, Any]:
 def _write_run_config(run_dir: Path, cfgs: List[MUNConfig], groups: List[List[str]],
                       settings: List[str], hp: Dict[str, Any], arch: str,
                       extractor_kwargs: Dict[str, Any], n_envs: int, seed: int, total: int,
-                      amp: Optional[str], eval_pool: str) -> None:
+                      amp: Optional[str], eval_pool: str, smoke_from: Optional[int] = None) -> None:
     import stable_baselines3
     import supersuit
 
@@ -464,6 +616,9 @@ def _write_run_config(run_dir: Path, cfgs: List[MUNConfig], groups: List[List[st
         "amp": amp,
         "eval_pool": eval_pool,
         "hyperparams": {**hp, "n_envs": n_envs, "arch": arch},
+        # a run too short to learn starts learning early (smoke_learning_starts)
+        **({"smoke_run": {"learning_starts_from": smoke_from, "learning_starts": hp["learning_starts"]}}
+           if smoke_from is not None else {}),
         # the first group's scenario; its observation fields (reward_mode, heatmap) are the
         # model's, whatever scenario it is evaluated on
         "mun": cfgs[0].to_dict(),

@@ -3,7 +3,7 @@
 Each point changes one heatmap parameter of the setting-1 preset (cohesion radius
 ``coh_r_m``, broadening radius ``broad_r``, iterations ``heatmap_iters``; the map is both the
 state's first channel and the reward's density term), trains ``--timesteps`` with the CPU
-preset of ``hyperparams/dqn.yml`` (its learning rate decays over the run's own timesteps),
+preset of ``sb3_mun/hyperparams/dqn.yml`` (its learning rate decays over the run's own timesteps),
 and is scored by its ``final_model.zip`` (no model selection) on the first ``--n-uds`` test
 UDs of setting 1, plain and ``+ sym``, beside K-means and best known. The default is trained
 with two seeds, so the table shows how much a second seed alone moves a point; ``non_hm``

@@ -3,6 +3,7 @@ determinism. Tiny timestep counts: these check the plumbing, not learning."""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import signal
@@ -55,6 +56,12 @@ def test_run_layout(tiny_run):
     assert (run_dir / "checkpoints" / latest["replay_buffer"]).exists()
     assert "K-means" in proc.stdout and "tensorboard --logdir" in proc.stdout
     assert "best val-pool served users" in proc.stdout
+    # one banner line at the start: folder, settings, UAVs, device, threads, budget, TensorBoard
+    assert (f"run {run_dir}: setting1 (3 UAVs, heatmap), device cpu, 1 torch thread(s), 1800 timesteps; "
+            f"TensorBoard logs in {run_dir}") in proc.stdout.splitlines()[0]
+    # the last periodic evaluation is at the last timestep: not repeated as the final one
+    assert [json.loads(r)["timesteps"] for r in (run_dir / "evaluations.jsonl").read_text().splitlines()] == [900, 1800]
+    assert "smoke run" not in proc.stdout
 
 
 def test_evaluations_use_the_validation_pool(tiny_run):
@@ -130,8 +137,14 @@ def test_resume_after_kill(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     model = load_dqn(run_dir / "final_model.zip")
     assert model.num_timesteps == 2400  # the count continued from the checkpoint
-    progress = (run_dir / "progress.csv").read_text()
-    assert progress
+    # progress.csv continued: the rows logged before the kill are kept, under one header
+    with open(run_dir / "progress.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, rows = rows[0], rows[1:]
+    assert all(len(r) == len(header) for r in rows)
+    steps = [int(float(r[header.index("time/total_timesteps")])) for r in rows
+             if r[header.index("time/total_timesteps")]]
+    assert min(steps) <= killed_at < max(steps)
 
 
 def test_bad_model_files(tmp_path, tiny_run):
@@ -198,6 +211,7 @@ def test_hyperparams_file_defaults_are_table_one():
     assert hp["learning_rate"] == "lin_3.5e-4" and hp["gamma"] == 0.95 and hp["batch_size"] == 128
     assert hp["symmetry_augment"] is True
     assert hp["exploration_final_eps"] == 0.1 and hp["tau"] == 0.1
+    assert hp["replay_obs_dtype"] == "float16"
     assert hp["buffer_size"] <= 100_000
     assert load_hyperparams(["setting3"])["n_envs"] == 3
 
@@ -262,7 +276,12 @@ def test_symmetry_augment_and_linear_learning_rate(tmp_path):
     res = train(["setting1"], run_dir=tmp_path / "r", total_timesteps=600, **kw)
     model = load_dqn(res.final_model, device="cpu")
     assert model.replay_buffer_class is SymmetricNStepReplayBuffer
-    assert model.replay_buffer_kwargs == {"n_steps": 3, "gamma": 0.95}
+    assert model.replay_buffer_kwargs == {"n_steps": 3, "gamma": 0.95, "obs_dtype": "float16"}
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    latest = json.loads((tmp_path / "r" / "checkpoints" / "latest.json").read_text())
+    saved = load_from_pkl(tmp_path / "r" / "checkpoints" / latest["replay_buffer"])
+    assert isinstance(saved, SymmetricNStepReplayBuffer) and saved.observations.dtype == np.float16
     assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.5) == pytest.approx(5e-4)
     cfg = yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())
     assert cfg["hyperparams"]["symmetry_augment"] is True and cfg["hyperparams"]["learning_rate"] == "lin_1e-3"
@@ -278,3 +297,138 @@ def test_bad_schedule_or_augment_values(tmp_path, key, value, match):
     with pytest.raises(ValueError, match=match):
         train(["setting1"], run_dir=tmp_path / "r", total_timesteps=10, progress_bar=False, verbose=0,
               overrides={key: value})
+
+
+# --------------------------------------------------------------------------- CLI frictions
+def help_texts(parser):
+    """Each option's help as printed, by its last option string."""
+    formatter = parser._get_formatter()
+    return {a.option_strings[-1]: formatter._expand_help(a) for a in parser._actions
+            if a.option_strings and a.help}
+
+
+def test_help_states_each_default_once():
+    import train as train_cli
+
+    texts = help_texts(train_cli.build_parser())
+    for name, text in texts.items():
+        assert text.count("default:") <= 1 and "(default: None)" not in text, (name, text)
+    assert texts["--save-freq"].endswith("(default: 100000)")  # argparse's own defaults still shown
+    assert "(default: False)" not in train_cli.build_parser().format_help()
+
+
+@pytest.mark.parametrize("args", [["--total", "5"], ["--no-progress"]])
+def test_abbreviated_flags_are_refused(args, capsys):
+    import train as train_cli
+
+    with pytest.raises(SystemExit) as exc:
+        train_cli.build_parser().parse_args(args)
+    assert exc.value.code == 2
+    assert "unrecognized arguments" in capsys.readouterr().err
+
+
+def test_run_folder_choice(tmp_path):
+    from sb3_mun.train import choose_run_dir
+
+    default = tmp_path / "setting1_hm_0"
+    assert choose_run_dir(None, default) == default
+    default.mkdir()
+    assert choose_run_dir(None, default) == default  # a folder without a run is reused
+    (default / "config.yaml").write_text("{}")
+    assert choose_run_dir(None, default) == tmp_path / "setting1_hm_0_1"
+    (tmp_path / "setting1_hm_0_1").mkdir()
+    (tmp_path / "setting1_hm_0_1" / "config.yaml").write_text("{}")
+    assert choose_run_dir(None, default) == tmp_path / "setting1_hm_0_2"
+    assert choose_run_dir(None, default, overwrite=True) == default
+    with pytest.raises(FileExistsError, match="already holds a run: pass --resume"):
+        choose_run_dir(default, default)
+    assert choose_run_dir(default, default, overwrite=True) == default
+    assert choose_run_dir(default, default, resuming=True) == default
+
+
+def test_smoke_learning_starts():
+    from sb3_mun.train import smoke_learning_starts
+
+    assert smoke_learning_starts(5000, 5000) == 500
+    assert smoke_learning_starts(300, 5000) == 100
+    assert smoke_learning_starts(10_000, 5000) == 1000
+    assert smoke_learning_starts(10_001, 5000) is None
+    assert smoke_learning_starts(90, 50) == 50  # never later than asked
+
+
+def test_second_default_run_is_numbered_and_a_smoke_run(tiny_run):
+    """The default folder holds tiny_run: a new run goes to <name>_1; 300 timesteps with the
+    file's learning_starts (5000) is a smoke run that still makes gradient steps."""
+    run_dir, _ = tiny_run
+    proc = run_cli("--setting", "setting1", "--total-timesteps", "300", "--tensorboard-log", str(run_dir.parent),
+                   "--eval-freq", "300", "--n-eval-uds", "2", "--n-envs", "1", "--no-progress-bar")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    second = run_dir.parent / "setting1_hm_0_1"
+    assert (second / "final_model.zip").is_file() and (run_dir / "final_model.zip").is_file()
+    assert "smoke run: 300 timesteps <= 2 x learning_starts=5000: learning starts after 100 timesteps" in proc.stdout
+    assert "smoke run: too short to learn; served" in proc.stdout and "best val-pool" not in proc.stdout
+    cfg = yaml.safe_load((second / "config.yaml").read_text())
+    assert cfg["smoke_run"] == {"learning_starts_from": 5000, "learning_starts": 100}
+    assert cfg["hyperparams"]["learning_starts"] == 100
+    assert load_dqn(second / "final_model.zip").learning_starts == 100
+    with open(second / "progress.csv", newline="") as fh:
+        updates = [float(r["train/n_updates"]) for r in csv.DictReader(fh) if r.get("train/n_updates")]
+    assert max(updates) > 10
+
+
+def test_resumed_progress_csv_appends_under_one_header(tmp_path):
+    from stable_baselines3.common.logger import CSVOutputFormat
+
+    from sb3_mun.train import AppendingCSVOutputFormat
+
+    path = tmp_path / "progress.csv"
+    first = CSVOutputFormat(str(path))
+    first.write({"a": 1}, {}, 0)
+    first.write({"a": 2, "b": "x"}, {}, 1)
+    first.close()
+    with open(path, "a") as fh:
+        fh.write("3,")  # a row cut short by a kill
+    resumed = AppendingCSVOutputFormat(path)
+    resumed.write({"a": 4}, {}, 2)
+    resumed.write({"a": 5, "c": 6.5}, {}, 3)  # a new key rewrites the header, pads old rows
+    resumed.close()
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows == [["a", "b", "c"], ["1", "", ""], ["2", "x", ""], ["4", "", ""], ["5", "", "6.5"]]
+    fresh = AppendingCSVOutputFormat(tmp_path / "new.csv")  # no file yet: SB3's behaviour
+    fresh.write({"a": 1}, {}, 0)
+    fresh.close()
+    assert (tmp_path / "new.csv").read_text() == "a\n1\n"
+
+
+def test_interrupted_run_saves_its_final_model(tmp_path):
+    """Ctrl-C (SIGINT) saves final_model.zip and a checkpoint at the same timestep, exits 130;
+    a run folder without best/final model is evaluated from its latest checkpoint, with a warning."""
+    import sb3_mun.evaluation as ev
+
+    run_dir = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--threads", "1", "--setting", "setting1",
+                             "--total-timesteps", "100000", "--run-dir", str(run_dir), "--eval-freq", "100000",
+                             "--save-freq", "180", "--n-eval-uds", "2", "--n-envs", "2", "--no-progress-bar",
+                             "--params", *TINY], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    latest = run_dir / "checkpoints" / "latest.json"
+    deadline = time.time() + 240
+    while time.time() < deadline and proc.poll() is None and not latest.exists():
+        time.sleep(0.2)
+    assert proc.poll() is None, "training ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 130, err[-3000:]
+    assert "Traceback" not in err and "interrupted at" in out
+    entry = json.loads(latest.read_text())
+    final = load_dqn(run_dir / "final_model.zip")
+    assert final.num_timesteps == entry["timesteps"] > 0
+    (run_dir / "final_model.zip").unlink()
+    assert not (run_dir / "best_model.zip").exists()
+    with pytest.warns(UserWarning, match="latest checkpoint"):
+        [loaded] = ev.load_models([run_dir])
+    assert loaded.path == run_dir / "checkpoints" / entry["model"]
+    for p in run_dir.glob("checkpoints/*"):
+        p.unlink()
+    with pytest.raises(ValueError, match="without best_model.zip, final_model.zip or a checkpoint"):
+        ev.load_models([run_dir])

@@ -1,7 +1,8 @@
 # DQN hyperparameters for MA-CDQL, rl-baselines3-zoo style.
 # `default` applies to every setting; a setting's own entry overrides it (for a mixed run,
 # `--setting setting1,setting2`, the entries are merged in that order). Override any key on
-# the command line: `python train.py --setting setting1 --params learning_rate=1e-4`.
+# the command line: `sb3-mun-train --setting setting1 --params learning_rate=1e-4`, or
+# pass a copy of this file with --hyperparams.
 #
 # SB3 counts timesteps in transitions over all sub-envs: one vec step of n_envs copies of
 # I UAVs is n_envs * I timesteps.
@@ -37,6 +38,8 @@ default:
                                 # always the paper's pool, so trS columns stay comparable)
   symmetry_augment: true        # replay samples seen under a random one of the square's
                                 # 8 rotations/reflections (sb3_mun.symmetry); false: SB3's buffer
+  replay_obs_dtype: float16     # replay observations stored as float16 (sb3_mun.buffers): half
+                                # the memory and checkpoint size; float32: SB3's storage
   policy_kwargs: {}
 setting3:
   n_envs: 3                     # 5 UAVs: 15 sub-envs, about the same batch per step
