@@ -437,12 +437,91 @@ def test_cli_end_to_end(run_dir, tmp_path, capsys):
     assert (out / "deployment_teS1.png").read_bytes()[:8] == PNG
 
 
-def test_cli_default_out_is_beside_the_model(run_dir, capsys):
+def test_cli_default_out_is_a_new_folder_per_call(run_dir, tmp_path, monkeypatch, capsys):
+    """evaluations/<first model's run folder>/, then <...>_1: an evaluation never overwrites
+    another; --out on earlier results needs --overwrite."""
     cli = load_cli()
-    rc = cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting2",
-                   "--pool", "train", "--n-uds", "1", "--no-figures"])
+    monkeypatch.chdir(tmp_path)
+    args = ["--model", str(run_dir / "final_model.zip"), "--setting", "setting2", "--pool", "train",
+            "--n-uds", "1", "--no-figures"]
+    assert cli.main(args) == 0 and cli.main(args) == 0
+    first, second = tmp_path / "evaluations" / "tiny_hm", tmp_path / "evaluations" / "tiny_hm_1"
+    assert (first / "results.json").is_file() and (second / "results.json").is_file()
+    assert not (run_dir / "evaluation").exists()
+    before = (first / "results.json").stat().st_ino
+    capsys.readouterr()
+    assert cli.main(args + ["--out", str(first)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "already holds results.json: pass --overwrite" in err
+    assert (first / "results.json").stat().st_ino == before
+    assert cli.main(args + ["--out", str(first), "--overwrite"]) == 0
+    assert (first / "results.json").stat().st_ino != before  # replaced (atomically: a new file)
+    assert not (tmp_path / "evaluations" / "tiny_hm_2").exists()
+
+
+def test_help_states_each_default_once_and_abbreviations_are_refused(capsys):
+    cli = load_cli()
+    parser = cli.build_parser()
+    formatter = parser._get_formatter()
+    texts = {a.option_strings[-1]: formatter._expand_help(a) for a in parser._actions
+             if a.option_strings and a.help}
+    for name, text in texts.items():
+        assert text.count("default:") <= 1 and "(default: None)" not in text, (name, text)
+    assert texts["--seed"].endswith("(default: 0)")
+    assert "prefix-stable" in texts["--n-uds"] and "75-UD pool)" not in texts["--n-uds"]
+    with pytest.raises(SystemExit) as exc:
+        cli.build_parser().parse_args(["--n-ud", "2"])
+    assert exc.value.code == 2 and "unrecognized arguments" in capsys.readouterr().err
+
+
+def test_default_out_names_and_gitignore(loaded):
+    from sb3_mun.cli.evaluate import default_out_name
+
+    assert default_out_name(loaded, shipped=False) == "tiny_hm"
+    assert default_out_name(loaded, shipped=True) == "shipped"
+    assert "evaluations/" in (ROOT / ".gitignore").read_text().splitlines()
+
+
+@pytest.mark.parametrize("n_uavs,message", [(200, "n_uavs=200: more UAVs than the 121 intersections"),
+                                            (101, "n_uavs=101: more UAVs than the 100 users of setting1")])
+def test_cli_too_many_uavs_exit_2_with_one_line(n_uavs, message, run_dir, tmp_path, capsys):
+    rc = load_cli().main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
+                          "test", "--n-uds", "1", "--n-uavs", str(n_uavs), "--out", str(tmp_path / "o")])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and message in err and "Traceback" not in err
+
+
+def test_deployment_panels_are_laid_out_in_rows_of_four(loaded, tmp_path):
+    from PIL import Image
+
+    m = loaded[0]
+    users = paper_pool(["setting1"], "test", 1)[0]
+    ep = ev.rollout(m.model, m.cfg, users)
+    panels = [("K-means", kmeans_positions(users, m.cfg))] + [(f"model {k}", ep.positions[-1], ep.positions)
+                                                               for k in range(14)]
+    panels.append(("best known", kmeans_positions(users, m.cfg)))
+    with Image.open(deployment_figure(m.cfg, users, panels, tmp_path / "grid.png")) as img:
+        width, height = img.size
+    assert 0.7 < width / height < 1.4  # 4 x 4 panels, not a 16-panel strip
+    with Image.open(deployment_figure(m.cfg, users, panels[:3], tmp_path / "row.png")) as img:
+        width, height = img.size
+    assert width / height > 2  # fewer panels than a row: one row
+    with pytest.raises(ValueError, match="columns=0"):
+        deployment_figure(m.cfg, users, panels, tmp_path / "bad.png", columns=0)
+
+
+def test_cli_gif_of_one_episode(run_dir, tmp_path, capsys):
+    from PIL import Image
+
+    out = tmp_path / "out"
+    rc = load_cli().main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
+                          "test", "--n-uds", "1", "--no-figures", "--gif", "--out", str(out)])
     assert rc == 0
-    assert (run_dir / "evaluation" / "results.json").is_file()
+    gif = out / "episode_teS1_tiny_hm.gif"
+    with Image.open(gif) as img:
+        assert img.format == "GIF" and img.n_frames == MUNConfig.preset("setting1").episode_steps + 1
+    assert not list(out.glob(".*tmp*"))
 
 
 @pytest.mark.parametrize("make_path", ["missing", "junk", "other_grid"])

@@ -1,0 +1,188 @@
+"""``sb3-mun-evaluate`` (and the repository's ``evaluate.py``): evaluate MA-CDQL models against
+K-means, greedy, best-known and random placements.
+
+    sb3-mun-evaluate                                   # the shipped models in models/
+    sb3-mun-evaluate --model runs/setting1_hm_0/best_model.zip
+    sb3-mun-evaluate --model A.zip --model B.zip --setting setting1 --pool test --n-uds 25
+    sb3-mun-evaluate --model A.zip --ud ring --n-uavs 4 --kmeans-start --gif
+
+Prints the paper's Table II layout (rows K-means / models / "<model> + sym" (the model's
+Q-values averaged over the area's 8 rotations/reflections; --no-symmetrize drops them) /
+greedy / best known / random,
+columns trS1 trS2 trS3 teS1 teS2 teS3; mean ± 95 % CI over UDs, % of best known, W/T/L
+against K-means) and writes results.json, results.csv and the figures into
+``evaluations/<name>/`` (``<name>``: the first model's run folder, or ``shipped``; a new
+``<name>_1``, ``<name>_2``, ... when that folder exists) or ``--out``.
+See sb3_mun.evaluation for the protocol.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+from sb3_mun.cli import HelpFormatter
+
+#: base folder of the default output folders (relative to the working directory)
+EVALUATIONS_DIR = Path("evaluations")
+
+
+def _csv_list(text: str) -> List[str]:
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
+    """The options of ``sb3-mun-evaluate``.
+
+    :param prog: program name in messages (default: from ``sys.argv[0]``)
+    """
+    from sb3_mun.config import UD_FAMILIES
+
+    p = argparse.ArgumentParser(prog=prog, description="Evaluate MA-CDQL models against placement "
+                                                       "baselines (the paper's Table II).",
+                                formatter_class=HelpFormatter, allow_abbrev=False)
+    p.add_argument("--model", action="append", default=None, metavar="PATH",
+                   help="model .zip or run folder (repeatable; a run folder stands for its "
+                        "best_model.zip, else final_model.zip, else its latest checkpoint); "
+                        "default: models/*/best_model.zip (else final_model.zip)")
+    p.add_argument("--setting", default="setting1,setting2,setting3",
+                   help="presets, comma separated")
+    p.add_argument("--pool", default="train,test",
+                   help="pools, comma separated: train, test, val (the validation pool that "
+                        "training uses to pick best_model.zip)")
+    p.add_argument("--ud", default=None, choices=[f for f in UD_FAMILIES],
+                   help="user-distribution family instead of the presets' hot spots")
+    p.add_argument("--n-uavs", type=int, default=None,
+                   help="UAV count instead of the presets' (the shared policy takes any count)")
+    p.add_argument("--kmeans-start", action="store_true",
+                   help="also start each model from the K-means placement (rows 'K-means + <model>')")
+    p.add_argument("--no-symmetrize", action="store_true",
+                   help="leave out the '<model> + sym' rows (greedy actions of the Q-values averaged "
+                        "over the area's 8 rotations/reflections)")
+    p.add_argument("--out", default=None,
+                   help="output folder; one that holds a results.json is refused unless --overwrite "
+                        "(default: evaluations/<first model's run folder, or 'shipped'>, or a new "
+                        "numbered <...>_1, _2, ... when that one exists)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the results of an earlier evaluation in --out")
+    p.add_argument("--n-uds", type=int, default=75,
+                   help="UDs per cell: the first N of each pool's UD sequence (the sequences are "
+                        "prefix-stable, so N > 75 extends the paper's 75-UD pools with more UDs "
+                        "of the same generator)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the models' random start positions")
+    p.add_argument("--rb-model", default=None, choices=["full_load", "random"],
+                   help="RB model of the evaluation (default: the first model's)")
+    p.add_argument("--budget-s", type=float, default=5.0,
+                   help="time cap of the best-known local search per UD (s)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="recompute the baselines (default: cache in $SB3_MUN_CACHE or ~/.cache/sb3_mun)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--gif", action="store_true",
+                   help="also write an animated GIF of the first model's episode on the first UD of "
+                        "the first column (episode_<column>_<model>.gif)")
+    p.add_argument("--device", default="cpu", help="torch device of the models")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
+                        "batch 8 copies of every state and use them)")
+    return p
+
+
+def _fail(prog: str, message: str) -> int:
+    print(f"{prog}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def default_out_name(models, shipped: bool) -> str:
+    """The folder name under ``evaluations/``: ``shipped`` for the shipped set, else the first
+    model's run-folder name.
+
+    :param models: the loaded models
+    :param shipped: the default shipped set was evaluated (no ``--model``)
+    """
+    from sb3_mun.figures import safe_name
+
+    return "shipped" if shipped else safe_name(models[0].run_dir.name)
+
+
+def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
+         models_root: Optional[Path] = None) -> int:
+    """Run ``sb3-mun-evaluate``; returns the exit code (2: bad input).
+
+    :param argv: the arguments (default: ``sys.argv[1:]``)
+    :param prog: program name in messages (default: from ``sys.argv[0]``)
+    :param models_root: folder of the shipped models (default: ``models/`` in the working
+        directory)
+    """
+    parser = build_parser(prog)
+    args = parser.parse_args(argv)
+    prog = parser.prog
+    models_root = Path(models_root) if models_root is not None else Path("models")
+    for p in args.model or []:  # before the slow imports (torch, SB3)
+        if not Path(p).exists():
+            return _fail(prog, f"model file {p} does not exist")
+    out = Path(args.out) if args.out else None
+    if out is not None and (out / "results.json").exists() and not args.overwrite:
+        return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
+                           "or another --out (or none: a new folder under evaluations/)")
+    from sb3_mun.evaluation import (BaselineCache, evaluate, format_table, load_models,
+                                    make_cells, shipped_models, write_results)
+    from sb3_mun.io_utils import claim_free_dir
+
+    paths = args.model
+    if not paths:
+        paths = [str(p) for p in shipped_models(models_root)]
+        if not paths:
+            return _fail(prog, f"no --model given and no shipped models in {models_root} "
+                               "(expected models/<name>/best_model.zip or final_model.zip); "
+                               "train one with sb3-mun-train and pass --model PATH")
+    if args.n_uds < 1:
+        return _fail(prog, f"--n-uds={args.n_uds}: must be >= 1")
+    if args.n_uavs is not None and args.n_uavs < 1:
+        return _fail(prog, f"--n-uavs={args.n_uavs}: must be >= 1")
+    if args.budget_s <= 0:
+        return _fail(prog, f"--budget-s={args.budget_s}: must be > 0")
+    if args.threads is not None and args.threads < 1:
+        return _fail(prog, f"--threads={args.threads}: must be >= 1")
+    import torch
+
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    try:
+        models = load_models(paths, device=args.device)
+    except (FileNotFoundError, ValueError) as exc:
+        return _fail(prog, str(exc))
+    try:
+        rb_model = args.rb_model or models[0].cfg.rb_model
+        cells = make_cells(_csv_list(args.setting), _csv_list(args.pool), args.n_uds,
+                           ud_family=args.ud, n_uavs=args.n_uavs, rb_model=rb_model)
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    cache = BaselineCache(enabled=not args.no_cache)
+    t0 = time.perf_counter()
+    print(f"evaluating {', '.join(m.name for m in models)} on "
+          f"{', '.join(c.column for c in cells)} ({args.n_uds} UDs each)", flush=True)
+    results, run = evaluate(models, cells, seed=args.seed, kmeans_start=args.kmeans_start,
+                            symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s, verbose=1)
+    print()
+    print(format_table(results))
+    if out is None:  # claimed only now: an interrupted evaluation leaves no empty folder
+        out = claim_free_dir(EVALUATIONS_DIR / default_out_name(models, shipped=not args.model))
+    json_path, csv_path = write_results(results, out)
+    written = [json_path, csv_path]
+    if not args.no_figures:
+        from sb3_mun.figures import evaluation_figures
+
+        written += evaluation_figures(run, models, out)
+    if args.gif:
+        from sb3_mun.figures import evaluation_gif
+
+        written.append(evaluation_gif(run, models, out))
+    print(f"\nwrote {len(written)} files into {out} (results.json, results.csv"
+          f"{', figures' if not args.no_figures else ''}{', GIF' if args.gif else ''}); "
+          f"{time.perf_counter() - t0:.1f} s, "
+          f"baseline cache {cache.folder if cache.enabled else 'off'} "
+          f"({cache.hits} hits, {cache.misses} misses)")
+    return 0
