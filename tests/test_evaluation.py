@@ -456,6 +456,9 @@ def test_cli_default_out_is_a_new_folder_per_call(run_dir, tmp_path, monkeypatch
     assert (first / "results.json").stat().st_ino == before
     assert cli.main(args + ["--out", str(first), "--overwrite"]) == 0
     assert (first / "results.json").stat().st_ino != before  # replaced (atomically: a new file)
+    before = (first / "results.json").stat().st_ino
+    assert cli.main(args + ["--overwrite"]) == 0  # without --out: evaluations/tiny_hm/ itself
+    assert (first / "results.json").stat().st_ino != before
     assert not (tmp_path / "evaluations" / "tiny_hm_2").exists()
 
 

@@ -67,7 +67,8 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         "(default: evaluations/<first model's run folder, or 'shipped'>, or a new "
                         "numbered <...>_1, _2, ... when that one exists)")
     p.add_argument("--overwrite", action="store_true",
-                   help="replace the results of an earlier evaluation in --out")
+                   help="replace the results of an earlier evaluation: in --out, or without --out "
+                        "in evaluations/<name>/ itself rather than a new numbered folder")
     p.add_argument("--n-uds", type=int, default=75,
                    help="UDs per cell: the first N of each pool's UD sequence (the sequences are "
                         "prefix-stable, so N > 75 extends the paper's 75-UD pools with more UDs "
@@ -169,7 +170,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     print()
     print(format_table(results))
     if out is None:  # claimed only now: an interrupted evaluation leaves no empty folder
-        out = claim_free_dir(EVALUATIONS_DIR / default_out_name(models, shipped=not args.model))
+        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model)
+        out = base if args.overwrite else claim_free_dir(base)
     json_path, csv_path = write_results(results, out)
     written = [json_path, csv_path]
     if not args.no_figures:
