@@ -350,6 +350,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         model.set_random_seed(seed + model.num_timesteps)
         # the model's own, whatever the hyperparameter file says now
         hp["learning_starts"] = int(model.learning_starts)
+        hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
         smoke_from = _recorded_smoke(run_dir)
     else:
         with warnings.catch_warnings():

@@ -285,8 +285,12 @@ def test_symmetry_augment_and_linear_learning_rate(tmp_path):
     assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.5) == pytest.approx(5e-4)
     cfg = yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())
     assert cfg["hyperparams"]["symmetry_augment"] is True and cfg["hyperparams"]["learning_rate"] == "lin_1e-3"
+    # a resumed run keeps its buffer, and config.yaml records the storage that buffer has
+    # (whatever the hyperparameters say now; runs saved before float16 keep float32)
+    kw["overrides"] = {**kw["overrides"], "replay_obs_dtype": "float32"}
     res2 = train(["setting1"], resume=tmp_path / "r", total_timesteps=900, **kw)
     assert res2.timesteps >= 900
+    assert yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())["hyperparams"]["replay_obs_dtype"] == "float16"
 
 
 @pytest.mark.parametrize("key,value,match", [("learning_rate", "lin_x", "learning_rate='lin_x'"),
