@@ -20,40 +20,12 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import yaml
 
-from sb3_mun.baselines import grid_to_xy, kmeans_positions
-from sb3_mun.envs.distributions import paper_pool
-from sb3_mun.envs.physics import served_count
-from sb3_mun.evaluation import load_model
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
 from sb3_mun.model_io import load_dqn
-from sb3_mun.rollout import rollout_many
-from sb3_mun.symmetry import SymmetrizedPolicy
-from sb3_mun.train import build_config
+from sb3_mun.reference import reference_record
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def reference_record(model_path: Path, n_uds: int) -> dict:
-    """Final served users of the model and of K-means on fixed test UDs, per setting."""
-    model, cfg = load_model(model_path)
-    conf = yaml.safe_load((model_path.parent / "config.yaml").read_text())
-    out = {"n_uds": n_uds, "seed": 0, "settings": {}}
-    for s in conf["settings"]:
-        scfg = build_config([s], cfg.reward_mode, cfg.rb_model)
-        uds = paper_pool([s], "test", 75, seed=0)[:n_uds]
-        episodes = rollout_many(model, scfg, list(uds), seed=0)
-        sym_episodes = rollout_many(SymmetrizedPolicy(model), scfg, list(uds), seed=0)
-        km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
-              for u in uds]
-        model_served = [e.final_served for e in episodes]
-        sym_served = [e.final_served for e in sym_episodes]
-        out["settings"][s] = {"model_final_served": model_served, "kmeans_served": [int(k) for k in km],
-                              "beats_kmeans": bool(np.mean(model_served) > np.mean(km)),
-                              "sym_final_served": sym_served,
-                              "sym_beats_kmeans": bool(np.mean(sym_served) > np.mean(km))}
-    return out
 
 
 def slim_copy(src: Path, dst: Path) -> None:

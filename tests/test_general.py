@@ -152,3 +152,36 @@ def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatc
         assert 0 <= ep.final_served <= min(len(users), 20 * k)
     with pytest.raises(FileExistsError, match="already holds a run"):
         train_general(method, max_minutes=0.05, run_dir=run, verbose=0)
+
+
+def test_evaluate_cli_scores_the_benchmark(tmp_path, monkeypatch):
+    from evaluate import main
+
+    monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "ev"
+    args = ["--model", "models/setting123_hm", "--benchmark-only", "--benchmark-n-uds", "2",
+            "--benchmark-families", "ring,spiral", "--benchmark-n-uavs", "2,4", "--out", str(out)]
+    assert main(args) == 0
+    res = json.loads((out / "benchmark" / "results.json").read_text())
+    assert list(res["columns"]) == ["ring/2", "ring/4", "spiral/2", "spiral/4"]
+    assert res["columns"]["spiral/4"]["held_out"] is True
+    names = [r["name"] for r in res["rows"]]
+    assert names == ["K-means", "setting123_hm", "greedy", "best known", "random"]  # no + sym: not general
+    assert set(res["summary"]["rows"]) == set(names)
+    assert not (out / "results.json").exists()  # --benchmark-only: no Table II
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--benchmark-only", "--no-benchmark"], "contradict"),
+    (["--benchmark", "--benchmark-n-uavs", "2,x"], "--benchmark-n-uavs"),
+    (["--benchmark", "--benchmark-n-uavs", "7"], "n_uavs"),
+    (["--benchmark", "--benchmark-families", "moon"], "families"),
+    (["--benchmark", "--benchmark-n-uds", "0"], "--benchmark-n-uds=0"),
+])
+def test_evaluate_cli_refuses_bad_benchmark_options(tmp_path, capsys, extra, message):
+    from evaluate import main
+
+    code = main(["--model", "models/setting1_hm", "--setting", "setting1", "--n-uds", "1",
+                 "--out", str(tmp_path / "ev")] + extra)
+    assert code == 2
+    assert message in capsys.readouterr().err

@@ -16,7 +16,7 @@ from sb3_mun.envs.physics import served_count
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
-from sb3_mun.train import build_config
+from sb3_mun.reference import record_scenarios
 
 MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").glob("*")
                 if (p / "best_model.zip").exists())
@@ -29,10 +29,10 @@ def test_shipped_model_reproduces_its_record(folder):
     record = json.loads((folder / "reference.json").read_text())
     model, cfg = load_model(folder / "best_model.zip")
     conf = yaml.safe_load((folder / "config.yaml").read_text())
-    assert set(record["settings"]) == set(conf["settings"])
-    for setting, rec in record["settings"].items():
-        scfg = build_config([setting], cfg.reward_mode, cfg.rb_model)
-        uds = paper_pool([setting], "test", 75, seed=0)[:record["n_uds"]]
+    scenarios = list(record_scenarios(conf, cfg, record["n_uds"]))
+    assert set(record["settings"]) == {name for name, _, _ in scenarios}
+    for setting, scfg, uds in scenarios:
+        rec = record["settings"][setting]
         served = [e.final_served for e in rollout_many(model, scfg, list(uds), seed=record["seed"])]
         assert served == rec["model_final_served"]
         km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))

@@ -28,6 +28,9 @@ from sb3_mun.cli import HelpFormatter
 
 #: base folder of the default output folders (relative to the working directory)
 EVALUATIONS_DIR = Path("evaluations")
+#: shipped models the default call scores on the UD benchmark: the general policy and the
+#: older policy trained on several UAV counts
+BENCHMARK_DEFAULT_MODELS = ("general", "setting123_hm")
 
 
 def _csv_list(text: str) -> List[str]:
@@ -84,6 +87,17 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--gif", action="store_true",
                    help="also write an animated GIF of the first model's episode on the first UD of "
                         "the first column (episode_<column>_<model>.gif)")
+    p.add_argument("--benchmark", action="store_true",
+                   help="also score the models on the UD benchmark (every benchmark family x 2-6 "
+                        "UAVs); on by default when no --model is given (then with the shipped "
+                        f"{', '.join(BENCHMARK_DEFAULT_MODELS)})")
+    p.add_argument("--no-benchmark", action="store_true", help="skip the UD benchmark")
+    p.add_argument("--benchmark-only", action="store_true", help="only the UD benchmark (no Table II)")
+    p.add_argument("--benchmark-n-uds", type=int, default=75, help="UDs per benchmark family")
+    p.add_argument("--benchmark-families", default=None,
+                   help="benchmark families, comma separated (default: all; see "
+                        "sb3_mun.envs.distributions.BENCHMARK_FAMILIES)")
+    p.add_argument("--benchmark-n-uavs", default="2,3,4,5,6", help="UAV counts of the benchmark")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
@@ -94,6 +108,40 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
 def _fail(prog: str, message: str) -> int:
     print(f"{prog}: error: {message}", file=sys.stderr)
     return 2
+
+
+def _benchmark_cells(args: argparse.Namespace, rb_model: str):
+    """The benchmark's cells from the ``--benchmark-*`` options."""
+    from sb3_mun.benchmark import benchmark_cells
+    from sb3_mun.envs.distributions import BENCHMARK_FAMILIES
+
+    if args.benchmark_n_uds < 1:
+        raise ValueError(f"--benchmark-n-uds={args.benchmark_n_uds}: must be >= 1")
+    families = _csv_list(args.benchmark_families) if args.benchmark_families else list(BENCHMARK_FAMILIES)
+    try:
+        counts = [int(k) for k in _csv_list(args.benchmark_n_uavs)]
+    except ValueError:
+        raise ValueError(f"--benchmark-n-uavs={args.benchmark_n_uavs!r}: expected whole numbers, "
+                         "comma separated") from None
+    return benchmark_cells(families, counts, args.benchmark_n_uds, rb_model=rb_model)
+
+
+def _run_benchmark(args: argparse.Namespace, models, cells, cache):
+    """Score ``models`` on the benchmark cells: every model plain, the general policies also
+    ``+ sym`` and from the K-means start; print the summary table."""
+    from sb3_mun.benchmark import benchmark_summary, format_benchmark
+    from sb3_mun.evaluation import evaluate
+
+    general = [m.name for m in models if (m.run_config.get("settings") or []) == ["general"]]
+    print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
+          f"({args.benchmark_n_uds} UDs each)", flush=True)
+    results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,
+                          symmetrize=[] if args.no_symmetrize else general, cache=cache,
+                          budget_s=args.budget_s, verbose=1)
+    results["summary"] = benchmark_summary(results)
+    print()
+    print(format_benchmark(results))
+    return results
 
 
 def default_out_name(models, shipped: bool) -> str:
@@ -155,25 +203,47 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         models = load_models(paths, device=args.device)
     except (FileNotFoundError, ValueError) as exc:
         return _fail(prog, str(exc))
+    if args.benchmark_only and args.no_benchmark:
+        return _fail(prog, "--benchmark-only and --no-benchmark contradict each other")
+    run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
     try:
         rb_model = args.rb_model or models[0].cfg.rb_model
-        cells = make_cells(_csv_list(args.setting), _csv_list(args.pool), args.n_uds,
-                           ud_family=args.ud, n_uavs=args.n_uavs, rb_model=rb_model)
+        cells = [] if args.benchmark_only else make_cells(
+            _csv_list(args.setting), _csv_list(args.pool), args.n_uds, ud_family=args.ud,
+            n_uavs=args.n_uavs, rb_model=rb_model)
+        bench_cells = _benchmark_cells(args, rb_model) if run_benchmark else []
     except ValueError as exc:
         return _fail(prog, str(exc))
+    bench_models = models
+    if bench_cells and not args.model:
+        bench_models = [m for m in models if m.name in BENCHMARK_DEFAULT_MODELS]
+        if not bench_models:
+            return _fail(prog, f"no shipped {' or '.join(BENCHMARK_DEFAULT_MODELS)} model in {models_root} "
+                               "for the UD benchmark: pass --no-benchmark, or --model PATH --benchmark")
     cache = BaselineCache(enabled=not args.no_cache)
     t0 = time.perf_counter()
-    print(f"evaluating {', '.join(m.name for m in models)} on "
-          f"{', '.join(c.column for c in cells)} ({args.n_uds} UDs each)", flush=True)
-    results, run = evaluate(models, cells, seed=args.seed, kmeans_start=args.kmeans_start,
-                            symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s, verbose=1)
-    print()
-    print(format_table(results))
+    if cells:
+        print(f"evaluating {', '.join(m.name for m in models)} on "
+              f"{', '.join(c.column for c in cells)} ({args.n_uds} UDs each)", flush=True)
+        results, run = evaluate(models, cells, seed=args.seed, kmeans_start=args.kmeans_start,
+                                symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s,
+                                verbose=1)
+        print()
+        print(format_table(results))
+    if bench_cells:
+        bench_results = _run_benchmark(args, bench_models, bench_cells, cache)
     if out is None:  # claimed only now: an interrupted evaluation leaves no empty folder
         base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model)
         out = base if args.overwrite else claim_free_dir(base)
-    json_path, csv_path = write_results(results, out)
-    written = [json_path, csv_path]
+    written: List[Path] = []
+    if bench_cells:
+        written += list(write_results(bench_results, out / "benchmark"))
+    if not cells:
+        print(f"\nwrote {len(written)} files into {out / 'benchmark'}; {time.perf_counter() - t0:.1f} s, "
+              f"baseline cache {cache.folder if cache.enabled else 'off'} "
+              f"({cache.hits} hits, {cache.misses} misses)")
+        return 0
+    written = list(write_results(results, out)) + written
     if not args.no_figures:
         from sb3_mun.figures import evaluation_figures
 
@@ -183,7 +253,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
 
         written.append(evaluation_gif(run, models, out))
     print(f"\nwrote {len(written)} files into {out} (results.json, results.csv"
-          f"{', figures' if not args.no_figures else ''}{', GIF' if args.gif else ''}); "
+          f"{', figures' if not args.no_figures else ''}{', GIF' if args.gif else ''}"
+          f"{', benchmark/results.json' if bench_cells else ''}); "
           f"{time.perf_counter() - t0:.1f} s, "
           f"baseline cache {cache.folder if cache.enabled else 'off'} "
           f"({cache.hits} hits, {cache.misses} misses)")

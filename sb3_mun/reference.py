@@ -1,0 +1,71 @@
+"""Reference records of shipped models: what ``tests/test_shipped_models.py`` reproduces.
+
+A record holds a model's final served users (plain and ``+ sym``) and K-means' on fixed UDs,
+from the seeded distinct random starts of :func:`sb3_mun.rollout.start_positions_for`; the
+episodes are deterministic, so a test compares them exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Dict, Iterator, List, Tuple
+
+import numpy as np
+import yaml
+
+from sb3_mun.baselines import grid_to_xy, kmeans_positions
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import benchmark_pool, paper_pool
+from sb3_mun.envs.physics import served_count
+from sb3_mun.evaluation import load_model
+from sb3_mun.rollout import rollout_many
+from sb3_mun.symmetry import SymmetrizedPolicy
+from sb3_mun.train import build_config
+
+#: benchmark families of a general model's record (one of them held out from training)
+GENERAL_RECORD_FAMILIES = ("hotspots", "uniform", "spiral")
+
+
+def record_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
+                     ) -> Iterator[Tuple[str, MUNConfig, List[np.ndarray]]]:
+    """``(name, scenario, UDs)`` of a model's reference record: the first ``n_uds`` test UDs of
+    each setting it was trained on; for the general policy (``settings: [general]``), the first
+    ``n_uds`` benchmark UDs of :data:`GENERAL_RECORD_FAMILIES` with each of its UAV counts.
+
+    :param conf: the model's ``config.yaml`` content
+    :param cfg: its training scenario
+    :param n_uds: UDs per entry
+    """
+    if conf["settings"] == ["general"]:
+        for family in GENERAL_RECORD_FAMILIES:
+            uds = benchmark_pool(family, n_uds)
+            for k in conf["n_uavs"]:
+                yield f"{family}/{k}", dataclasses.replace(cfg, n_uavs=int(k)), uds
+        return
+    for s in conf["settings"]:
+        yield s, build_config([s], cfg.reward_mode, cfg.rb_model), list(paper_pool([s], "test", 75, seed=0)[:n_uds])
+
+
+def reference_record(model_path: Path, n_uds: int) -> Dict[str, Any]:
+    """Final served users of the model and of K-means on fixed test UDs, per setting (per
+    benchmark cell for the general policy).
+
+    :param model_path: the shipped ``best_model.zip`` (its ``config.yaml`` beside it)
+    :param n_uds: UDs per entry
+    """
+    model, cfg = load_model(model_path)
+    conf = yaml.safe_load((model_path.parent / "config.yaml").read_text())
+    out = {"n_uds": n_uds, "seed": 0, "settings": {}}
+    for s, scfg, uds in record_scenarios(conf, cfg, n_uds):
+        episodes = rollout_many(model, scfg, list(uds), seed=0)
+        sym_episodes = rollout_many(SymmetrizedPolicy(model), scfg, list(uds), seed=0)
+        km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
+              for u in uds]
+        model_served = [e.final_served for e in episodes]
+        sym_served = [e.final_served for e in sym_episodes]
+        out["settings"][s] = {"model_final_served": model_served, "kmeans_served": [int(k) for k in km],
+                              "beats_kmeans": bool(np.mean(model_served) > np.mean(km)),
+                              "sym_final_served": sym_served,
+                              "sym_beats_kmeans": bool(np.mean(sym_served) > np.mean(km))}
+    return out
