@@ -568,7 +568,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     :param seed: seed of the models' random start positions (and of the env's RB draws under
         ``rb_model="random"``)
     :param kmeans_start: also roll out each model from the K-means placement, as its own row
-        ``"K-means + <model>"``; or the names of the models to do so for
+        ``"K-means + <model>"``; or the row names to do so for (``"<model>"``,
+        ``"<model> + sym"``)
     :param symmetrize: (or the names of the models to do so for) also roll out each model
         with symmetry-averaged Q-values
         (:class:`sb3_mun.symmetry.SymmetrizedPolicy`), as its own row ``"<model> + sym"``
@@ -590,10 +591,13 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     def variants_of(m: LoadedModel) -> List[Tuple[str, bool]]:
         return [("", False)] + ([(" + sym", True)] if wants(symmetrize, m) else [])
 
+    def from_kmeans(m: LoadedModel, suffix: str) -> bool:
+        return kmeans_start if isinstance(kmeans_start, bool) else m.name + suffix in kmeans_start
+
     for m in models:
         for suffix, _ in variants_of(m):
             row_names.append(m.name + suffix)
-            if wants(kmeans_start, m):
+            if from_kmeans(m, suffix):
                 row_names.append(f"K-means + {m.name}{suffix}")
     row_names += ["greedy", "best known", "random"]
     if len(set(row_names)) != len(row_names):
@@ -607,7 +611,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
                 "trained_n_uavs": m.cfg.n_uavs, "reward_mode": m.cfg.reward_mode}
         for suffix, sym in variants_of(m):
             rows[m.name + suffix].update(info, kind="model_symmetrized" if sym else "model")
-            if wants(kmeans_start, m):
+            if from_kmeans(m, suffix):
                 rows[f"K-means + {m.name}{suffix}"].update(
                     info, kind="model_kmeans_start_symmetrized" if sym else "model_kmeans_start")
     raw = EvalRun(list(cells), {}, {})
@@ -632,7 +636,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
             for suffix, sym in variants_of(m):
                 policy = SymmetrizedPolicy(m.model) if sym else m.model
                 episodes[m.name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=seed)
-                if wants(kmeans_start, m):
+                if from_kmeans(m, suffix):
                     episodes[f"K-means + {m.name}{suffix}"] = rollout_many(
                         policy, mcfg, list(cell.uds), start_positions=kmeans_starts, seed=seed)
         for name, eps in episodes.items():

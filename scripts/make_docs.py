@@ -403,6 +403,63 @@ def benchmark(path: Path) -> str:
     return "\n".join(out) + f"\n{note}{_created(results)}"
 
 
+@register("benchmark_summary", "docs/benchmark.json", optional=True)
+def benchmark_summary_table(path: Path) -> str:
+    """One line per row of the UD benchmark, in the targets' terms (``summary`` of the file,
+    written by :func:`sb3_mun.benchmark.benchmark_summary`)."""
+    results = read_json(path)
+    _check_results(results, path)
+    summary = results.get("summary")
+    if not isinstance(summary, dict) or not isinstance(summary.get("rows"), dict):
+        raise ValueError(f"{path}: no 'summary' with 'rows' (written by sb3_mun.benchmark.benchmark_summary)")
+    n_weak = len(summary.get("weak_kmeans_cells", []))
+    counts = sorted({int(v["n_uavs"]) for v in results["columns"].values()})
+    body = []
+    for r in results["rows"]:
+        s = summary["rows"][r["name"]]
+        beats = s.get("beats_kmeans_beyond_ci")
+        per_count = s.get("pct_best_known_per_n_uavs", {})
+        body.append([_row_label(r), f"{s['mean_served']:.2f}", f"{s['pct_best_known']:.1f} %",
+                     "-" if s.get("held_out_pct") is None else f"{s['held_out_pct']:.1f} %",
+                     f"{s['worst_family']} ({s['worst_family_pct']:.1f} %)"]
+                    + [f"{per_count[str(k)]:.1f} %" for k in counts]
+                    + ["-" if beats is None else f"{beats} / {n_weak}"])
+    head = (["row", "served users", "% of best known", "held-out families", "worst family"]
+            + [f"{k} UAVs" for k in counts] + ["beats K-means beyond the 95 % interval"])
+    n_uds = sorted({v.get("n_uds") for v in results["columns"].values()} - {None})
+    note = (f"Mean over the {len({v['ud_family'] for v in results['columns'].values()})} families x "
+            f"{len(counts)} UAV counts ({', '.join(map(str, n_uds))} UDs per family) of each cell's "
+            "% of best known (ratio of means); held-out families: the mean over the families the "
+            "training stream never draws; worst family: lowest mean over UAV counts; last column: "
+            f"cells where the row beats K-means beyond the paired 95 % interval, of the {n_weak} cells "
+            "where K-means is more than one user below best known.")
+    return f"{md_table(head, body)}\n\n{note}{_created(results)}"
+
+
+@register("general_curves", "docs/general_curves.csv")
+def general_curves(path: Path) -> str:
+    """Per general-policy run: its best validation score within 10, 20 and 30 minutes of wall
+    time and over the whole run (from ``scripts/general_curves.py``'s CSV)."""
+    rows = read_csv(path)
+    runs: Dict[str, List[Dict[str, str]]] = {}
+    for r in rows:
+        runs.setdefault(r["label"], []).append(r)
+    marks = (10.0, 20.0, 30.0)
+    body = []
+    for label, pts in runs.items():
+        def best_by(t: float) -> str:
+            vals = [float(p["pct_best_known"]) for p in pts if float(p["wall_min"]) <= t + 0.5]
+            return f"{max(vals):.1f} %" if vals else "-"
+        total = max(float(p["wall_min"]) for p in pts)
+        body.append([label] + [best_by(t) for t in marks]
+                    + [f"{max(float(p['pct_best_known']) for p in pts):.1f} % ({total:.0f} min)"])
+    note = ("Served users over the best known on the 100 validation UDs of the stream (20 per UAV "
+            "count), best validation so far at each wall time (one CPU core per run); runs shorter "
+            "than a mark show their best up to their end.")
+    return (md_table(["run"] + [f"by {t:.0f} min" for t in marks] + ["whole run"], body)
+            + f"\n\n{note}")
+
+
 # --------------------------------------------------------------------------- other result files
 @register("generalisation", "docs/generalisation.csv")
 def generalisation(path: Path) -> str:

@@ -135,7 +135,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     general = [m.name for m in models if (m.run_config.get("settings") or []) == ["general"]]
     print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
           f"({args.benchmark_n_uds} UDs each)", flush=True)
-    results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,
+    results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only
                           symmetrize=[] if args.no_symmetrize else general, cache=cache,
                           budget_s=args.budget_s, verbose=1)
     results["summary"] = benchmark_summary(results)
