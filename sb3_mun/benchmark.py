@@ -18,7 +18,7 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.distributions import (BENCHMARK_FAMILIES, BENCHMARK_N_UAVS, HELD_OUT_FAMILIES,
                                         benchmark_pool)
-from sb3_mun.evaluation import Cell
+from sb3_mun.evaluation import Cell, paired_difference
 
 #: benchmark UDs per family (the pool is prefix-stable: fewer UDs are its first ones)
 BENCHMARK_N_UDS = 75
@@ -61,9 +61,11 @@ def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dic
     """Each row of a benchmark evaluation in the targets' terms.
 
     Per row: ``pct_best_known`` (per UAV count and overall: the mean over families of the
-    cells' % of best known), ``worst_family`` (lowest family mean over UAV counts), and
-    ``beats_kmeans``: on the cells where K-means is more than ``margin_users`` below best
-    known, how many the row beats K-means on beyond the paired 95 % interval.
+    cells' % of best known), ``worst_family`` (lowest family mean over UAV counts),
+    ``beats_kmeans_beyond_ci``: on the cells where K-means is more than ``margin_users`` below
+    best known, how many the row beats K-means on beyond the paired 95 % interval, and the
+    same per family (``families_beating_kmeans`` of ``weak_kmeans_families``): each family's
+    UDs of all its UAV counts pooled, the paired difference to K-means and its interval.
 
     :param results: :func:`sb3_mun.evaluation.evaluate`'s results on :func:`benchmark_cells`
     :param margin_users: K-means' gap to best known (users) that makes a cell count
@@ -72,8 +74,17 @@ def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dic
     rows = {r["name"]: r for r in results["rows"]}
     kmeans, best = rows["K-means"]["cells"], rows["best known"]["cells"]
     weak_cells = [c for c in columns if best[c]["mean"] - kmeans[c]["mean"] > margin_users]
-    out: Dict[str, Any] = {"weak_kmeans_cells": weak_cells, "rows": {}}
     families = list(dict.fromkeys(columns[c]["ud_family"] for c in columns))
+    cols_of = {f: [c for c in columns if columns[c]["ud_family"] == f] for f in families}
+
+    def pooled(row_cells: Dict[str, Any], f: str) -> np.ndarray:
+        return np.concatenate([np.asarray(row_cells[c].get("per_ud", [row_cells[c]["mean"]]), dtype=float)
+                               for c in cols_of[f]])
+
+    weak_families = [f for f in families
+                     if np.mean(pooled(best, f)) - np.mean(pooled(kmeans, f)) > margin_users]
+    out: Dict[str, Any] = {"weak_kmeans_cells": weak_cells, "weak_kmeans_families": weak_families,
+                           "rows": {}}
     counts = sorted({columns[c]["n_uavs"] for c in columns})
     for name, row in rows.items():
         cells = row["cells"]
@@ -86,6 +97,7 @@ def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dic
         beyond = [c for c in weak_cells
                   if (cells[c].get("paired_diff_kmeans") or {}).get("beyond") == 1]
         worst = min(per_family, key=per_family.get)
+        family_diff = {f: paired_difference(pooled(cells, f), pooled(kmeans, f)) for f in families}
         out["rows"][name] = {
             "pct_best_known": float(np.mean(list(per_family.values()))),
             "pct_best_known_per_family": per_family,
@@ -96,6 +108,9 @@ def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dic
             "mean_served": float(np.mean([cells[c]["mean"] for c in columns])),
             "beats_kmeans_beyond_ci": len(beyond) if name != "K-means" else None,
             "weak_kmeans_cells": len(weak_cells),
+            "paired_diff_kmeans_per_family": family_diff,
+            "families_beating_kmeans": (None if name == "K-means" else
+                                        [f for f in weak_families if family_diff[f]["beyond"] == 1]),
         }
     return out
 

@@ -234,6 +234,39 @@ def table2(path: Path) -> str:
     return f"{body}\n\n{note}{_created(results)}"
 
 
+@register("table2_test", "docs/results_table2.json")
+def table2_test(path: Path) -> str:
+    """Table II's test columns, compactly: K-means, the general policy (plain, ``+ sym``), the
+    best of the other models per column (plain and ``+ sym``, named), greedy, best known."""
+    results = read_json(path)
+    _check_results(results, path)
+    cols = [c for c, v in results["columns"].items() if v.get("pool") == "test"]
+    rows = {r["name"]: r for r in results["rows"]}
+
+    def best_other(symmetrized: bool) -> List[str]:
+        kind = "model_symmetrized" if symmetrized else "model"
+        others = [r for r in results["rows"] if r.get("kind") == kind
+                  and r.get("trained_settings") != ["general"]]
+        out = []
+        for c in cols:
+            top = max(others, key=lambda r: r["cells"][c]["mean"], default=None)
+            out.append("-" if top is None else f"{_cell(top['cells'][c])} `{top['name']}`")
+        return out
+
+    body = []
+    for name in ("K-means", "general", "general + sym"):
+        if name in rows:
+            body.append([_row_label(rows[name])] + [_cell(rows[name]["cells"].get(c)) for c in cols])
+    body.append(["best other model (per column)"] + best_other(False))
+    body.append(["best other model + sym (per column)"] + best_other(True))
+    for name in ("greedy", "best known"):
+        body.append([_row_label(rows[name])] + [_cell(rows[name]["cells"].get(c)) for c in cols])
+    note = ("Test columns of Table II: final served users, mean ± 95 % t-interval over 75 UDs "
+            "(% of best known). The best other model is the per-column maximum over the shipped "
+            "models trained on the paper's settings: optimistic by selection.")
+    return f"{md_table(['row'] + cols, body)}\n\n{note}{_created(results)}"
+
+
 @register("table2_vs_kmeans", "docs/results_table2.json")
 def table2_vs_kmeans(path: Path) -> str:
     """Per-UD paired differences of every model row against K-means, with W/T/L."""
@@ -401,6 +434,74 @@ def benchmark(path: Path) -> str:
             + ("; vs K-means: per-UD paired difference ± 95 % t-interval" if has_paired else "")
             + ". Held-out families are never drawn by the training stream.")
     return "\n".join(out) + f"\n{note}{_created(results)}"
+
+
+@register("benchmark_targets", "docs/benchmark.json", "docs/results_table2.json", optional=True)
+def benchmark_targets(bench_path: Path, table2_path: Path) -> str:
+    """The general policy's targets, measured: plain greedy from random starts (the target's
+    protocol) and ``+ sym`` beside it."""
+    results = read_json(bench_path)
+    table2 = read_json(table2_path)
+    summary = results["summary"]["rows"]
+    names = [n for n in ("general", "general + sym") if n in summary]
+    if not names:
+        raise ValueError(f"{bench_path}: no 'general' row")
+    weak = results["summary"]["weak_kmeans_families"]
+    greedy = summary["greedy"]["mean_served"]
+    t2 = {r["name"]: r for r in table2["rows"]}
+    test_cols = [c for c, v in table2["columns"].items() if v.get("pool") == "test"]
+
+    def yes(ok: bool) -> str:
+        return "met" if ok else "missed"
+
+    rows = []
+    texts, oks = [], []
+    for n in names:
+        beats = summary[n]["families_beating_kmeans"]
+        missing = [f for f in weak if f not in beats]
+        texts.append(f"{len(beats)} of {len(weak)}" + (f" (not {', '.join(missing)})" if missing else ""))
+        oks.append(not missing)
+    rows.append(["beats K-means beyond the paired 95 % interval on every family where K-means is "
+                 "more than one user below best known (each family's UDs of all UAV counts pooled)"]
+                + texts + [yes(oks[0])])
+    rows.append(["at least 95 % of best known, mean over the families"]
+                + [f"{summary[n]['pct_best_known']:.1f} %" for n in names]
+                + [yes(summary[names[0]]["pct_best_known"] >= 95.0)])
+    rows.append(["no family below 90 % of best known (held-out ones included)"]
+                + [f"worst {summary[n]['worst_family']} {summary[n]['worst_family_pct']:.1f} %" for n in names]
+                + [yes(summary[names[0]]["worst_family_pct"] >= 90.0)])
+    rows.append([f"stretch: at least greedy's served users on average ({greedy:.2f})"]
+                + [f"{summary[n]['mean_served']:.2f}" for n in names]
+                + [yes(summary[names[0]]["mean_served"] >= greedy)])
+    t2_texts, t2_ok = [], []
+    for n in names:
+        kind = "model_symmetrized" if n.endswith(" + sym") else "model"
+        if n not in t2:
+            t2_texts.append("-")
+            t2_ok.append(False)
+            continue
+        parts, ok = [], True
+        for c in test_cols:
+            others = [r for r in table2["rows"] if r.get("kind") == kind and r.get("trained_settings") != ["general"]]
+            top = max(others, key=lambda r: r["cells"][c]["mean"])
+            mine = t2[n]["cells"][c]["mean"]
+            ok &= mine >= top["cells"][c]["mean"]
+            parts.append(f"{c} {mine:.2f} vs {top['cells'][c]['mean']:.2f}")
+        t2_texts.append("; ".join(parts))
+        t2_ok.append(ok)
+    rows.append(["Table II test columns: at least every older shipped model (against the best "
+                 "plain, or + sym, older row of each column)"] + t2_texts + [yes(t2_ok[0])])
+    head = ["target"] + [f"`{n}`" for n in names] + ["plain policy"]
+    note = ("The targets' protocol is the plain greedy policy from seeded random starts; the "
+            "`+ sym` column is the symmetrised execution beside it.")
+    return f"{md_table(head, rows)}\n\n{note}{_created(results)}"
+
+
+@register("benchmark_ablation", "docs/benchmark_ablation.json", optional=True)
+def benchmark_ablation_table(path: Path) -> str:
+    """The general policy's training ablation on the UD benchmark (same layout as
+    ``benchmark_summary``)."""
+    return benchmark_summary_table(path)
 
 
 @register("benchmark_summary", "docs/benchmark.json", optional=True)

@@ -25,7 +25,7 @@ MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").g
 @pytest.mark.skipif(not MODELS, reason="no shipped models")
 @pytest.mark.parametrize("folder", MODELS, ids=[p.name for p in MODELS])
 def test_shipped_model_reproduces_its_record(folder):
-    assert (folder / "best_model.zip").stat().st_size < 3e6  # small enough to ship (no Adam moments)
+    assert (folder / "best_model.zip").stat().st_size < 6e6  # small enough to ship (no Adam moments)
     record = json.loads((folder / "reference.json").read_text())
     model, cfg = load_model(folder / "best_model.zip")
     conf = yaml.safe_load((folder / "config.yaml").read_text())

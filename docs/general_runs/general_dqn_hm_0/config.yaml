@@ -1,0 +1,82 @@
+settings:
+- general
+method: dqn
+seed: 0
+arch: general
+extractor:
+  channels: 32
+  layers: 1
+  blocks: 3
+  features_dim: 256
+  head_channels: 16
+  coord_channels: true
+n_uavs:
+- 2
+- 3
+- 4
+- 5
+- 6
+max_minutes: 33.0
+eval_pool: stream-val
+ud_stream: sb3_mun.envs.distributions.sample_stream_ud
+mun:
+  grid_cells: 10
+  cell_m: 100.0
+  n_uavs: 6
+  altitude_m: 350.0
+  aperture_deg: 60.0
+  carrier_mhz: 2000.0
+  eta_db: 1.0
+  tx_psd_dbm_hz: -49.5
+  noise_psd_dbm_hz: -174.0
+  rb_bandwidth_hz: 180000.0
+  n_rb: 20
+  r_min_bps: 250000.0
+  rb_model: full_load
+  hotspot_sizes:
+  - 15
+  - 35
+  - 40
+  n_scattered: 10
+  hotspot_std_m: 320.0
+  hotspot_min_sep_m: 250.0
+  hotspot_margin_m: 150.0
+  ud_family: hotspots
+  heatmap_n: 101
+  coh_r_m: 100.0
+  broad_r: 5
+  heatmap_iters: 3
+  episode_steps: 30
+  alpha1: 1.0
+  alpha2: 0.5
+  alpha3: 1.0
+  d_p: 3.0
+  reward_mode: heatmap
+hyperparams:
+  n_timesteps: 400000
+  policy: CnnPolicy
+  arch: cpu
+  n_envs: 4
+  learning_rate: lin_3.5e-4
+  batch_size: 128
+  gamma: 0.95
+  buffer_size: 50000
+  learning_starts: 5000
+  train_freq: 1
+  gradient_steps: 1
+  tau: 0.1
+  target_update_interval: 1
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.1
+  exploration_fraction: 0.1
+  max_grad_norm: 10
+  n_steps: 3
+  reward_scale: 0.02
+  episodes_per_ud: 1
+  train_uds_per_setting: 75
+  symmetry_augment: true
+  policy_kwargs: {}
+versions:
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  numpy: 2.4.6
