@@ -53,7 +53,8 @@ def main(argv: List[str] | None = None) -> int:
         ax.plot([r["wall_s"] / 60 for r in curve], [100 * r["frac_best_known"] for r in curve],
                 marker="o", ms=3, label=label)
         rows += [{"run": run.name, "label": label, "wall_min": f"{r['wall_s'] / 60:.2f}",
-                  "pct_best_known": f"{100 * r['frac_best_known']:.2f}"} for r in curve]
+                  "pct_best_known": f"{100 * r['frac_best_known']:.2f}",
+                  "label_min": f"{r.get('label_s', 0.0) / 60:.2f}"} for r in curve]
     ax.set_xlabel("wall time (min, one CPU core)")
     ax.set_ylabel("served users, % of best known")
     ax.set_title("General policy: validation UDs of the broad stream, 2-6 UAVs")

@@ -552,12 +552,15 @@ def general_curves(path: Path) -> str:
             vals = [float(p["pct_best_known"]) for p in pts if float(p["wall_min"]) <= t + 0.5]
             return f"{max(vals):.1f} %" if vals else "-"
         total = max(float(p["wall_min"]) for p in pts)
+        label_min = max(float(p.get("label_min") or 0.0) for p in pts)
         body.append([label] + [best_by(t) for t in marks]
-                    + [f"{max(float(p['pct_best_known']) for p in pts):.1f} % ({total:.0f} min)"])
+                    + [f"{max(float(p['pct_best_known']) for p in pts):.1f} % ({total:.0f} min)",
+                       f"{label_min:.0f} min" if label_min else "-"])
     note = ("Served users over the best known on the 100 validation UDs of the stream (20 per UAV "
             "count), best validation so far at each wall time (one CPU core per run); runs shorter "
-            "than a mark show their best up to their end.")
-    return (md_table(["run"] + [f"by {t:.0f} min" for t in marks] + ["whole run"], body)
+            "than a mark show their best up to their end. Last column: the part of the wall time "
+            "spent on the teacher's placements and labels (one process).")
+    return (md_table(["run"] + [f"by {t:.0f} min" for t in marks] + ["whole run", "teacher labelling"], body)
             + f"\n\n{note}")
 
 
@@ -702,16 +705,24 @@ def shipped_models(models: Path) -> str:
         source = (json.loads(ref.read_text()).get("source") if ref.is_file() else None) or "best_model.zip"
         shipped = Path(source).name
         evals = _evaluations(d)
+        mode = "w/ HM" if mun.get("reward_mode") == "heatmap" else "non-HM"
+        if cfg.get("settings") == ["general"]:  # the general policy: a wall-time budget, no timesteps
+            best = max(evals, key=lambda r: r["frac_best_known"]) if evals else None
+            steps = (f"{best['wall_s'] / 60:.0f} min of {evals[-1]['wall_s'] / 60:.0f} min ({cfg.get('method')})"
+                     if best else "-")
+            body.append([f"`{d.name}`", mode, "broad UD stream", ", ".join(map(str, cfg.get("n_uavs", []))),
+                         f"{mun.get('d_p', '-'):g}", cfg.get("arch", "-"), shipped, steps,
+                         "stream validation UDs"])
+            continue
         if evals:
             row = evals[-1] if shipped == "final_model.zip" else max(evals, key=lambda r: r["served_final"])
             steps = f"{row['timesteps'] / 1e3:,.0f}k of {evals[-1]['timesteps'] / 1e3:,.0f}k"
         else:
             steps = "-"
-        mode = "w/ HM" if mun.get("reward_mode") == "heatmap" else "non-HM"
         body.append([f"`{d.name}`", mode, _settings_label(cfg.get("settings") or []), uavs,
                      f"{mun.get('d_p', '-'):g}", cfg.get("arch", "-"), shipped, steps, run_eval_pool(cfg)])
     head = ["folder", "state and reward", "trained on settings", "UAVs", "d_p", "arch",
-            "shipped file of the run", "timesteps (shipped / run)", "run's evaluation pool"]
+            "shipped file of the run", "timesteps or wall time (shipped / run)", "run's evaluation pool"]
     note = ("Each folder holds the model as `best_model.zip` (a copy of the run's file named here), the "
             "`config.yaml` it was trained with, the run's `evaluations.jsonl` and the `reference.json` "
             "record that `tests/test_shipped_models.py` reproduces. The evaluation pool is where the run's "
@@ -731,7 +742,8 @@ def _load_script(name: str):
 def training_cost(models: Path) -> str:
     """``scripts/training_cost.py``'s table of the shipped runs."""
     tc = _load_script("training_cost")
-    runs = [d for d in _model_dirs(models) if (d / "evaluations.jsonl").is_file()]
+    runs = [d for d in _model_dirs(models) if (d / "evaluations.jsonl").is_file()
+            and (yaml.safe_load((d / "config.yaml").read_text()) or {}).get("settings") != ["general"]]
     note = ("From each run's `evaluations.jsonl`: mean final served users on the first 25 UDs per "
             "setting of the run's evaluation pool, every 50k timesteps, against K-means on the same UDs; "
             "wall time of the run (across resumes), on a 2-core CPU machine shared with other runs, one "
