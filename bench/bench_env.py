@@ -12,7 +12,7 @@ setting3) and each ``rb_model`` (default ``full_load`` and ``random``):
 
 for the package (``ours``) and the literal per-user pure-Python ``bench/reference.py``
 (``ref``). Each measurement is repeated ``--repeats`` times; the repeats of both alternate,
-and the table shows the best (and median) steps/s and the ratio ours/ref of the best. Issue 2's targets: ours >= 20x
+and the table shows the best (and median) steps/s and the ratio ours/ref of the best. Targets: ours >= 20x
 the reference and >= 5,000 steps/s.
 
 Before timing, it checks that both implementations give identical per-UAV served counts,

@@ -7,7 +7,7 @@ package's heatmap equals the literal version of ``bench/reference.py`` (``H0`` b
 every pixel and user, then Jacobi passes of the clipped box mean by explicit loops) with
 ``np.allclose`` (and that ``H0`` matches exactly), and that ``density_map`` (downsampled,
 scaled ``H2``) equals its loop version; then prints both times (best of ``--repeats`` for the
-package, of ``--ref-repeats`` for the reference) and the ratio. Issue 2's target: >= 100x.
+package, of ``--ref-repeats`` for the reference) and the ratio. Target: >= 100x.
 
 Run: ``python bench/bench_heatmap.py`` (about 10 s, one core).
 """

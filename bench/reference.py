@@ -1,4 +1,4 @@
-"""A literal, per-user, pure-Python reference of the MUN model (issue 2), for benchmarks.
+"""A literal, per-user, pure-Python reference of the MUN model, for benchmarks.
 
 Everything here is written the way the issue states the model, one user / UAV / pixel at a
 time with the ``math`` module and Python lists, no numpy in any hot loop. It exists to
@@ -105,7 +105,7 @@ def ref_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float]], 
 
 
 def ref_associate(users, uavs, cfg, rb_seed: int = 0) -> Tuple[List[int], List[int]]:
-    """The two-stage association of issue 2, literally; returns ``(serving, rbs)`` lists.
+    """The paper's two-stage association, literally; returns ``(serving, rbs)`` lists.
 
     Each user ranks its covering UAVs by SINR, descending (ties: lower UAV index). Round
     ``k``: every unserved user with a ``k``-th ranked UAV requests it; requests are handled in

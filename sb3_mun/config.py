@@ -22,8 +22,8 @@ PathLike = Union[str, "os.PathLike[str]"]
 RB_MODELS = ("full_load", "random")
 REWARD_MODES = ("heatmap", "non_hm")
 UD_FAMILIES = ("hotspots", "uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
-#: evaluation pool of a training run whose ``config.yaml`` records none (runs made before the
-#: validation pool evaluated on the first test UDs)
+#: evaluation pool of a training run whose ``config.yaml`` records none (such runs evaluated
+#: on the first test UDs)
 LEGACY_EVAL_POOL = "test"
 
 

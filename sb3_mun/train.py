@@ -68,7 +68,7 @@ class TrainResult:
     :param wall_s: wall time of this call (s)
     :param best_served: best mean final served users on the evaluation pool
     :param kmeans_served: K-means mean served users on the same pool
-    :param eval_pool: the evaluation pool (``"val"``, or ``"test"`` for runs made before it)
+    :param eval_pool: the evaluation pool (``"val"``, or ``"test"`` for runs whose config records none)
     :param smoke: a run too short to learn (:func:`smoke_learning_starts`)
     """
 
@@ -277,8 +277,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     :param n_eval_uds: UDs per setting used by the evaluations (the first of the eval pool)
     :param eval_pool: the pool of the evaluations that pick ``best_model.zip``: ``"val"`` (a
         validation pool disjoint from the train and test pools, the default of new runs) or
-        ``"test"`` (what runs before the validation pool used: a resumed run keeps the pool
-        its ``config.yaml`` records, and refuses another)
+        ``"test"`` (the first test UDs; a resumed run keeps the pool its ``config.yaml``
+        records, and refuses another)
     :param resume: a run folder (its last checkpoint) or a checkpoint ``.zip``
     :param hyperparams: hyperparameter YAML (default :data:`DEFAULT_HYPERPARAMS`)
     :param overrides: hyperparameters replacing the YAML's
@@ -565,8 +565,7 @@ EVAL_POOLS = ("val", "test")
 
 def _resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) -> str:
     """The evaluation pool of a run: the asked one (default ``"val"``), or for a resumed run
-    the one its ``config.yaml`` records (``"test"`` when it records none: runs made before the
-    validation pool); a resumed run asked for another pool is refused, since ``best_model.zip``
+    the one its ``config.yaml`` records (``"test"`` when it records none); a resumed run asked for another pool is refused, since ``best_model.zip``
     and ``evaluations.jsonl`` would then mix two pools."""
     if eval_pool is not None and eval_pool not in EVAL_POOLS:
         raise ValueError(f"eval_pool={eval_pool!r}: expected one of {EVAL_POOLS}")

@@ -4,7 +4,7 @@ env timesteps, with the K-means and best-known placements on the same UDs as lin
 Reads ``evaluations.jsonl`` of one or more run folders (written by ``train.py`` at every
 evaluation) and their ``config.yaml``; the best-known line is computed on the same UDs
 (``sb3_mun.baselines.best_known_positions``) of the run's ``eval_pool``: the validation pool,
-or the test pool for runs made before it.
+or the test pool for runs whose config.yaml records no pool.
 
 Run: ``python scripts/plot_learning_curve.py runs/setting1_hm_0 --out docs/learning_curve.png``
 """

@@ -2,8 +2,7 @@
 
 Reads each run's ``evaluations.jsonl`` (the evaluation callback's log: mean final served users
 on the run's evaluation pool every ``eval_freq`` timesteps, with K-means on the same UDs; the
-pool is ``config.yaml``'s ``eval_pool``: ``val``, or ``test`` for runs made before the
-validation pool) and prints a Markdown table. Wall times are those of the run (2 CPU cores,
+pool is ``config.yaml``'s ``eval_pool``: ``val``, or ``test`` for runs whose config records none) and prints a Markdown table. Wall times are those of the run (2 CPU cores,
 two runs side by side, one torch thread each, unless the run says otherwise).
 
     python scripts/training_cost.py                      # the shipped models

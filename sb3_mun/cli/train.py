@@ -70,7 +70,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--n-eval-uds", type=int, default=25, help="UDs per setting in each evaluation")
     p.add_argument("--eval-pool", default=None, choices=["val", "test"],
                    help="pool of the evaluations: val (disjoint from train and test; default of a "
-                        "new run) or test (runs made before the validation pool); a resumed run "
+                        "new run) or test (the paper's test pool); a resumed run "
                         "keeps its own")
     p.add_argument("--resume", default=None, help="run folder or checkpoint .zip to continue")
     p.add_argument("--hyperparams", default=None,
