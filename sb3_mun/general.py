@@ -107,7 +107,8 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     :param imitation: :class:`~sb3_mun.imitation.ImitationConfig` fields replacing the defaults
     :param dqn_overrides: DQN hyperparameters replacing ``hyperparams/dqn.yml``'s
     :param n_uavs: UAV counts trained on
-    :param device: torch device
+    :param device: ``auto``, ``cpu``, ``cuda`` or ``cuda:N`` (checked and resolved as
+        :func:`sb3_mun.train.resolve_device` does for every run)
     :param progress_bar: SB3's progress bar (``method="dqn"``)
     :param verbose: 1: a line per validation and a summary
     :return: ``{"run_dir", "best_model", "final_model", "evaluations", "wall_s", ...}``
@@ -116,6 +117,9 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
         raise ValueError(f"method={method!r}: expected one of {METHODS}")
     if not max_minutes > 0:
         raise ValueError(f"max_minutes={max_minutes!r}: must be > 0")
+    from sb3_mun.train import resolve_device
+
+    device = resolve_device(device)
     t0 = time.time()
     cfg = general_config(reward_mode)
     icfg = ImitationConfig(**{"n_uavs": tuple(n_uavs), "max_minutes": float(max_minutes),
@@ -178,7 +182,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     if verbose:
         print(f"\nrun folder {run_dir}\nbest model {run_dir / 'best_model.zip'}: {100 * best:.1f} % of "
               f"best known on the {len(val.uds)} validation UDs\nwall time {wall / 60:.1f} min "
-              f"({label_s / 60:.1f} min teacher placements and labels)")
+              f"({label_s / 60:.1f} min collecting data: rollouts, teacher placements and labels)")
     return {"run_dir": run_dir, "best_model": run_dir / "best_model.zip",
             "final_model": run_dir / "final_model.zip", "evaluations": evaluations,
             "wall_s": wall, "label_s": label_s, "best_frac_best_known": best}

@@ -31,7 +31,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -125,6 +125,7 @@ class LabelledStates:
         self.maps: List[np.ndarray] = []
         self._chunks: List[Tuple[np.ndarray, ...]] = []
         self._cat: Optional[Tuple[np.ndarray, ...]] = None
+        self._maps_arr: Optional[np.ndarray] = None  # self.maps stacked, rebuilt after add_map
 
     def add_map(self, obs_map: np.ndarray) -> int:
         """Register a UD's state channel 0; returns its index."""
@@ -171,7 +172,7 @@ class LabelledStates:
         """The 3-channel states of samples (as :func:`sb3_mun.envs.reward.position_channels`)."""
         m = self.grid_m
         b = len(ud)
-        if getattr(self, "_maps_arr", None) is None or len(self._maps_arr) != len(self.maps):
+        if self._maps_arr is None:
             self._maps_arr = np.stack(self.maps)
         obs = np.zeros((b, 3, m, m), dtype=np.float32)
         obs[:, 0] = self._maps_arr[ud]
@@ -234,6 +235,28 @@ def rollin_episode(targets: np.ndarray, start: np.ndarray, steps: int, grid_m: i
     return np.stack(positions), np.stack(labels)
 
 
+def rollouts_by_uav_count(policy, cfg: MUNConfig, uds: Sequence[np.ndarray], counts: Sequence[int],
+                          starts: Sequence[np.ndarray], **kwargs: Any
+                          ) -> Iterator[Tuple[List[int], List[Any]]]:
+    """Episodes of UDs flown by different UAV counts: one batched
+    :func:`sb3_mun.rollout.rollout_many` per count, in ascending count order.
+
+    :param policy: an SB3 model (or a wrapper with ``predict``)
+    :param cfg: the model's scenario; ``n_uavs`` is set per count
+    :param uds: UDs ``(U_k, 2)`` (m)
+    :param counts: UAV count of each UD
+    :param starts: start positions of each UD
+    :param kwargs: further arguments of ``rollout_many``
+    :return: per count, ``(indices of its UDs, their episodes)``
+    """
+    from sb3_mun.rollout import rollout_many
+
+    for k in sorted(set(counts)):
+        idx = [j for j, c in enumerate(counts) if c == k]
+        yield idx, rollout_many(policy, dataclasses.replace(cfg, n_uavs=k), [uds[j] for j in idx],
+                                start_positions=[starts[j] for j in idx], **kwargs)
+
+
 # ----------------------------------------------------------------------------- validation
 @dataclass
 class ValidationSet:
@@ -280,21 +303,17 @@ class ValidationSet:
         :param policy: an SB3 model (or a wrapper with ``predict``)
         :param cfg: the model's scenario (observation fields); ``n_uavs`` is set per UD
         """
-        from sb3_mun.rollout import rollout_many
-
         out: Dict[str, float] = {}
-        served_all, best_all = [], []
-        for k in sorted(set(self.n_uavs)):
-            idx = [j for j, n in enumerate(self.n_uavs) if n == k]
-            kcfg = dataclasses.replace(cfg, n_uavs=k)
-            eps = rollout_many(policy, kcfg, [self.uds[j] for j in idx],
-                               start_positions=[self.starts[j] for j in idx])
+        served_all, best_all, per_count = [], [], []
+        for idx, eps in rollouts_by_uav_count(policy, cfg, self.uds, self.n_uavs, self.starts):
             served = [e.final_served for e in eps]
             best = [self.best_known[j] for j in idx]
-            out[f"frac_best_known_{k}uav"] = float(np.sum(served) / max(np.sum(best), 1))
+            frac = float(np.sum(served) / max(np.sum(best), 1))
+            out[f"frac_best_known_{self.n_uavs[idx[0]]}uav"] = frac
+            per_count.append(frac)
             served_all += served
             best_all += best
-        out["frac_best_known"] = float(np.mean([out[f"frac_best_known_{k}uav"] for k in sorted(set(self.n_uavs))]))
+        out["frac_best_known"] = float(np.mean(per_count))
         out["served_final"] = float(np.mean(served_all))
         out["best_known"] = float(np.mean(best_all))
         return out
@@ -389,7 +408,8 @@ class ImitationResult:
     :param final_model: ``final_model.zip``
     :param evaluations: one dict per validation
     :param wall_s: wall time (s)
-    :param label_s: wall time spent on teacher placements and labels (s)
+    :param label_s: wall time spent collecting data: the rounds' rollouts, teacher placements
+        and labels (s)
     """
 
     run_dir: Path
@@ -468,15 +488,9 @@ def train_imitation(model, cfg: MUNConfig, icfg: ImitationConfig, run_dir: Path,
                                           icfg.epsilon_rollin)
                 data.add_episode(maps[j], pos, lab)
         else:
-            from sb3_mun.rollout import rollout_many
-
             policy.set_training_mode(False)
             explorer = EpsilonGreedy(model, icfg.epsilon_rollout, rng)
-            for k in sorted(set(counts)):
-                idx = [j for j, c in enumerate(counts) if c == k]
-                kcfg = dataclasses.replace(cfg, n_uavs=k)
-                eps = rollout_many(explorer, kcfg, [uds[j] for j in idx],
-                                   start_positions=[starts[j] for j in idx], stop_on_cycle=False)
+            for idx, eps in rollouts_by_uav_count(explorer, cfg, uds, counts, starts, stop_on_cycle=False):
                 for j, e in zip(idx, eps):
                     lab = np.stack([move_labels(p, targets[j], cfg.grid_m) for p in e.positions])
                     data.add_episode(maps[j], e.positions, lab)

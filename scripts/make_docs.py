@@ -234,6 +234,14 @@ def table2(path: Path) -> str:
     return f"{body}\n\n{note}{_created(results)}"
 
 
+def _best_older_row(results: Dict[str, Any], column: str, symmetrized: bool) -> Optional[Dict[str, Any]]:
+    """The model row (plain or ``+ sym``) of the highest mean in ``column`` among the models
+    trained on the paper's settings (all but the general policy), or ``None``."""
+    kind = "model_symmetrized" if symmetrized else "model"
+    others = [r for r in results["rows"] if r.get("kind") == kind and r.get("trained_settings") != ["general"]]
+    return max(others, key=lambda r: r["cells"][column]["mean"], default=None)
+
+
 @register("table2_test", "docs/results_table2.json")
 def table2_test(path: Path) -> str:
     """Table II's test columns, compactly: K-means, the general policy (plain, ``+ sym``), the
@@ -244,14 +252,8 @@ def table2_test(path: Path) -> str:
     rows = {r["name"]: r for r in results["rows"]}
 
     def best_other(symmetrized: bool) -> List[str]:
-        kind = "model_symmetrized" if symmetrized else "model"
-        others = [r for r in results["rows"] if r.get("kind") == kind
-                  and r.get("trained_settings") != ["general"]]
-        out = []
-        for c in cols:
-            top = max(others, key=lambda r: r["cells"][c]["mean"], default=None)
-            out.append("-" if top is None else f"{_cell(top['cells'][c])} `{top['name']}`")
-        return out
+        tops = [_best_older_row(results, c, symmetrized) for c in cols]
+        return ["-" if top is None else f"{_cell(top['cells'][c])} `{top['name']}`" for top, c in zip(tops, cols)]
 
     body = []
     for name in ("K-means", "general", "general + sym"):
@@ -482,8 +484,7 @@ def benchmark_targets(bench_path: Path, table2_path: Path) -> str:
             continue
         parts, ok = [], True
         for c in test_cols:
-            others = [r for r in table2["rows"] if r.get("kind") == kind and r.get("trained_settings") != ["general"]]
-            top = max(others, key=lambda r: r["cells"][c]["mean"])
+            top = _best_older_row(table2, c, kind == "model_symmetrized")
             mine = t2[n]["cells"][c]["mean"]
             ok &= mine >= top["cells"][c]["mean"]
             parts.append(f"{c} {mine:.2f} vs {top['cells'][c]['mean']:.2f}")
@@ -559,8 +560,9 @@ def general_curves(path: Path) -> str:
     note = ("Served users over the best known on the 100 validation UDs of the stream (20 per UAV "
             "count), best validation so far at each wall time (one CPU core per run); runs shorter "
             "than a mark show their best up to their end. Last column: the part of the wall time "
-            "spent on the teacher's placements and labels (one process).")
-    return (md_table(["run"] + [f"by {t:.0f} min" for t in marks] + ["whole run", "teacher labelling"], body)
+            "spent collecting data (the rounds' rollouts, the teacher's placements and labels; "
+            "one process).")
+    return (md_table(["run"] + [f"by {t:.0f} min" for t in marks] + ["whole run", "data collection"], body)
             + f"\n\n{note}")
 
 

@@ -153,7 +153,7 @@ def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
                   max_minutes=args.max_minutes if args.max_minutes is not None else 65.0,
                   seed=args.seed, run_dir=args.run_dir, tensorboard_log=args.tensorboard_log,
                   n_jobs=args.n_jobs, overwrite=args.overwrite, imitation=imitation,
-                  dqn_overrides=dqn, device=args.device if args.device != "auto" else "cpu",
+                  dqn_overrides=dqn, device=args.device,
                   progress_bar=not args.no_progress_bar)
     return 0
 
