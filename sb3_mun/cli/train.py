@@ -87,6 +87,15 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores)")
     p.add_argument("--no-progress-bar", action="store_true", help="no SB3 progress bar (logs, CI)")
+    sweep = p.add_argument_group("seed sweeps")
+    sweep.add_argument("--seeds", default=None,
+                       help="train the same configuration once per seed, e.g. 0,1,2 or 0-4: runs "
+                            "<run-dir>/seed_<s> (default run-dir: <tensorboard-log>/sweeps/"
+                            "<setting>_<mode>), a sweep.json beside them; the same command again "
+                            "continues the sweep; evaluate the folder with sb3-mun-evaluate --model")
+    sweep.add_argument("--n-workers", type=int, default=1,
+                       help="with --seeds: runs at the same time (one process each, "
+                            "--threads <cores / n-workers> unless given)")
     p.add_argument("--overwrite", action="store_true",
                    help="start afresh in the run folder even if it holds a run (--run-dir or the "
                         "default name)")
@@ -100,8 +109,11 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
     parser = build_parser(prog)
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     try:
+        if args.seeds is not None:
+            return _seed_sweep(args, argv)
         overrides = parse_params(args.params)
         settings = [s.strip() for s in args.setting.split(",") if s.strip()]
         if args.threads is not None:
@@ -129,6 +141,39 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
     except KeyboardInterrupt:
         return 130
     return 0
+
+
+def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
+    """``--seeds``: :class:`sb3_mun.sweep.SeedSweep` over this command's other options."""
+    import os
+
+    from sb3_mun.sweep import PER_RUN_OPTIONS, SeedSweep, parse_seeds, strip_options
+    from sb3_mun.train import run_name
+
+    seeds = parse_seeds(args.seeds)
+    if args.resume is not None:
+        raise ValueError("--resume: a sweep resumes its runs itself; run the same --seeds command again")
+    if args.n_workers < 1:
+        raise ValueError(f"--n-workers={args.n_workers}: must be >= 1")
+    settings = [s.strip() for s in args.setting.split(",") if s.strip()]
+    shared = strip_options(argv, PER_RUN_OPTIONS)
+    if args.threads is None:
+        shared += ["--threads", str(max(1, (os.cpu_count() or 1) // args.n_workers))]
+    if not args.no_progress_bar:
+        shared.append("--no-progress-bar")
+    if settings == ["general"]:
+        name = f"general_{args.method}_{'hm' if args.reward_mode == 'heatmap' else 'non_hm'}"
+    else:
+        name = run_name(settings, args.reward_mode, 0).rsplit("_", 1)[0]
+    from pathlib import Path
+
+    sweep_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "sweeps" / name
+    state = SeedSweep(shared, seeds, sweep_dir, n_workers=args.n_workers,
+                      resumable=settings != ["general"]).run()
+    failed = sorted(r["seed"] for r in state["runs"].values() if r["state"] != "done")
+    print(f"sweep {sweep_dir}: {len(state['runs']) - len(failed)} of {len(state['runs'])} runs done"
+          + (f"; failed: seeds {failed} (see {sweep_dir}/logs)" if failed else ""))
+    return 1 if failed else 0
 
 
 def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
