@@ -28,7 +28,6 @@ import dataclasses
 import hashlib
 import io
 import json
-import math
 import os
 import time
 import warnings
@@ -45,6 +44,7 @@ from sb3_mun.baselines import (best_known_search, greedy_positions, kmeans_posit
 from sb3_mun.callbacks import latest_checkpoint
 from sb3_mun.config import UD_FAMILIES, MUNConfig
 from sb3_mun.envs.distributions import make_pool
+from sb3_mun.statistics import summarize
 from sb3_mun.io_utils import atomic_write_text
 from sb3_mun.model_io import check_model_file, load_dqn
 from sb3_mun.rollout import Episode, rollout, rollout_many
@@ -469,62 +469,6 @@ def _place_all(uds, cfg, cache, names, specs, per_name) -> None:
             per_name[name].append(entry)
         if cache is not None:
             cache.put_many(users, cfg, new)
-
-
-# --------------------------------------------------------------------------- statistics
-def summarize(values: Sequence[float], kmeans: Optional[Sequence[float]] = None,
-              best_known: Optional[Sequence[float]] = None) -> Dict[str, Any]:
-    """Mean with a 95 % t-interval over UDs, "% of best known" and W/T/L against K-means.
-
-    :param values: the row's served users per UD
-    :param kmeans: K-means' served users on the same UDs (for wins / ties / losses)
-    :param best_known: best known served users on the same UDs (for ``pct_best_known``)
-    :return: ``mean``, ``ci95`` (half-width; ``None`` for one UD), ``std``, ``n``,
-        ``pct_best_known``, ``wins``, ``ties``, ``losses``, and with ``kmeans``
-        ``paired_diff_kmeans``: the mean per-UD difference to K-means with its 95 % t-interval
-    """
-    from scipy import stats
-
-    x = np.asarray(values, dtype=np.float64)
-    n = int(x.size)
-    if n == 0:
-        raise ValueError("values is empty: a cell needs at least one UD")
-    mean = float(x.mean())
-    std = float(x.std(ddof=1)) if n > 1 else 0.0
-    ci = float(stats.t.ppf(0.975, n - 1) * std / math.sqrt(n)) if n > 1 else None
-    out: Dict[str, Any] = {"mean": mean, "ci95": ci, "std": std, "n": n,
-                           "pct_best_known": None, "wins": None, "ties": None, "losses": None}
-    if best_known is not None:
-        b = float(np.mean(best_known))
-        out["pct_best_known"] = 100.0 * mean / b if b > 0 else None
-    if kmeans is not None:
-        k = np.asarray(kmeans, dtype=np.float64)
-        if k.shape != x.shape:
-            raise ValueError(f"kmeans has {k.size} values for {n} UDs")
-        out["wins"] = int((x > k).sum())
-        out["ties"] = int((x == k).sum())
-        out["losses"] = int((x < k).sum())
-        out["paired_diff_kmeans"] = paired_difference(x, k)
-    return out
-
-
-def paired_difference(values: Sequence[float], reference: Sequence[float]) -> Dict[str, Any]:
-    """Mean of the per-UD differences ``values - reference`` with a 95 % t-interval.
-
-    :param values: a row's per-UD values
-    :param reference: the reference row's values on the same UDs
-    :return: ``mean``, ``ci95`` (half-width; ``None`` for one UD), ``beyond`` (the interval
-        excludes 0: ``1`` above, ``-1`` below, ``0`` inside)
-    """
-    from scipy import stats
-
-    d = np.asarray(values, dtype=np.float64) - np.asarray(reference, dtype=np.float64)
-    n = int(d.size)
-    mean = float(d.mean())
-    if n < 2:
-        return {"mean": mean, "ci95": None, "beyond": 0}
-    ci = float(stats.t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
-    return {"mean": mean, "ci95": ci, "beyond": int(mean - ci > 0) - int(mean + ci < 0)}
 
 
 # --------------------------------------------------------------------------- evaluation

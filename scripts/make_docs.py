@@ -152,7 +152,7 @@ def mean_ci(mean: Optional[float], ci: Optional[float], signed: bool = False) ->
 
 def _t_interval(values: Sequence[float]) -> Tuple[float, Optional[float]]:
     """Mean and 95 % t-interval half-width (``t(0.975, n-1) s / sqrt(n)``), as
-    :func:`sb3_mun.evaluation.summarize`."""
+    :func:`sb3_mun.statistics.summarize`."""
     from scipy import stats
 
     n = len(values)

@@ -3,7 +3,7 @@
 Every row of a cell is scored on the same UDs (and the models from the same start positions),
 so the per-UD difference ``a - b`` removes the UD-to-UD spread that the rows' own intervals
 carry. For each column it prints the mean difference with its 95 % t-interval over the UDs
-(``sb3_mun.evaluation.summarize`` of the differences), the per-UD wins / ties / losses of ``a``
+(``sb3_mun.statistics.summarize`` of the differences), the per-UD wins / ties / losses of ``a``
 against ``b``, and the two-sided paired t-test's p-value. A difference whose interval holds 0
 is not shown to be one.
 
@@ -24,7 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from sb3_mun.evaluation import summarize  # noqa: E402
+from sb3_mun.statistics import summarize  # noqa: E402
 
 
 def paired(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:

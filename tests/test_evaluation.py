@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from scipy import stats
 
 import sb3_mun.evaluation as ev
 from sb3_mun.baselines import kmeans_positions, placement_served
@@ -240,23 +239,6 @@ def test_channels_last_rollouts_play_the_same_episodes_and_restore_the_layout(lo
         m.model.policy.to(memory_format=torch.contiguous_format)
     with channels_last(object()):
         pass
-
-# --------------------------------------------------------------------------- statistics
-def test_summarize_mean_ci_pct_and_wtl():
-    x = np.array([50, 52, 49, 55, 51])
-    k = np.array([49, 52, 50, 50, 51])
-    b = np.array([55, 56, 55, 57, 56])
-    s = ev.summarize(x, kmeans=k, best_known=b)
-    assert s["mean"] == pytest.approx(51.4)
-    half = stats.t.ppf(0.975, 4) * x.std(ddof=1) / np.sqrt(5)
-    assert s["ci95"] == pytest.approx(half)
-    assert s["pct_best_known"] == pytest.approx(100 * 51.4 / 55.8)
-    assert (s["wins"], s["ties"], s["losses"]) == (2, 2, 1)
-    one = ev.summarize([3])
-    assert one["ci95"] is None and one["n"] == 1
-    with pytest.raises(ValueError):
-        ev.summarize([])
-
 
 # --------------------------------------------------------------------------- evaluation
 @pytest.fixture(scope="module")

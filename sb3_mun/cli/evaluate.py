@@ -22,7 +22,7 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import List, Optional
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from sb3_mun.cli import HelpFormatter
 
@@ -49,7 +49,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                                 formatter_class=HelpFormatter, allow_abbrev=False)
     p.add_argument("--model", action="append", default=None, metavar="PATH",
                    help="model .zip or run folder (repeatable; a run folder stands for its "
-                        "best_model.zip, else final_model.zip, else its latest checkpoint); "
+                        "best_model.zip, else final_model.zip, else its latest checkpoint), or "
+                        "a seed-sweep folder (sb3-mun-train --seeds): its finished runs, one row "
+                        "each, and their mean over seeds with a 95 %% interval across seeds; "
                         "default: models/*/best_model.zip (else final_model.zip)")
     p.add_argument("--setting", default="setting1,setting2,setting3",
                    help="presets, comma separated")
@@ -144,16 +146,45 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     return results
 
 
-def default_out_name(models, shipped: bool) -> str:
+def default_out_name(models, shipped: bool, groups: Sequence[str] = ()) -> str:
     """The folder name under ``evaluations/``: ``shipped`` for the shipped set, else the first
-    model's run-folder name.
+    seed sweep's folder name, else the first model's run-folder name.
 
     :param models: the loaded models
     :param shipped: the default shipped set was evaluated (no ``--model``)
+    :param groups: names of the seed sweeps evaluated
     """
     from sb3_mun.figures import safe_name
 
-    return "shipped" if shipped else safe_name(models[0].run_dir.name)
+    if shipped:
+        return "shipped"
+    return safe_name(groups[0] if groups else models[0].run_dir.name)
+
+
+def expand_seed_sweeps(paths: Sequence[str]) -> List[Tuple[str, Optional[str]]]:
+    """Replace each seed-sweep folder of ``paths`` by its finished runs' folders.
+
+    :param paths: ``--model`` values
+    :return: ``(model path, sweep name or None)`` per model; a sweep's name is its folder's
+    :raises ValueError: a sweep without a finished run, or two sweeps of the same name
+    """
+    from sb3_mun.sweep import read_sweep, sweep_model_paths
+
+    out: List[Tuple[str, Optional[str]]] = []
+    names = set()
+    for p in paths:
+        if not (Path(p).is_dir() and read_sweep(p) is not None):
+            out.append((p, None))
+            continue
+        name = Path(p).resolve().name
+        if name in names:
+            raise ValueError(f"two seed sweeps are named {name!r}: evaluate them separately")
+        names.add(name)
+        runs = [str(r) for r in sweep_model_paths(p)]
+        if not runs:
+            raise ValueError(f"seed sweep {p} has no finished run yet (see {Path(p) / 'sweep.json'})")
+        out += [(r, name) for r in runs]
+    return out
 
 
 def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
@@ -179,6 +210,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     from sb3_mun.evaluation import (BaselineCache, evaluate, format_table, load_models,
                                     make_cells, shipped_models, write_results)
     from sb3_mun.io_utils import claim_free_dir
+    from sb3_mun.seeds import (benchmark_seed_stats, format_benchmark_seed_groups, format_seed_groups,
+                               seed_group_stats)
 
     paths = args.model
     if not paths:
@@ -200,9 +233,15 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     try:
-        models = load_models(paths, device=args.device)
+        entries = expand_seed_sweeps(paths)
+        models = load_models([p for p, _ in entries], device=args.device)
     except (FileNotFoundError, ValueError) as exc:
         return _fail(prog, str(exc))
+    groups: Dict[str, List[str]] = {}
+    for m, (p, group) in zip(models, entries):  # a sweep's runs are rows <sweep>/seed_<s>
+        if group is not None:
+            m.name = f"{group}/{Path(p).name}"
+            groups.setdefault(group, []).append(m.name)
     if args.benchmark_only and args.no_benchmark:
         return _fail(prog, "--benchmark-only and --no-benchmark contradict each other")
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
@@ -230,10 +269,19 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
                                 verbose=1)
         print()
         print(format_table(results))
+        if groups:
+            results["seed_groups"] = seed_group_stats(results, groups)
+            print()
+            print(format_seed_groups(results["seed_groups"], list(results["columns"])))
     if bench_cells:
         bench_results = _run_benchmark(args, bench_models, bench_cells, cache)
+        if groups:
+            bench_results["seed_groups"] = seed_group_stats(bench_results, groups)
+            bench_results["summary"]["seed_groups"] = benchmark_seed_stats(bench_results["summary"], groups)
+            print()
+            print(format_benchmark_seed_groups(bench_results["summary"]["seed_groups"]))
     if out is None:  # claimed only now: an interrupted evaluation leaves no empty folder
-        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model)
+        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
         out = base if args.overwrite else claim_free_dir(base)
     written: List[Path] = []
     if bench_cells:
