@@ -146,13 +146,20 @@ class EvalConnectivityCallback(BaseCallback):
     :param save_dir: folder of ``best_model.zip`` and ``evaluations.jsonl``
     :param seed: seed of the start positions
     :param log_image: log ``eval/deployment``
+    :param callback_after_eval: a callback run after each evaluation (like SB3's
+        ``EvalCallback``'s): its ``parent`` is this callback, so it reads
+        ``parent.evaluations[-1]``; returning ``False`` stops training (an Optuna trial's pruning)
     :param verbose: verbosity
     """
 
     def __init__(self, cfg: Union[MUNConfig, Sequence[MUNConfig]],
                  pool: Union[np.ndarray, Sequence[np.ndarray]], eval_freq: int, save_dir: Path,
-                 seed: int = 0, log_image: bool = True, verbose: int = 0) -> None:
+                 seed: int = 0, log_image: bool = True,
+                 callback_after_eval: Optional[BaseCallback] = None, verbose: int = 0) -> None:
         super().__init__(verbose)
+        self.callback_after_eval = callback_after_eval
+        if callback_after_eval is not None:
+            callback_after_eval.parent = self
         if not (isinstance(eval_freq, int) and eval_freq >= 1):
             raise ValueError(f"eval_freq={eval_freq!r}: must be an int >= 1")
         cfgs = [cfg] if isinstance(cfg, MUNConfig) else list(cfg)
@@ -169,6 +176,10 @@ class EvalConnectivityCallback(BaseCallback):
         self.last_eval_step = 0
         self.evaluations: List[Dict[str, float]] = []
         self._t0 = time.time()
+
+    def _init_callback(self) -> None:
+        if self.callback_after_eval is not None:
+            self.callback_after_eval.init_callback(self.model)
 
     def _on_training_start(self) -> None:
         self.last_eval_step = self.num_timesteps
@@ -188,6 +199,8 @@ class EvalConnectivityCallback(BaseCallback):
         if self.num_timesteps - self.last_eval_step >= self.eval_freq:
             self.last_eval_step = self.num_timesteps
             self.evaluate()
+            if self.callback_after_eval is not None:
+                return self.callback_after_eval.on_step()
         return True
 
     def evaluate(self) -> Dict[str, float]:

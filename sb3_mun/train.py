@@ -29,7 +29,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 import numpy as np
 import torch
 import yaml
-from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.utils import LinearSchedule
 
@@ -257,7 +257,8 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
           hyperparams: Optional[Path] = None, overrides: Optional[Dict[str, Any]] = None,
           rb_model: str = "full_load", num_cpus: int = 0, amp: Optional[str] = None,
           progress_bar: bool = True, overwrite: bool = False, max_minutes: Optional[float] = None,
-          mun_overrides: Optional[Dict[str, Any]] = None, verbose: int = 1) -> TrainResult:
+          mun_overrides: Optional[Dict[str, Any]] = None,
+          callback_after_eval: Optional[BaseCallback] = None, verbose: int = 1) -> TrainResult:
     """Train (or resume) one MA-CDQL policy.
 
     :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
@@ -292,6 +293,9 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
         :data:`FIXED_MUN_FIELDS`); a resumed run must pass the same ones (checked against its
         ``config.yaml``)
+    :param callback_after_eval: run after each evaluation
+        (:class:`~sb3_mun.callbacks.EvalConnectivityCallback`'s); ``False`` from it stops the run
+        (then the run evaluates and saves as usual)
     :param verbose: 0 silent, 1 summary and evaluations
     """
     t0 = time.time()
@@ -370,7 +374,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     connectivity = ConnectivityCallback([c.n_uavs for c in cfgs for _ in range(n_envs)],
                                         [k for k in kmeans for _ in range(n_envs)])
     evaluator = EvalConnectivityCallback(cfgs, eval_pools, eval_freq, run_dir, seed=seed,
-                                         verbose=verbose)
+                                         callback_after_eval=callback_after_eval, verbose=verbose)
     checkpoints = AtomicCheckpointCallback(save_freq, run_dir)
     callbacks = [connectivity, evaluator, checkpoints]
     if max_minutes is not None:

@@ -21,11 +21,25 @@ from sb3_mun.cli import HelpFormatter
 
 
 def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
-    """``KEY=VALUE`` pairs (values parsed as YAML scalars) -> dict."""
+    """``KEY=VALUE`` pairs (values parsed as YAML scalars), or YAML files of such a mapping
+    (``best_mun.yml`` of a study), in order -> dict."""
+    from pathlib import Path
+
     out: Dict[str, Any] = {}
     for item in items or []:
+        if "=" not in item and item.endswith((".yml", ".yaml")):
+            path = Path(item)
+            if not path.is_file():
+                raise ValueError(f"{flag} {item!r}: no such YAML file")
+            content = yaml.safe_load(path.read_text())
+            if content is None:
+                content = {}
+            if not isinstance(content, dict):
+                raise ValueError(f"{flag} {item!r}: the file holds no KEY: VALUE mapping")
+            out.update(content)
+            continue
         if "=" not in item:
-            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE")
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE or a .yml file")
         key, value = item.split("=", 1)
         out[key.strip()] = yaml.safe_load(value)
     return out
@@ -46,8 +60,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--method", default="teacher", choices=["teacher", "dqn"],
                    help="with --setting general: teacher-guided (DAgger on the best-known "
                         "placements) or plain MA-CDQL (DQN on the reward)")
-    p.add_argument("--n-jobs", type=int, default=2,
-                   help="with --setting general: processes for the teacher's placements")
+    p.add_argument("--n-jobs", type=int, default=None,
+                   help="with --setting general: processes for the teacher's placements (default "
+                        "2); with --optimize: worker processes of the study on this machine "
+                        "(default 1)")
     p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
                    help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
     p.add_argument("--arch", default=None, choices=["cpu", "paper", "general"],
@@ -76,9 +92,11 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--hyperparams", default=None,
                    help="hyperparameter YAML (default: the package's sb3_mun/hyperparams/dqn.yml)")
     p.add_argument("--mun", nargs="*", default=None, metavar="KEY=VALUE",
-                   help="override MUNConfig fields of the scenario, e.g. --mun d_p=1.0 coh_r_m=200")
+                   help="override MUNConfig fields of the scenario, e.g. --mun d_p=1.0 coh_r_m=200, "
+                        "or a YAML file of them (a study's best_mun.yml)")
     p.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
-                   help="override hyperparameters, e.g. --params learning_rate=1e-4 n_steps=3")
+                   help="override hyperparameters, e.g. --params learning_rate=1e-4 n_steps=3, or a "
+                        "YAML file of them")
     p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
     p.add_argument("--amp", default="none", choices=["none", "bf16"],
                    help="bfloat16 autocast of the gradient updates")
@@ -96,6 +114,33 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     sweep.add_argument("--n-workers", type=int, default=1,
                        help="with --seeds: runs at the same time (one process each, "
                             "--threads <cores / n-workers> unless given)")
+    opt = p.add_argument_group("hyperparameter studies (Optuna)")
+    opt.add_argument("--optimize", action="store_true",
+                     help="run trials of an Optuna study instead of one run: each trial a run "
+                          "folder <run-dir>/trial_<n> (default run-dir: <tensorboard-log>/studies/"
+                          "<study-name>) of --total-timesteps; the same command on any number of "
+                          "machines works on one study through --storage")
+    opt.add_argument("--n-trials", type=int, default=20, help="trials of each worker")
+    opt.add_argument("--max-total-trials", type=int, default=None,
+                     help="trials of the whole study (all workers, all machines)")
+    opt.add_argument("--study-name", default=None, help="default: <setting>_<mode>_<search>")
+    opt.add_argument("--storage", default=None,
+                     help="SQLAlchemy URL (sqlite:///study.db, postgresql://user:pass@host/db, "
+                          "mysql://...) or a journal file path ending in .log (safe on a shared "
+                          "file system); default: <run-dir>/study.log")
+    opt.add_argument("--sampler", default="tpe", choices=["tpe", "random"])
+    opt.add_argument("--pruner", default="median", choices=["median", "none"])
+    opt.add_argument("--n-startup-trials", type=int, default=5,
+                     help="trials before TPE models the space and the median pruner prunes")
+    opt.add_argument("--n-evaluations", type=int, default=4,
+                     help="evaluations per trial, each reported to the pruner (mean final served "
+                          "users on the validation pool)")
+    opt.add_argument("--search", default="dqn", choices=["dqn", "reward", "heatmap", "all"],
+                     help="search space: DQN hyperparameters, the reward's alpha1-3 and d_p, the "
+                          "heatmap's coh_r_m, broad_r and heatmap_iters, or all (docs/training.md)")
+    opt.add_argument("--heartbeat-s", type=int, default=60,
+                     help="heartbeat of running trials (s); a trial silent for 3x this (a killed "
+                          "worker's) is marked failed")
     p.add_argument("--overwrite", action="store_true",
                    help="start afresh in the run folder even if it holds a run (--run-dir or the "
                         "default name)")
@@ -122,24 +167,67 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
             import torch
 
             torch.set_num_threads(args.threads)
+        if args.optimize:
+            return _optimize(args, settings, overrides)
         if settings == ["general"]:
             return _train_general(args, overrides)
         from sb3_mun.train import train
 
-        train(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
-              total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
-              device=args.device, tensorboard_log=args.tensorboard_log, run_dir=args.run_dir,
-              save_freq=args.save_freq, eval_freq=args.eval_freq, n_eval_uds=args.n_eval_uds,
-              eval_pool=args.eval_pool,
-              resume=args.resume, hyperparams=args.hyperparams, overrides=overrides,
-              rb_model=args.rb_model, num_cpus=args.num_cpus,
-              amp=None if args.amp == "none" else args.amp,
+        train(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume, overrides=overrides,
               progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-              max_minutes=args.max_minutes, mun_overrides=parse_params(args.mun, "--mun"))
+              mun_overrides=parse_params(args.mun, "--mun"))
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     except KeyboardInterrupt:
         return 130
+    return 0
+
+
+def train_kwargs(args: argparse.Namespace, settings: List[str]) -> Dict[str, Any]:
+    """The :func:`sb3_mun.train.train` arguments of the options that every run of a command
+    shares (not the run folder, resume, overrides or progress bar)."""
+    return dict(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
+                total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
+                device=args.device, tensorboard_log=args.tensorboard_log,
+                save_freq=args.save_freq, eval_freq=args.eval_freq, n_eval_uds=args.n_eval_uds,
+                eval_pool=args.eval_pool, hyperparams=args.hyperparams, rb_model=args.rb_model,
+                num_cpus=args.num_cpus, amp=None if args.amp == "none" else args.amp,
+                max_minutes=args.max_minutes)
+
+
+def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str, Any]) -> int:
+    """``--optimize``: :func:`sb3_mun.optimize.optimize` over this command's run options."""
+    from pathlib import Path
+
+    from sb3_mun.optimize import StudySpec, default_threads, optimize
+    from sb3_mun.train import load_hyperparams, run_name
+
+    if settings == ["general"]:
+        raise ValueError("--optimize: studies train MA-CDQL on the paper's settings (DQN); the "
+                         "general policy learns from the teacher, not from these hyperparameters")
+    for flag, value in (("--seeds", args.seeds), ("--resume", args.resume)):
+        if value is not None:
+            raise ValueError(f"{flag}: not with --optimize (a study resumes itself: run the same command again)")
+    n_jobs = 1 if args.n_jobs is None else args.n_jobs
+    name = args.study_name or f"{run_name(settings, args.reward_mode, 0).rsplit('_', 1)[0]}_{args.search}"
+    study_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "studies" / name
+    kwargs = train_kwargs(args, settings)
+    if kwargs["total_timesteps"] is None:
+        kwargs["total_timesteps"] = int(load_hyperparams(settings, args.hyperparams, overrides)["n_timesteps"])
+    spec = StudySpec(study_name=name, study_dir=study_dir,
+                     storage=args.storage or str(study_dir / "study.log"), train_kwargs=kwargs,
+                     overrides=overrides, mun_overrides=parse_params(args.mun, "--mun"), search=args.search,
+                     n_evaluations=args.n_evaluations, sampler=args.sampler, pruner=args.pruner,
+                     n_startup_trials=args.n_startup_trials, heartbeat_s=args.heartbeat_s,
+                     threads=args.threads or default_threads(n_jobs))
+    print(f"study {name}: {spec.storage}, trials in {study_dir}/trial_<n>, {n_jobs} worker(s) here, "
+          f"search {args.search}, {kwargs['total_timesteps']} timesteps per trial", flush=True)
+    summary = optimize(spec, n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=n_jobs)
+    states = ", ".join(f"{n} {s.lower()}" for s, n in sorted(summary["n_trials"].items()))
+    best = summary["best"]
+    print(f"study {name}: {states}"
+          + (f"; best trial {best['number']}: {best['value']:.2f} served users, report {study_dir / 'report.md'}"
+             if best else "; no complete trial yet"))
     return 0
 
 
@@ -151,6 +239,9 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
     from sb3_mun.train import run_name
 
     seeds = parse_seeds(args.seeds)
+    if args.optimize:
+        raise ValueError("--seeds and --optimize: a study tunes at one seed; sweep the best "
+                         "parameters over seeds afterwards (--hyperparams/--mun from its report)")
     if args.resume is not None:
         raise ValueError("--resume: a sweep resumes its runs itself; run the same --seeds command again")
     if args.n_workers < 1:
@@ -183,8 +274,9 @@ def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
 
     if args.resume is not None:
         raise ValueError("--resume: a general-policy run is trained in one go (--max-minutes)")
-    if args.n_jobs < 1:
-        raise ValueError(f"--n-jobs={args.n_jobs}: must be >= 1")
+    n_jobs = 2 if args.n_jobs is None else args.n_jobs
+    if n_jobs < 1:
+        raise ValueError(f"--n-jobs={n_jobs}: must be >= 1")
     known = {f for f in ImitationConfig.__dataclass_fields__}
     imitation = {k: v for k, v in overrides.items() if k in known} if args.method == "teacher" else {}
     dqn = {k: v for k, v in overrides.items() if k not in known}
@@ -197,7 +289,7 @@ def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
     train_general(method=args.method, reward_mode=args.reward_mode, arch=args.arch or "general",
                   max_minutes=args.max_minutes if args.max_minutes is not None else 65.0,
                   seed=args.seed, run_dir=args.run_dir, tensorboard_log=args.tensorboard_log,
-                  n_jobs=args.n_jobs, overwrite=args.overwrite, imitation=imitation,
+                  n_jobs=n_jobs, overwrite=args.overwrite, imitation=imitation,
                   dqn_overrides=dqn, device=args.device,
                   progress_bar=not args.no_progress_bar)
     return 0
