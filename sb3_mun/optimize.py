@@ -413,6 +413,24 @@ def best_hyperparams_yaml(params: Dict[str, Any], base: Optional[PathLike] = Non
     return head + yaml.safe_dump(data, sort_keys=False)
 
 
+def throughput(trials: List[Any]) -> Optional[Dict[str, float]]:
+    """Finished trials (complete or pruned) per hour of the study's wall time, from the first
+    trial's start to the last one's end, and the mean wall time of a trial.
+
+    :param trials: the study's ``FrozenTrial`` list
+    """
+    done = [t for t in trials if t.state.name in ("COMPLETE", "PRUNED")
+            and t.datetime_start is not None and t.datetime_complete is not None]
+    if not done:
+        return None
+    start = min(t.datetime_start for t in done)
+    end = max(t.datetime_complete for t in done)
+    span_h = max((end - start).total_seconds() / 3600.0, 1e-9)
+    mean_min = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in done) / len(done) / 60.0
+    return {"finished": len(done), "span_h": round(span_h, 4), "trials_per_hour": round(len(done) / span_h, 2),
+            "mean_trial_min": round(mean_min, 2)}
+
+
 def write_report(spec: StudySpec) -> Dict[str, Any]:
     """``best_hyperparams.yml``, ``best_mun.yml``, ``report.md`` (+ ``report.json``) and
     ``plots/*.png`` in the study folder, from the study's trials so far.
@@ -430,7 +448,7 @@ def write_report(spec: StudySpec) -> Dict[str, Any]:
     complete = [t for t in trials if t.state.name == "COMPLETE"]
     out_dir = spec.study_dir
     summary: Dict[str, Any] = {"study": spec.study_name, "storage": spec.storage, "search": spec.search,
-                               "n_trials": states, "best": None, "files": []}
+                               "n_trials": states, "throughput": throughput(trials), "best": None, "files": []}
     if not complete:
         atomic_write_text(out_dir / "report.json", json.dumps(summary, indent=2) + "\n")
         return summary
@@ -455,7 +473,10 @@ def write_report(spec: StudySpec) -> Dict[str, Any]:
     lines = [f"# Study `{spec.study_name}`", "",
              f"Storage `{spec.storage}`; search `{spec.search}`; value: best evaluation's mean final "
              "served users on the validation pool.", "",
-             "Trials: " + ", ".join(f"{n} {s.lower()}" for s, n in sorted(states.items())), "",
+             "Trials: " + ", ".join(f"{n} {s.lower()}" for s, n in sorted(states.items()))
+             + (f"; {summary['throughput']['trials_per_hour']:.1f} finished trials per hour over "
+                f"{summary['throughput']['span_h'] * 60:.0f} min, {summary['throughput']['mean_trial_min']:.1f} min "
+                "per trial" if summary["throughput"] else ""), "",
              f"Best: trial {best.number}, {best.value:.2f} served users (K-means "
              f"{best.user_attrs.get('kmeans_served', float('nan')):.2f}), run `{best.user_attrs.get('run_dir')}`", "",
              "| param | value | importance |", "|---|---|---|"]

@@ -538,6 +538,100 @@ def benchmark_summary_table(path: Path) -> str:
     return f"{md_table(head, body)}\n\n{note}{_created(results)}"
 
 
+@register("search_spaces", "sb3_mun/optimize.py")
+def search_spaces(path: Path) -> str:
+    """The search spaces of ``--optimize`` (``SEARCH_SPACES``, read from source: no import)."""
+    tree = ast.parse(path.read_text())
+    node = next((n for n in ast.walk(tree) if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)
+                 and n.target.id == "SEARCH_SPACES"), None)
+    if node is None or node.value is None:
+        raise ValueError(f"{path}: no SEARCH_SPACES")
+    spaces = ast.literal_eval(node.value)
+    kinds = {"log": "log-uniform in [{0}, {1}]", "float": "uniform in [{0}, {1}]", "int": "integer in [{0}, {1}]"}
+    body = []
+    for space, params in spaces.items():
+        for name, (kind, args) in params.items():
+            where = "`--params`" if space == "dqn" else "`--mun`"
+            values = (", ".join(map(str, args)) if kind == "cat" else kinds[kind].format(*args))
+            if name == "learning_rate":
+                values += " (the initial rate of the linear decay, `lin_<value>`)"
+            body.append([f"`{space}`", f"`{name}`", values, where])
+    return md_table(["--search", "parameter", "values", "passed as"], body) + "\n\n`--search all` samples all of them."
+
+
+def _seed_cell(stats: Optional[Dict[str, Any]]) -> str:
+    """``mean ± across-seed CI [± over-UD CI] (pct %)`` of one seed-group cell."""
+    if not stats:
+        return "-"
+    uds = "" if stats.get("ci95_uds") is None else f" [± {stats['ci95_uds']:.2f}]"
+    pct = stats.get("pct_best_known")
+    return mean_ci(stats["mean"], stats.get("ci95_seeds")) + uds + ("" if pct is None else f" ({pct:.1f} %)")
+
+
+def _budget(train_args: Sequence[str]) -> str:
+    """A sweep's budget per run from its options (``--total-timesteps`` or ``--max-minutes``)."""
+    args = list(train_args)
+    for flag, unit in (("--total-timesteps", "timesteps"), ("--max-minutes", "min")):
+        if flag in args:
+            value = float(args[args.index(flag) + 1])
+            return f"{value / 1000:g}k {unit}" if unit == "timesteps" else f"{value:g} {unit}"
+    return "hyperparams' n_timesteps"
+
+
+@register("seed_sweeps", "docs/seed_sweeps.json", optional=True)
+def seed_sweeps(path: Path) -> str:
+    """The headline rows over training seeds: Table II's test columns (and the UD benchmark
+    for the general policy), mean over seeds ± the across-seed interval [± the over-UD
+    interval], from ``scripts/seed_summary.py``."""
+    data = read_json(path)
+    t2 = data.get("table2") or {}
+    if not isinstance(t2.get("groups"), dict):
+        raise ValueError(f"{path}: no table2.groups (written by scripts/seed_summary.py)")
+    cols = [c for c in t2["columns"] if c.startswith("te")]
+    bench = (data.get("benchmark") or {}).get("groups") or {}
+    body = []
+    for name, group in t2["groups"].items():
+        sweep = data["sweeps"].get(name.split(" + ")[0], {})
+        b = bench.get(name, {}).get("pct_best_known")
+        body.append([f"`{name}`", group["n_seeds"], _budget(sweep.get("train_args", []))]
+                    + [_seed_cell(group["cells"].get(c)) for c in cols]
+                    + ["-" if not b else mean_ci(b["mean"], b.get("ci95_seeds")) + " %"])
+    for base in ("K-means", "best known"):
+        cells = t2["baselines"][base]
+        bb = (data.get("benchmark") or {}).get("baselines", {}).get(base, {})
+        body.append([base, "-", "-"] + [_cell(cells.get(c)) for c in cols]
+                    + ["100.0 %" if base == "best known" else
+                       (f"{bb['pct_best_known']:.1f} %" if bb else "-")])
+    minutes = [m for s in data["sweeps"].values() for m in s["wall_min"]]
+    per_sweep = ", ".join(f"{k} {sum(v['wall_min']):.0f} min" for k, v in data["sweeps"].items())
+    n_uds = sorted(set(t2["n_uds"][c] for c in cols))
+    note = (f"Mean over training seeds of each seed's mean final served users on {', '.join(map(str, n_uds))} test "
+            "UDs, ± the 95 % t-interval across seeds, [± the 95 % t-interval over UDs of the seed-averaged "
+            "per-UD values] (% of best known); benchmark: % of best known, mean over the families, across seeds. "
+            f"Training: {len(minutes)} runs, {sum(minutes):.0f} min of wall time in all "
+            f"({per_sweep}), "
+            "two or three runs at a time on the 2-core machine, one torch thread each.")
+    head = ["configuration", "seeds", "budget per seed"] + cols + ["UD benchmark"]
+    return f"{md_table(head, body)}\n\n{note}{_created(data)}"
+
+
+@register("study_throughput", "docs/study/report.json", optional=True)
+def study_throughput(path: Path) -> str:
+    """The measured study: trials, their states, throughput and the best trial (the study's
+    ``report.json``, written by :func:`sb3_mun.optimize.write_report`)."""
+    data = read_json(path)
+    tp = data.get("throughput")
+    if not tp:
+        raise ValueError(f"{path}: no throughput (written by sb3_mun.optimize.write_report)")
+    best = data.get("best") or {}
+    states = ", ".join(f"{n} {s.lower()}" for s, n in sorted(data["n_trials"].items()))
+    body = [[f"`{data['study']}`", f"`{data['search']}`", states, f"{tp['mean_trial_min']:.1f} min",
+             f"{tp['span_h'] * 60:.0f} min", f"{tp['trials_per_hour']:.1f}",
+             "-" if not best else f"{best['value']:.2f} (trial {best['number']}; K-means {best.get('kmeans_served', 0):.2f})"]]
+    head = ["study", "search", "trials", "per trial", "wall time", "finished trials per hour", "best value"]
+    return md_table(head, body)
+
+
 @register("general_curves", "docs/general_curves.csv")
 def general_curves(path: Path) -> str:
     """Per general-policy run: its best validation score within 10, 20 and 30 minutes of wall
