@@ -580,6 +580,17 @@ def _budget(train_args: Sequence[str]) -> str:
 
 @register("seed_sweeps", "docs/seed_sweeps.json", optional=True)
 def seed_sweeps(path: Path) -> str:
+    """The headline rows over training seeds, plain policies (the README's table)."""
+    return _seed_sweeps(path, with_sym=False)
+
+
+@register("seed_sweeps_full", "docs/seed_sweeps.json", optional=True)
+def seed_sweeps_full(path: Path) -> str:
+    """The headline rows over training seeds, plain and ``+ sym`` (docs/results.md)."""
+    return _seed_sweeps(path, with_sym=True)
+
+
+def _seed_sweeps(path: Path, with_sym: bool) -> str:
     """The headline rows over training seeds: Table II's test columns (and the UD benchmark
     for the general policy), mean over seeds ± the across-seed interval [± the over-UD
     interval], from ``scripts/seed_summary.py``."""
@@ -591,6 +602,8 @@ def seed_sweeps(path: Path) -> str:
     bench = (data.get("benchmark") or {}).get("groups") or {}
     body = []
     for name, group in t2["groups"].items():
+        if not with_sym and name.endswith(" + sym"):
+            continue
         sweep = data["sweeps"].get(name.split(" + ")[0], {})
         b = bench.get(name, {}).get("pct_best_known")
         body.append([f"`{name}`", group["n_seeds"], _budget(sweep.get("train_args", []))]
