@@ -19,12 +19,11 @@ import time
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from sb3_mun.evaluation import (BaselineCache, evaluate, load_models, make_cells,  # noqa: E402
+from sb3_mun.evaluation import (BaselineCache, evaluate, load_models, make_cells,
                                 shipped_models)
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_text  # noqa: E402
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
+
+ROOT = Path(__file__).resolve().parent.parent
 
 FAMILIES = ("uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
 # (setting, ud_family, n_uavs): None keeps the preset's

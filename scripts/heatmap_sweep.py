@@ -27,17 +27,16 @@ from typing import Dict, List
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.baselines import placement_served
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import make_pool
+from sb3_mun.envs.heatmap import density_map, user_counts
+from sb3_mun.envs.mun_env import coverage_stencil
+from sb3_mun.envs.reward import covered_density
+from sb3_mun.evaluation import BaselineCache, baseline_placements
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_with
 
-from sb3_mun.baselines import placement_served  # noqa: E402
-from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.envs.distributions import make_pool  # noqa: E402
-from sb3_mun.envs.heatmap import density_map, user_counts  # noqa: E402
-from sb3_mun.envs.mun_env import coverage_stencil  # noqa: E402
-from sb3_mun.envs.reward import covered_density  # noqa: E402
-from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_with  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 COH_R_M = (50.0, 100.0, 200.0)
 BROAD_R = (0, 2, 5, 10)

@@ -27,11 +27,10 @@ import time
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.evaluation import BaselineCache, evaluate, load_models, make_cells
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_text, atomic_write_with
 
-from sb3_mun.evaluation import BaselineCache, evaluate, load_models, make_cells  # noqa: E402
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_text, atomic_write_with  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 #: point name -> (train.py arguments beyond the setting, budget and folder)
 POINTS: Dict[str, Tuple[str, ...]] = {

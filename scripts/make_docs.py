@@ -47,11 +47,10 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 
 import yaml
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.config import MUNConfig, run_eval_pool
+from sb3_mun.io_utils import atomic_write_text
 
-from sb3_mun.config import MUNConfig, run_eval_pool  # noqa: E402  (light: no torch, no numba)
-from sb3_mun.io_utils import atomic_write_text  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 #: the Markdown files whose marker blocks are generated (relative to the repository root)
 DOC_GLOBS = ("README.md", "docs/*.md")

@@ -21,10 +21,9 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.statistics import summarize
 
-from sb3_mun.statistics import summarize  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def paired(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:

@@ -24,13 +24,12 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import make_pool
+from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.evaluation import BaselineCache, baseline_placements
 
-from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.envs.distributions import make_pool  # noqa: E402
-from sb3_mun.envs.mun_env import MUNParallelEnv  # noqa: E402
-from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def team_reward(env: MUNParallelEnv, positions: np.ndarray) -> Tuple[float, int]:

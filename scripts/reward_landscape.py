@@ -32,16 +32,15 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.distributions import make_pool
+from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.envs.reward import apply_moves
+from sb3_mun.evaluation import BaselineCache, baseline_placements
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
+from sb3_mun.rollout import start_positions_for
 
-from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.envs.distributions import make_pool  # noqa: E402
-from sb3_mun.envs.mun_env import MUNParallelEnv  # noqa: E402
-from sb3_mun.envs.reward import apply_moves  # noqa: E402
-from sb3_mun.evaluation import BaselineCache, baseline_placements  # noqa: E402
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_text  # noqa: E402
-from sb3_mun.rollout import start_positions_for  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 #: the screened variants: MUNConfig field overrides (the first is the default reward)
 DEFAULT_VARIANTS: List[Dict[str, float]] = (

@@ -19,10 +19,9 @@ from typing import Dict, List, Optional
 
 import yaml
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from sb3_mun.config import run_eval_pool
 
-from sb3_mun.config import run_eval_pool  # noqa: E402  (light: no torch)
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def read_evaluations(run_dir: Path) -> List[Dict[str, float]]:
