@@ -22,18 +22,16 @@ PathLike = Union[str, "os.PathLike[str]"]
 RB_MODELS = ("full_load", "random")
 REWARD_MODES = ("heatmap", "non_hm")
 UD_FAMILIES = ("hotspots", "uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
-#: evaluation pool of a training run whose ``config.yaml`` records none (such runs evaluated
-#: on the first test UDs)
-LEGACY_EVAL_POOL = "test"
-
-
 def run_eval_pool(run_config: Dict[str, Any]) -> str:
     """The pool a training run's evaluations used (and picked ``best_model.zip`` on).
 
     :param run_config: the run's ``config.yaml`` content
-    :return: its ``eval_pool`` (``"val"`` or ``"test"``), :data:`LEGACY_EVAL_POOL` if none
+    :return: its ``eval_pool`` (``"val"``, ``"test"``, or ``"stream-val"`` for the general policy)
+    :raises ValueError: the config records no ``eval_pool``
     """
-    return run_config.get("eval_pool", LEGACY_EVAL_POOL)
+    if "eval_pool" not in run_config:
+        raise ValueError("the run's config.yaml records no eval_pool (the pool its evaluations used)")
+    return run_config["eval_pool"]
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ class TrainResult:
     :param wall_s: wall time of this call (s)
     :param best_served: best mean final served users on the evaluation pool
     :param kmeans_served: K-means mean served users on the same pool
-    :param eval_pool: the evaluation pool (``"val"``, or ``"test"`` for runs whose config records none)
+    :param eval_pool: the evaluation pool (``"val"`` or ``"test"``)
     :param smoke: a run too short to learn (:func:`smoke_learning_starts`)
     """
 
@@ -569,8 +569,8 @@ EVAL_POOLS = ("val", "test")
 
 def _resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) -> str:
     """The evaluation pool of a run: the asked one (default ``"val"``), or for a resumed run
-    the one its ``config.yaml`` records (``"test"`` when it records none); a resumed run asked for another pool is refused, since ``best_model.zip``
-    and ``evaluations.jsonl`` would then mix two pools."""
+    the one its ``config.yaml`` records; a resumed run asked for another pool is refused,
+    since ``best_model.zip`` and ``evaluations.jsonl`` would then mix two pools."""
     if eval_pool is not None and eval_pool not in EVAL_POOLS:
         raise ValueError(f"eval_pool={eval_pool!r}: expected one of {EVAL_POOLS}")
     if resumed_run is None:

@@ -2,7 +2,7 @@
 
 Reads each run's ``evaluations.jsonl`` (the evaluation callback's log: mean final served users
 on the run's evaluation pool every ``eval_freq`` timesteps, with K-means on the same UDs; the
-pool is ``config.yaml``'s ``eval_pool``: ``val``, or ``test`` for runs whose config records none) and prints a Markdown table. Wall times are those of the run (2 CPU cores,
+pool is ``config.yaml``'s ``eval_pool``) and prints a Markdown table. Wall times are those of the run (2 CPU cores,
 two runs side by side, one torch thread each, unless the run says otherwise).
 
     python scripts/training_cost.py                      # the shipped models
@@ -49,7 +49,7 @@ def cost(run_dir: Path) -> Dict[str, object]:
     cfg = run_dir / "config.yaml"
     if cfg.is_file():
         content = yaml.safe_load(cfg.read_text()) or {}
-        pool = run_eval_pool(content)
+        pool = run_eval_pool(content) if "eval_pool" in content else "?"
         settings = "+".join(s.replace("setting", "") for s in content.get("settings", [])) or "?"
         mode = "w/ HM" if (content.get("mun") or {}).get("reward_mode") == "heatmap" else "non-HM"
         settings = f"{mode}, setting {settings}, {content.get('arch', '?')} arch"

@@ -57,7 +57,7 @@ def test_training_cost_reach_and_best(tmp_path):
     assert "| run |" in tc.table([c]) and "30 min, 90k steps" in tc.table([c])
     assert c["pool"] == "?"  # no config.yaml: the pool is unknown
     (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"settings": ["setting1"]}))
-    assert tc.cost(tmp_path / "run")["pool"] == "test"  # a run from before the validation pool
+    assert tc.cost(tmp_path / "run")["pool"] == "?"  # a config without eval_pool: unknown
     (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"eval_pool": "val"}))
     assert "| 49.00 (val) |" in tc.table([tc.cost(tmp_path / "run")])
 

@@ -85,7 +85,10 @@ def test_eval_pool_of_new_and_resumed_runs(tmp_path):
     assert _resolve_eval_pool(None, None) == "val"
     assert _resolve_eval_pool("test", None) == "test"
     assert _resolve_eval_pool(None, tmp_path) == "val"  # a bare checkpoint: nothing recorded
-    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"seed": 0}))  # a run from before "val"
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"seed": 0}))
+    with pytest.raises(ValueError, match="records no eval_pool"):
+        _resolve_eval_pool(None, tmp_path)
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump({"seed": 0, "eval_pool": "test"}))
     assert _resolve_eval_pool(None, tmp_path) == "test"
     assert _resolve_eval_pool("test", tmp_path) == "test"
     with pytest.raises(ValueError, match="eval_pool='val': the resumed run .* 'test' pool"):

@@ -10,6 +10,7 @@ extractor:
   features_dim: 256
   head_channels: 8
 amp: null
+eval_pool: test
 hyperparams:
   n_timesteps: 1500000
   policy: CnnPolicy
