@@ -1,0 +1,78 @@
+settings:
+- setting1
+- setting2
+seed: 0
+total_timesteps: 120000
+arch: cpu
+extractor:
+  channels: 16
+  layers: 1
+  blocks: 2
+  features_dim: 256
+  head_channels: 8
+amp: null
+eval_pool: val
+hyperparams:
+  n_timesteps: 600000
+  policy: CnnPolicy
+  arch: cpu
+  n_envs: 4
+  learning_rate: lin_3.5e-4
+  batch_size: 128
+  gamma: 0.95
+  buffer_size: 50000
+  learning_starts: 5000
+  train_freq: 1
+  gradient_steps: 1
+  tau: 0.1
+  target_update_interval: 1
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.1
+  exploration_fraction: 0.1
+  max_grad_norm: 10
+  n_steps: 3
+  reward_scale: 0.02
+  episodes_per_ud: 1
+  train_uds_per_setting: 75
+  symmetry_augment: true
+  replay_obs_dtype: float16
+  policy_kwargs: {}
+mun:
+  grid_cells: 10
+  cell_m: 100.0
+  n_uavs: 3
+  altitude_m: 350.0
+  aperture_deg: 60.0
+  carrier_mhz: 2000.0
+  eta_db: 1.0
+  tx_psd_dbm_hz: -49.5
+  noise_psd_dbm_hz: -174.0
+  rb_bandwidth_hz: 180000.0
+  n_rb: 20
+  r_min_bps: 250000.0
+  rb_model: full_load
+  hotspot_sizes:
+  - 15
+  - 35
+  - 40
+  n_scattered: 10
+  hotspot_std_m: 320.0
+  hotspot_min_sep_m: 250.0
+  hotspot_margin_m: 150.0
+  ud_family: hotspots
+  heatmap_n: 101
+  coh_r_m: 100.0
+  broad_r: 5
+  heatmap_iters: 3
+  episode_steps: 30
+  alpha1: 1.0
+  alpha2: 0.5
+  alpha3: 1.0
+  d_p: 3.0
+  reward_mode: non_hm
+versions:
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  stable_baselines3: 2.9.2
+  supersuit: 3.11.0
+  numpy: 2.4.6
