@@ -48,8 +48,8 @@ from reference import ReferenceMUN  # noqa: E402
 
 from sb3_mun.config import MUNConfig  # noqa: E402
 from sb3_mun.envs import MUNParallelEnv  # noqa: E402
-from sb3_mun.envs.distributions import make_pool  # noqa: E402
-from sb3_mun.envs.heatmap import density_map  # noqa: E402
+from sb3_mun.core.distributions import make_pool  # noqa: E402
+from sb3_mun.core.heatmap import density_map  # noqa: E402
 
 TARGET_RATIO = 20.0
 TARGET_STEPS_S = 5000.0

@@ -1,4 +1,4 @@
-"""Speed of ``sb3_mun.envs.heatmap.ud_heatmap`` against the literal-loop Algorithm 1.
+"""Speed of ``sb3_mun.core.heatmap.ud_heatmap`` against the literal-loop Algorithm 1.
 
 For ``n`` x ``n`` pixels (default 101), ``--users`` users (default 100, the first UD of the
 setting-1 train pool, or uniform users with ``--uniform``) and ``--iterations`` broadening
@@ -33,8 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference import ref_density_map, ref_heatmap  # noqa: E402
 
 from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.envs.distributions import make_pool  # noqa: E402
-from sb3_mun.envs.heatmap import cohesion_counts, density_map, ud_heatmap  # noqa: E402
+from sb3_mun.core.distributions import make_pool  # noqa: E402
+from sb3_mun.core.heatmap import cohesion_counts, density_map, ud_heatmap  # noqa: E402
 
 TARGET_RATIO = 100.0
 

@@ -27,7 +27,7 @@ import torch
 
 from sb3_mun.algorithm import MUNDQN
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import paper_pool
+from sb3_mun.core.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_vec_env
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.train import dqn_arguments, load_hyperparams

@@ -257,7 +257,7 @@ class ReferenceMUN:
     :param cfg: the scenario (``MUNConfig``)
     :param rb_seed_rng: for ``rb_model="random"``: an object with ``integers(lo, hi)`` (e.g.
         the env's ``np_random``), asked once per association for the RB seed exactly as the
-        package's ``LinkModel.associate`` does; default ``random.Random(0)``-based
+        package's ``sb3_mun.core.association.associate`` does; default ``random.Random(0)``-based
     """
 
     def __init__(self, cfg, rb_seed_rng=None) -> None:

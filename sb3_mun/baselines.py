@@ -6,7 +6,7 @@
 - :func:`best_known_positions`: the upper reference of every table ("% of best known"):
   exhaustive search over all placements when their count allows it, else a local search.
 
-Scoring. Every search here maximises the served count of :func:`sb3_mun.envs.physics.associate`
+Scoring. Every search here maximises the served count of :func:`sb3_mun.core.association.associate`
 (the same compiled kernel the env uses). A placement is a set of distinct intersections; it is
 scored with its UAVs in ascending flat index ``x * M + y`` (UAV order only matters for exact SINR
 ties), and :func:`placement_served` scores returned positions exactly as the searches did. Under
@@ -28,25 +28,20 @@ import numpy as np
 from sklearn.cluster import KMeans
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs import physics as _physics_module
+from sb3_mun.core import association as _association_module
+from sb3_mun.core import channel as _channel_module
+from sb3_mun.core.association import AssociationParams, associate_positions, rb_seed_from, served_count
+from sb3_mun.core.channel import ChannelParams
+from sb3_mun.core.distributions import validate_users
+from sb3_mun.core.geometry import grid_to_xy
+from sb3_mun.core.records import pack
 from sb3_mun.numba_cache import flush_if_dependencies_changed
-from sb3_mun.envs.distributions import validate_users
-from sb3_mun.envs.physics import LinkModel, _associate_positions, served_count
 
 #: placements up to which ``best_known_positions(method="auto")`` enumerates all of them
 #: (3 UAVs on 11 x 11 = 287,980; 4 UAVs = 8.5 M go to the local search)
 MAX_EXHAUSTIVE = 2_000_000
 
 BEST_KNOWN_METHODS = ("auto", "exhaustive", "local")
-
-
-def grid_to_xy(positions: np.ndarray, cfg: MUNConfig) -> np.ndarray:
-    """Grid indices ``(I, 2)`` -> horizontal positions in meters ``(I, 2)``.
-
-    :param positions: intersection indices
-    :param cfg: the scenario
-    """
-    return np.asarray(positions, dtype=np.float64) * cfg.cell_m
 
 
 def kmeans_centroids(users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0,
@@ -84,7 +79,7 @@ def kmeans_positions(users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0,
 # --------------------------------------------------------------------------- scoring
 def rb_seed_for(seed: int) -> int:
     """The RB seed the searches use under ``rb_model="random"``: the one
-    ``LinkModel.associate`` draws from ``np.random.default_rng(seed)``.
+    :func:`sb3_mun.core.association.associate` draws from ``np.random.default_rng(seed)``.
 
     :param seed: the baseline's seed
     """
@@ -109,13 +104,10 @@ class _Problem:
     def __init__(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int) -> None:
         self.cfg = cfg
         self.users = validate_users(users_xy, cfg)
-        link = LinkModel(cfg)
-        # packed kernel constants (public ``params`` in newer physics, ``_params`` before)
-        self.params = getattr(link, "params", None)
-        if self.params is None:
-            self.params = link._params
-        self.mode = int(link.mode)
-        self.rb_seed = rb_seed_for(seed) if cfg.rb_model == "random" else 0
+        self.cp = pack(ChannelParams.from_config(cfg))
+        ap = AssociationParams.from_config(cfg)
+        self.ap = pack(ap)
+        self.rb_seed = rb_seed_from(np.random.default_rng(seed), ap.rb_mode)
         m = cfg.grid_m
         gx, gy = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
         self.grid = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.int64)  # flat = x*M + y
@@ -132,8 +124,7 @@ class _Problem:
         return pos[:, 0] * self.cfg.grid_m + pos[:, 1]
 
     def score(self, flat: np.ndarray) -> int:
-        return int(_score(self.users, np.asarray(flat, dtype=np.int64), self.grid_xy, self.params,
-                          self.cfg.n_rb, self.mode, self.rb_seed))
+        return int(_score(self.users, np.asarray(flat, dtype=np.int64), self.grid_xy, self.cp, self.ap, self.rb_seed))
 
     def upper_bound(self) -> int:
         """No placement of ``n_uavs`` UAVs serves more: users covered by any intersection,
@@ -155,7 +146,7 @@ def _coverage_bits(users: np.ndarray, grid_xy: np.ndarray, radius_m: float):
         for u in range(n_users):
             dx = users[u, 0] - grid_xy[p, 0]
             dy = users[u, 1] - grid_xy[p, 1]
-            if dx * dx + dy * dy <= r2:  # the coverage test of physics._link
+            if dx * dx + dy * dy <= r2:  # the coverage test of sb3_mun.core.channel.link
                 bits[p, u // 64] |= np.uint64(1) << np.uint64(u % 64)
                 n_cov[p] += 1
     return bits, n_cov
@@ -179,14 +170,14 @@ def _popcount_rows(bits: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def _score(users: np.ndarray, flat: np.ndarray, grid_xy: np.ndarray, params: np.ndarray,
-           n_rb: int, mode: int, rb_seed: int) -> int:
+def _score(users: np.ndarray, flat: np.ndarray, grid_xy: np.ndarray, cp: np.ndarray,
+           ap: np.ndarray, rb_seed: int) -> int:
     """Served users with UAV ``j`` at intersection ``flat[j]`` (in the given order)."""
     uavs = np.empty((flat.shape[0], 2))
     for j in range(flat.shape[0]):
         uavs[j, 0] = grid_xy[flat[j], 0]
         uavs[j, 1] = grid_xy[flat[j], 1]
-    serving, _ = _associate_positions(users, uavs, params, n_rb, mode, rb_seed)
+    serving, _ = associate_positions(users, uavs, cp, ap, rb_seed)
     n = 0
     for u in range(serving.shape[0]):
         if serving[u] >= 0:
@@ -195,9 +186,9 @@ def _score(users: np.ndarray, flat: np.ndarray, grid_xy: np.ndarray, params: np.
 
 
 @nb.njit(cache=True)
-def _score_set(users, chosen, grid_xy, params, n_rb, mode, rb_seed) -> int:
+def _score_set(users, chosen, grid_xy, cp, ap, rb_seed) -> int:
     """Served users of a set of intersections, UAVs in ascending flat index."""
-    return _score(users, np.sort(chosen), grid_xy, params, n_rb, mode, rb_seed)
+    return _score(users, np.sort(chosen), grid_xy, cp, ap, rb_seed)
 
 
 @nb.njit(cache=True)
@@ -217,7 +208,7 @@ def _set_bound(chosen, bits, caps) -> int:
 
 
 @nb.njit(cache=True)
-def _exhaustive_kernel(users, grid_xy, bits, caps, n_uavs, params, n_rb, mode, rb_seed,
+def _exhaustive_kernel(users, grid_xy, bits, caps, n_uavs, cp, ap, rb_seed,
                        best_init, best_init_flat):
     """Branch and bound over all sets of ``n_uavs`` distinct intersections.
 
@@ -267,7 +258,7 @@ def _exhaustive_kernel(users, grid_xy, bits, caps, n_uavs, params, n_rb, mode, r
             if min(cnt, pcap[d + 1]) > best:
                 for t in range(k):
                     chosen[t] = order[idx[t]]
-                val = _score_set(users, chosen, grid_xy, params, n_rb, mode, rb_seed)
+                val = _score_set(users, chosen, grid_xy, cp, ap, rb_seed)
                 n_scored += 1
                 if val > best:
                     best = val
@@ -279,7 +270,7 @@ def _exhaustive_kernel(users, grid_xy, bits, caps, n_uavs, params, n_rb, mode, r
 
 
 @nb.njit(cache=True)
-def _hill_climb(users, grid_xy, bits, caps, grid_m, start, params, n_rb, mode, rb_seed):
+def _hill_climb(users, grid_xy, bits, caps, grid_m, start, cp, ap, rb_seed):
     """Hill climbing from ``start`` (a set of distinct intersections) until no move improves.
 
     Moves, tried in this order each round: (1) relocate one UAV to any free intersection,
@@ -291,7 +282,7 @@ def _hill_climb(users, grid_xy, bits, caps, grid_m, start, params, n_rb, mode, r
     k = start.shape[0]
     n_points = caps.shape[0]
     cur = np.sort(start.copy())
-    val = _score_set(users, cur, grid_xy, params, n_rb, mode, rb_seed)
+    val = _score_set(users, cur, grid_xy, cp, ap, rb_seed)
     n_scored = 1
     used = np.zeros(n_points, dtype=np.bool_)
     cand = np.empty(k, dtype=np.int64)
@@ -311,7 +302,7 @@ def _hill_climb(users, grid_xy, bits, caps, grid_m, start, params, n_rb, mode, r
                 cand[s] = p
                 if _set_bound(cand, bits, caps) <= best_val:
                     continue
-                v = _score_set(users, cand, grid_xy, params, n_rb, mode, rb_seed)
+                v = _score_set(users, cand, grid_xy, cp, ap, rb_seed)
                 n_scored += 1
                 if v > best_val:
                     best_val = v
@@ -348,7 +339,7 @@ def _hill_climb(users, grid_xy, bits, caps, grid_m, start, params, n_rb, mode, r
                         cand[b] = pb
                         if _set_bound(cand, bits, caps) <= val:
                             continue
-                        v = _score_set(users, cand, grid_xy, params, n_rb, mode, rb_seed)
+                        v = _score_set(users, cand, grid_xy, cp, ap, rb_seed)
                         n_scored += 1
                         if v > val:
                             cur[:] = np.sort(cand)
@@ -366,7 +357,7 @@ def _hill_climb(users, grid_xy, bits, caps, grid_m, start, params, n_rb, mode, r
 
 
 @nb.njit(cache=True)
-def _greedy_kernel(users, grid_xy, n_uavs, params, n_rb, mode, rb_seed):
+def _greedy_kernel(users, grid_xy, n_uavs, cp, ap, rb_seed):
     """Add UAVs one at a time, each at the free intersection that maximises the served count
     of the placement so far (UAVs in order of addition; ties: lowest flat index)."""
     n_points = grid_xy.shape[0]
@@ -379,7 +370,7 @@ def _greedy_kernel(users, grid_xy, n_uavs, params, n_rb, mode, rb_seed):
             if used[p]:
                 continue
             chosen[k] = p
-            v = _score(users, chosen[:k + 1], grid_xy, params, n_rb, mode, rb_seed)
+            v = _score(users, chosen[:k + 1], grid_xy, cp, ap, rb_seed)
             if v > best_val:
                 best_val = v
                 best_p = p
@@ -414,8 +405,7 @@ def greedy_positions(users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0) -> np.
     seed = _check_seed(seed)
     _check_room(cfg)
     prob = _Problem(users_xy, cfg, seed)
-    flat = _greedy_kernel(prob.users, prob.grid_xy, cfg.n_uavs, prob.params, cfg.n_rb,
-                          prob.mode, prob.rb_seed)
+    flat = _greedy_kernel(prob.users, prob.grid_xy, cfg.n_uavs, prob.cp, prob.ap, prob.rb_seed)
     return prob.grid[flat].copy()
 
 
@@ -502,7 +492,7 @@ def best_known_search(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float = 5.
     prob = _Problem(users_xy, cfg, seed)
     k = cfg.n_uavs
     ub = prob.upper_bound()
-    greedy = _greedy_kernel(prob.users, prob.grid_xy, k, prob.params, cfg.n_rb, prob.mode,
+    greedy = _greedy_kernel(prob.users, prob.grid_xy, k, prob.cp, prob.ap,
                             prob.rb_seed)
     greedy = np.sort(greedy)
     best_val = prob.score(greedy)
@@ -525,8 +515,7 @@ def best_known_search(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float = 5.
     if method == "exhaustive":
         if best_val < ub:
             best_val, best_flat, n_scored = _exhaustive_kernel(
-                prob.users, prob.grid_xy, prob.bits, prob.caps, k, prob.params, cfg.n_rb,
-                prob.mode, prob.rb_seed, best_val, best_flat)
+                prob.users, prob.grid_xy, prob.bits, prob.caps, k, prob.cp, prob.ap, prob.rb_seed, best_val, best_flat)
         else:
             n_scored = 0
         return BestKnown(prob.grid[best_flat].copy(), int(best_val), "exhaustive", True, ub,
@@ -544,7 +533,7 @@ def best_known_search(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float = 5.
     t_budget = None
     while True:
         val, cur, n = _hill_climb(prob.users, prob.grid_xy, prob.bits, prob.caps, cfg.grid_m,
-                                  start, prob.params, cfg.n_rb, prob.mode, prob.rb_seed)
+                                  start, prob.cp, prob.ap, prob.rb_seed)
         n_scored += int(n)
         restarts += 1
         if t_budget is None:  # the budget starts after the first descent (and its compilation)
@@ -573,7 +562,7 @@ def best_known_positions(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float =
                          seed: int = 0, method: str = "auto", max_restarts: int = 20,
                          starts: Optional[Sequence[np.ndarray]] = None) -> np.ndarray:
     """The best placement of ``cfg.n_uavs`` UAVs on distinct intersections we can find,
-    maximising the served count of :func:`sb3_mun.envs.physics.associate`.
+    maximising the served count of :func:`sb3_mun.core.association.associate`.
 
     - **Exhaustive** (``method="exhaustive"``, or ``"auto"`` when there are at most
       :data:`MAX_EXHAUSTIVE` placements, e.g. 3 UAVs on 11 x 11 = 287,980): a compiled branch
@@ -609,7 +598,7 @@ def best_known_positions(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float =
                              max_restarts=max_restarts, starts=starts).positions
 
 
-# numba caches these kernels on disk but not the physics kernels they inline: recompile them
-# when physics.py changes (see sb3_mun.numba_cache)
+# numba caches these kernels on disk but not the channel and association kernels they inline:
+# recompile them when those modules change (see sb3_mun.numba_cache)
 flush_if_dependencies_changed((_score, _score_set, _exhaustive_kernel, _hill_climb, _greedy_kernel),
-                              (_physics_module,), "baselines")
+                              (_channel_module, _association_module), "baselines")

@@ -25,9 +25,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image
 from threadpoolctl import threadpool_limits
 
-from sb3_mun.baselines import grid_to_xy, kmeans_positions
+from sb3_mun.baselines import kmeans_positions
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.physics import served_count
+from sb3_mun.core.association import served_count
+from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
 from sb3_mun.rollout import rollout_many
 
@@ -237,7 +238,7 @@ class EvalConnectivityCallback(BaseCallback):
     def _deployment_image(self, episode) -> np.ndarray:
         from matplotlib.figure import Figure
 
-        from sb3_mun.envs.heatmap import density_map
+        from sb3_mun.core.heatmap import density_map
         from sb3_mun.envs.rendering import draw_deployment, figure_to_rgb
 
         fig = Figure(figsize=(4, 4), dpi=80)

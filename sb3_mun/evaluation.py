@@ -43,7 +43,7 @@ from sb3_mun.baselines import (best_known_search, greedy_positions, kmeans_posit
                                placement_served, random_positions)
 from sb3_mun.callbacks import latest_checkpoint
 from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.envs.distributions import make_pool
+from sb3_mun.core.distributions import make_pool
 from sb3_mun.statistics import summarize
 from sb3_mun.io_utils import atomic_write_text
 from sb3_mun.model_io import check_model_file, load_dqn

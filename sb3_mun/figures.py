@@ -20,10 +20,10 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from sb3_mun.baselines import grid_to_xy
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.heatmap import ud_heatmap
-from sb3_mun.envs.physics import associate
+from sb3_mun.core.heatmap import ud_heatmap
+from sb3_mun.core.association import associate
+from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.envs.rendering import draw_deployment
 from sb3_mun.io_utils import atomic_write_with
 from sb3_mun.rollout import Episode

@@ -1,7 +1,7 @@
 """Training of the general policy: one shared Q-network for 2-6 UAVs and any UD.
 
 ``python train.py --setting general`` (library: :func:`train_general`). Both methods train on
-the broad UD stream (:func:`sb3_mun.envs.distributions.sample_stream_ud`, a fresh UD every
+the broad UD stream (:func:`sb3_mun.core.distributions.sample_stream_ud`, a fresh UD every
 episode) and are judged on the same fixed validation UDs of the stream, as served users over
 the best known, against wall time:
 
@@ -31,7 +31,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import sample_stream_ud
+from sb3_mun.core.distributions import sample_stream_ud
 from sb3_mun.imitation import (ImitationConfig, ValidationLog, ValidationSet, make_general_model,
                                train_imitation)
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
@@ -139,7 +139,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     content: Dict[str, Any] = {"settings": ["general"], "method": method, "seed": seed, "arch": arch,
                                "extractor": extractor, "n_uavs": list(icfg.n_uavs),
                                "max_minutes": float(max_minutes), "eval_pool": "stream-val",
-                               "ud_stream": "sb3_mun.envs.distributions.sample_stream_ud",
+                               "ud_stream": "sb3_mun.core.distributions.sample_stream_ud",
                                "mun": cfg.to_dict()}
     if method == "teacher":
         model = make_general_model(cfg, extractor, seed, device)

@@ -9,7 +9,7 @@ and ``evaluate.py`` take.
 The loop, within a wall-time budget:
 
 1. **Roll-in** (round 0): fresh UDs of the broad stream
-   (:func:`sb3_mun.envs.distributions.sample_stream_ud`), each flown by a random UAV count
+   (:func:`sb3_mun.core.distributions.sample_stream_ud`), each flown by a random UAV count
    (2-6) from distinct random starts along the teacher's moves, with random moves mixed in
    (``epsilon_rollin``), so that states off the teacher's paths are seen too.
 2. **DAgger rounds**: fresh UDs flown by the current policy (greedy, ``epsilon_rollout``
@@ -37,9 +37,9 @@ import numpy as np
 import torch
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import sample_stream_ud, stream_rng
-from sb3_mun.envs.mun_env import observation_map, random_start_positions
-from sb3_mun.envs.reward import apply_moves
+from sb3_mun.core.distributions import sample_stream_ud, stream_rng
+from sb3_mun.core.geometry import apply_moves, random_start_positions
+from sb3_mun.core.observation import observation_map
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with
 from sb3_mun.symmetry import ELEMENTS, symmetry_tables, transform_observations
 from sb3_mun.teacher import BEST_KNOWN_RESTARTS, follow_labels, move_labels, teacher_positions_many
@@ -169,7 +169,7 @@ class LabelledStates:
         return self.observations(ud[idx], pos[idx], n[idx], agent[idx]), labels[idx]
 
     def observations(self, ud: np.ndarray, pos: np.ndarray, n: np.ndarray, agent: np.ndarray) -> np.ndarray:
-        """The 3-channel states of samples (as :func:`sb3_mun.envs.reward.position_channels`)."""
+        """The 3-channel states of samples (as :func:`sb3_mun.core.observation.position_channels`)."""
         m = self.grid_m
         b = len(ud)
         if self._maps_arr is None:

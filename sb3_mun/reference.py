@@ -14,10 +14,11 @@ from typing import Any, Dict, Iterator, List, Tuple
 import numpy as np
 import yaml
 
-from sb3_mun.baselines import grid_to_xy, kmeans_positions
+from sb3_mun.baselines import kmeans_positions
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import benchmark_pool, paper_pool
-from sb3_mun.envs.physics import served_count
+from sb3_mun.core.distributions import benchmark_pool, paper_pool
+from sb3_mun.core.association import served_count
+from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy

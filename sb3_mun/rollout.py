@@ -25,7 +25,8 @@ import numpy as np
 import torch
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.mun_env import MUNParallelEnv, random_start_positions
+from sb3_mun.core.geometry import random_start_positions
+from sb3_mun.envs.mun_env import MUNParallelEnv
 
 
 @dataclass
@@ -56,7 +57,7 @@ class Episode:
 
 def start_positions_for(cfg: MUNConfig, seed: int, index: int = 0) -> np.ndarray:
     """Seeded random start intersections ``(I, 2)`` of UD ``index`` of an evaluation: distinct
-    intersections (:func:`sb3_mun.envs.mun_env.random_start_positions`).
+    intersections (:func:`sb3_mun.core.geometry.random_start_positions`).
 
     :param cfg: the scenario
     :param seed: evaluation seed

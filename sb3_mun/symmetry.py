@@ -27,11 +27,12 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_mun.buffers import CompactNStepReplayBuffer
+from sb3_mun.core.geometry import MOVES
 
 #: the eight elements ``(transpose, flip_x, flip_y)``; index 0 is the identity
 ELEMENTS: List[Tuple[bool, bool, bool]] = [tuple(bool(b) for b in e) for e in product((0, 1), repeat=3)]
-#: move direction ``(dx, dy)`` of each action (0 +y, 1 -y, 2 -x, 3 +x, 4 hover)
-MOVE_DIRECTIONS = ((0, 1), (0, -1), (-1, 0), (1, 0), (0, 0))
+#: move direction ``(dx, dy)`` of each action (:data:`sb3_mun.core.geometry.MOVES`)
+MOVE_DIRECTIONS = tuple(tuple(int(v) for v in move) for move in MOVES)
 
 
 def transform_array(array: np.ndarray, element: Tuple[bool, bool, bool]) -> np.ndarray:

@@ -27,15 +27,14 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.symmetry import MOVE_DIRECTIONS
+from sb3_mun.core.geometry import MOVES, Action
 
 #: local-search descents of the teacher (the benchmark's best known uses 20); with 5 the
 #: teacher serves within 0.3 % of the 20-descent placement at a fifth of the time
 TEACHER_RESTARTS = 5
 #: local-search descents of the benchmark's best known (``evaluate.py``'s default)
 BEST_KNOWN_RESTARTS = 20
-_MOVES = np.array(MOVE_DIRECTIONS, dtype=np.int64)
-HOVER = len(MOVE_DIRECTIONS) - 1
+HOVER = int(Action.HOVER)
 
 
 def teacher_positions(users_xy: np.ndarray, cfg: MUNConfig, max_restarts: int = TEACHER_RESTARTS,
@@ -145,16 +144,16 @@ def move_labels(positions: np.ndarray, targets: np.ndarray, grid_m: int) -> np.n
     positions = np.asarray(positions, dtype=np.int64)
     goal = match_targets(positions, targets)
     n = positions.shape[0]
-    dest = positions[:, None, :] + _MOVES[None, :, :]  # (I, 5, 2)
+    dest = positions[:, None, :] + MOVES[None, :, :]  # (I, 5, 2)
     inside = np.all((dest >= 0) & (dest < grid_m), axis=-1)
-    occupied = np.zeros((n, len(_MOVES)), dtype=bool)
+    occupied = np.zeros((n, len(MOVES)), dtype=bool)
     for i in range(n):
         others = np.delete(positions, i, axis=0)
         if len(others):
             occupied[i] = np.any(np.all(dest[i][:, None, :] == others[None, :, :], axis=-1), axis=1)
     dist_now = np.abs(goal - positions).sum(-1)  # (I,)
     dist_next = np.abs(goal[:, None, :] - dest).sum(-1)  # (I, 5)
-    labels = np.zeros((n, len(_MOVES)), dtype=bool)
+    labels = np.zeros((n, len(MOVES)), dtype=bool)
     for i in range(n):
         if dist_now[i] == 0:
             labels[i, HOVER] = True
@@ -167,7 +166,7 @@ def move_labels(positions: np.ndarray, targets: np.ndarray, grid_m: int) -> np.n
             side[HOVER] = False
             good = side
         if not good.any():
-            good = np.zeros(len(_MOVES), dtype=bool)
+            good = np.zeros(len(MOVES), dtype=bool)
             good[HOVER] = True
         labels[i] = good
     return labels
@@ -187,7 +186,7 @@ def follow_labels(positions: np.ndarray, labels: np.ndarray, rng: np.random.Gene
     acts = np.empty(n, dtype=np.int64)
     for i in range(n):
         if rng.random() < epsilon:
-            acts[i] = int(rng.integers(len(_MOVES)))
+            acts[i] = int(rng.integers(len(MOVES)))
         else:
             acts[i] = int(rng.choice(np.flatnonzero(labels[i])))
     return acts

@@ -39,7 +39,7 @@ from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                EvalConnectivityCallback, KMeansScores, StopOnWallTime,
                                latest_checkpoint)
 from sb3_mun.config import MUNConfig, run_eval_pool
-from sb3_mun.envs.distributions import paper_pool
+from sb3_mun.core.distributions import paper_pool
 from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with, next_free_path
 from sb3_mun.model_io import load_dqn

@@ -1,7 +1,7 @@
 """Generalisation table: shipped policies on UD families and UAV counts they never saw.
 
 Rows are scenarios: setting 1's test UDs (100 users) with each generalisation family of
-``sb3_mun.envs.distributions`` (3 UAVs), then setting 1's hot spots with 2, 4 and 6 UAVs
+``sb3_mun.core.distributions`` (3 UAVs), then setting 1's hot spots with 2, 4 and 6 UAVs
 (and setting 3's with 3 and 4, the 5-UAV scenario with fewer UAVs). Columns are K-means,
 every shipped model (same random-start protocol as Table II), greedy and best known: final
 served users, mean ± 95 % t-interval over the UDs, and % of best known. Nothing is selected:

@@ -29,10 +29,10 @@ import numpy as np
 
 from sb3_mun.baselines import placement_served
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import make_pool
-from sb3_mun.envs.heatmap import density_map, user_counts
-from sb3_mun.envs.mun_env import coverage_stencil
-from sb3_mun.envs.reward import covered_density
+from sb3_mun.core.geometry import coverage_stencil
+from sb3_mun.core.reward import covered_density
+from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.heatmap import density_map, user_counts
 from sb3_mun.evaluation import BaselineCache, baseline_placements
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_with
 

@@ -29,12 +29,13 @@ from sb3_mun.io_utils import atomic_write_with  # noqa: E402
 def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     """Mean served users of the best-known placement on the run's evaluation UDs."""
     try:
-        from sb3_mun.baselines import best_known_positions, grid_to_xy
+        from sb3_mun.baselines import best_known_positions
+        from sb3_mun.core.geometry import grid_to_xy
     except ImportError:
         return None
-    from sb3_mun.envs.distributions import paper_pool
+    from sb3_mun.core.distributions import paper_pool
     from sb3_mun.config import run_eval_pool
-    from sb3_mun.envs.physics import served_count
+    from sb3_mun.core.association import served_count
     from sb3_mun.train import build_config
 
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())

@@ -25,7 +25,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import make_pool
+from sb3_mun.core.distributions import make_pool
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.evaluation import BaselineCache, baseline_placements
 

@@ -33,9 +33,9 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import make_pool
+from sb3_mun.core.distributions import make_pool
 from sb3_mun.envs.mun_env import MUNParallelEnv
-from sb3_mun.envs.reward import apply_moves
+from sb3_mun.core.geometry import apply_moves
 from sb3_mun.evaluation import BaselineCache, baseline_placements
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
 from sb3_mun.rollout import start_positions_for

@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from sb3_mun.callbacks import ConnectivityCallback
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs import ConcatVecEnv, make_mixed_vec_env, make_vec_env
-from sb3_mun.envs.distributions import make_pool
+from sb3_mun.core.distributions import make_pool
 from sb3_mun.policies import ResNetExtractor
 from sb3_mun.train import group_settings, train
 

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.envs import distributions as D
-from sb3_mun.envs.distributions import GENERATORS, make_pool, paper_pool, sample_ud, validate_users
+from sb3_mun.core import distributions as D
+from sb3_mun.core.distributions import GENERATORS, make_pool, paper_pool, sample_ud, validate_users
 
 PRESETS = ("setting1", "setting2", "setting3")
 

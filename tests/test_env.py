@@ -13,9 +13,9 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs import MUNParallelEnv, mun_v0
-from sb3_mun.envs.distributions import make_pool
-from sb3_mun.envs.heatmap import density_map, user_counts
-from sb3_mun.envs.physics import associate
+from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.heatmap import density_map, user_counts
+from sb3_mun.core.association import associate
 
 API_CFGS = {
     "setting1": MUNConfig.preset("setting1"),

@@ -20,7 +20,7 @@ import yaml
 import sb3_mun.evaluation as ev
 from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import make_pool, paper_pool
+from sb3_mun.core.distributions import make_pool, paper_pool
 from sb3_mun.figures import (convergence_figure, deployment_figure, epoch_means, read_scalars,
                              trajectory_figure)
 

@@ -14,8 +14,9 @@ import yaml
 
 from sb3_mun.benchmark import benchmark_cells, benchmark_summary, format_benchmark
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import HELD_OUT_FAMILIES, sample_stream_ud
-from sb3_mun.envs.mun_env import MUNParallelEnv, random_start_positions
+from sb3_mun.core.distributions import HELD_OUT_FAMILIES, sample_stream_ud
+from sb3_mun.core.geometry import random_start_positions
+from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.statistics import paired_difference, summarize
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.rollout import start_positions_for

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs import heatmap as hm
-from sb3_mun.envs.heatmap import density_map, downsample, downsample_weights, ud_heatmap, user_counts
+from sb3_mun.core import heatmap as hm
+from sb3_mun.core.heatmap import density_map, downsample, downsample_weights, ud_heatmap, user_counts
 
 
 def literal_algorithm1(users, side, n, coh_r, broad_r, iterations):

@@ -13,8 +13,17 @@ import pytest
 from hypothesis import given, strategies as st
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs import physics
-from sb3_mun.envs.physics import LinkModel, associate, served_count
+from sb3_mun.core import channel as physics
+from sb3_mun.core.association import associate, served_count
+from sb3_mun.core.channel import ChannelParams, link as _link
+from sb3_mun.core.records import pack
+
+CP = pack(ChannelParams.from_config(MUNConfig()))
+
+
+def link(users, uavs):
+    """The compiled link pass with the Table I constants."""
+    return _link(np.ascontiguousarray(users, dtype=np.float64), np.ascontiguousarray(uavs, dtype=np.float64), CP)
 
 CFG = MUNConfig()
 
@@ -107,7 +116,7 @@ def test_channel_gain_hand_computed():
 def test_link_gain_matches_formula():
     users = np.array([[0.0, 0.0], [120.0, 50.0], [900.0, 900.0]])
     uavs = np.array([[0.0, 0.0], [300.0, 0.0]])
-    _, g, _, _ = LinkModel(CFG).link(users, uavs)
+    _, g, _, _ = link(users, uavs)
     for u in range(3):
         for i in range(2):
             h = math.hypot(*(users[u] - uavs[i]))
@@ -117,7 +126,7 @@ def test_link_gain_matches_formula():
 def test_sinr_no_interferer():
     users = np.array([[0.0, 0.0]])
     uavs = np.array([[0.0, 0.0], [500.0, 0.0]])  # UAV 1 does not cover the user: no interference
-    covers, _, sinr, need = LinkModel(CFG).link(users, uavs)
+    covers, _, sinr, need = link(users, uavs)
     p = 10 ** (-49.5 / 10)
     n0 = 10 ** (-174 / 10)
     g = 10 ** (-(20 * math.log10(350) + 20 * math.log10(2000) - 27.55 + 1) / 10)
@@ -140,12 +149,12 @@ def test_sinr_one_and_two_interferers():
     users = np.array([[0.0, 0.0]])
     # one interferer: UAV 1 at 100 m
     uavs = np.array([[0.0, 0.0], [100.0, 0.0]])
-    _, _, sinr, _ = LinkModel(CFG).link(users, uavs)
+    _, _, sinr, _ = link(users, uavs)
     assert sinr[0, 0] == pytest.approx(p * g(0) / (n0 + p * g(100)), rel=1e-10)
     assert sinr[0, 1] == pytest.approx(p * g(100) / (n0 + p * g(0)), rel=1e-10)
     # two interferers: UAV 2 at 150 m; a far UAV 3 (400 m) is not an interferer
     uavs = np.array([[0.0, 0.0], [100.0, 0.0], [0.0, 150.0], [400.0, 0.0]])
-    covers, _, sinr, _ = LinkModel(CFG).link(users, uavs)
+    covers, _, sinr, _ = link(users, uavs)
     assert covers.tolist() == [[True, True, True, False]]
     assert sinr[0, 0] == pytest.approx(p * g(0) / (n0 + p * g(100) + p * g(150)), rel=1e-10)
     assert sinr[0, 1] == pytest.approx(p * g(100) / (n0 + p * g(0) + p * g(150)), rel=1e-10)
@@ -190,7 +199,7 @@ def test_coverage_inclusive_at_radius():
     r = CFG.coverage_radius_m
     uavs = np.array([[0.0, 0.0]])
     users = np.array([[r, 0.0], [0.0, r], [np.nextafter(r, np.inf), 0.0]])
-    covers, _, _, _ = LinkModel(CFG).link(users, uavs)
+    covers, _, _, _ = link(users, uavs)
     assert covers[:, 0].tolist() == [True, True, False]
     serving, rbs = associate(users, uavs, CFG)
     assert serving.tolist() == [0, 0, -1]
@@ -611,8 +620,7 @@ def test_sinr_bit_identical_under_uav_permutation(users, uavs_perm):
     users = np.array(users, dtype=float)
     uavs = np.array(uavs, dtype=float) * 100.0
     perm = list(perm)
-    link = LinkModel(CFG)
-    _, _, sinr, need = link.link(users, uavs)
-    _, _, sinr_p, need_p = link.link(users, np.ascontiguousarray(uavs[perm]))
+    _, _, sinr, need = link(users, uavs)
+    _, _, sinr_p, need_p = link(users, np.ascontiguousarray(uavs[perm]))
     assert np.array_equal(sinr[:, perm], sinr_p)
     assert np.array_equal(need[:, perm], need_p)

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.mun_env import coverage_stencil
+from sb3_mun.core.geometry import coverage_stencil
 
 ROOT = Path(__file__).resolve().parent.parent
 

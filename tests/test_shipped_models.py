@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_mun.baselines import grid_to_xy, kmeans_positions
-from sb3_mun.envs.distributions import paper_pool
-from sb3_mun.envs.physics import served_count
+from sb3_mun.baselines import kmeans_positions
+from sb3_mun.core.distributions import paper_pool
+from sb3_mun.core.association import served_count
+from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy

@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs import mun_v0
-from sb3_mun.envs.distributions import paper_pool
-from sb3_mun.envs.reward import apply_moves
+from sb3_mun.core.distributions import paper_pool
+from sb3_mun.core.geometry import apply_moves
 from sb3_mun.symmetry import (ELEMENTS, SymmetricNStepReplayBuffer, action_permutation,
                               gather_indices, transform_array, transform_grid_points,
                               transform_points)

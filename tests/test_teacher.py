@@ -12,9 +12,11 @@ from hypothesis import given, settings, strategies as st
 
 from sb3_mun.baselines import best_known_positions
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import benchmark_pool
-from sb3_mun.envs.mun_env import MUNParallelEnv, random_start_positions
-from sb3_mun.envs.reward import apply_moves, position_channels
+from sb3_mun.core.distributions import benchmark_pool
+from sb3_mun.core.geometry import random_start_positions
+from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.core.geometry import apply_moves
+from sb3_mun.core.observation import position_channels
 from sb3_mun.imitation import LabelledStates, multilabel_loss, rollin_episode
 from sb3_mun.symmetry import ELEMENTS, action_permutation, transform_grid_points
 from sb3_mun.teacher import (HOVER, follow_labels, match_targets, move_labels, teacher_positions,

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from sb3_mun.envs import distributions as D
-from sb3_mun.envs.distributions import (BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, IN_STREAM_FAMILIES,
+from sb3_mun.core import distributions as D
+from sb3_mun.core.distributions import (BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, IN_STREAM_FAMILIES,
                                         STREAM_GENERATORS, STREAM_KINDS, STREAM_USERS, benchmark_pool,
                                         sample_stream_ud, stream_rng)
 

@@ -14,7 +14,7 @@ from stable_baselines3 import DQN
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs import MUNParallelEnv, make_vec_env
-from sb3_mun.envs.distributions import make_pool
+from sb3_mun.core.distributions import make_pool
 from sb3_mun.policies import ResNetExtractor
 
 TINY = dict(features_extractor_class=ResNetExtractor, normalize_images=False,

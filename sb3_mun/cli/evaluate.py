@@ -98,7 +98,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--benchmark-n-uds", type=int, default=75, help="UDs per benchmark family")
     p.add_argument("--benchmark-families", default=None,
                    help="benchmark families, comma separated (default: all; see "
-                        "sb3_mun.envs.distributions.BENCHMARK_FAMILIES)")
+                        "sb3_mun.core.distributions.BENCHMARK_FAMILIES)")
     p.add_argument("--benchmark-n-uavs", default="2,3,4,5,6", help="UAV counts of the benchmark")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
@@ -115,7 +115,7 @@ def _fail(prog: str, message: str) -> int:
 def _benchmark_cells(args: argparse.Namespace, rb_model: str):
     """The benchmark's cells from the ``--benchmark-*`` options."""
     from sb3_mun.benchmark import benchmark_cells
-    from sb3_mun.envs.distributions import BENCHMARK_FAMILIES
+    from sb3_mun.core.distributions import BENCHMARK_FAMILIES
 
     if args.benchmark_n_uds < 1:
         raise ValueError(f"--benchmark-n-uds={args.benchmark_n_uds}: must be >= 1")

@@ -1,13 +1,13 @@
 """The multi-UAV network as a PettingZoo ``ParallelEnv``.
 
 Each UAV ``uav_i`` moves one cell per step on the ``M x M`` intersections; all UAVs act at
-once. After every move users are associated (:mod:`sb3_mun.envs.physics`) and each UAV is
-rewarded with the paper's four-part reward.
+once. After every move the numerical model (:class:`sb3_mun.core.model.MUNModel`) associates
+the users and rewards each UAV with the paper's four-part reward; the env only keeps the
+episode (UD, positions, time) and speaks PettingZoo's API.
 """
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 import gymnasium
@@ -16,56 +16,10 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs.distributions import sample_ud, validate_users
-from sb3_mun.envs.heatmap import density_map, user_counts
-from sb3_mun.envs.physics import LinkModel
-from sb3_mun.envs.reward import apply_moves, evaluate_positions
-
-
-@functools.lru_cache(maxsize=16)
-def coverage_stencil(cfg: MUNConfig) -> np.ndarray:
-    """``(M, M, M, M)`` bool: ``[x, y]`` -> intersections within the coverage radius of it.
-
-    :param cfg: the scenario
-    """
-    m = cfg.grid_m
-    pts = np.stack(np.meshgrid(np.arange(m), np.arange(m), indexing="ij"), axis=-1) * cfg.cell_m
-    d2 = ((pts[:, :, None, None, :] - pts[None, None, :, :, :]) ** 2).sum(-1)
-    out = d2 <= cfg.coverage_radius_m**2
-    out.setflags(write=False)
-    return out
-
-
-def observation_map(users_xy: np.ndarray, cfg: MUNConfig) -> Tuple[np.ndarray, np.ndarray]:
-    """State channel 0 and the density used by the reward, for one UD.
-
-    ``"heatmap"`` mode: the density ``H2`` (:func:`density_map`, sums to ``U``); channel 0 is
-    ``H2 / max(H2)``. ``"non_hm"`` mode: users per intersection cell; channel 0 is the counts
-    divided by their maximum. Both channels lie in ``[0, 1]``, so the ablation isolates the
-    smoothing and the density reward, not the input scale.
-
-    :param users_xy: user positions ``(U, 2)`` (m)
-    :param cfg: the scenario
-    :return: ``(channel0, density)``, each ``(M, M)``
-    """
-    dens = density_map(users_xy, cfg) if cfg.reward_mode == "heatmap" else user_counts(users_xy, cfg)
-    peak = dens.max()
-    return (dens / peak if peak > 0 else dens), dens
-
-
-def random_start_positions(rng: np.random.Generator, n_uavs: int, grid_m: int) -> np.ndarray:
-    """``n_uavs`` distinct intersections drawn uniformly (the UAVs are distinct agents at
-    distinct positions: two UAVs on one intersection would see the same state).
-
-    :param rng: random generator
-    :param n_uavs: UAVs ``I``
-    :param grid_m: intersections per side ``M``
-    :return: ``(I, 2)`` int64 grid indices ``[x, y]``
-    """
-    if n_uavs > grid_m * grid_m:
-        raise ValueError(f"n_uavs={n_uavs}: more UAVs than the {grid_m * grid_m} intersections")
-    flat = rng.choice(grid_m * grid_m, size=n_uavs, replace=False)
-    return np.stack([flat // grid_m, flat % grid_m], axis=1).astype(np.int64)
+from sb3_mun.core.distributions import sample_ud, validate_users
+from sb3_mun.core.geometry import apply_moves, random_start_positions
+from sb3_mun.core.model import MUNModel
+from sb3_mun.core.observation import observation_map
 
 
 class MUNParallelEnv(ParallelEnv):
@@ -85,7 +39,9 @@ class MUNParallelEnv(ParallelEnv):
         paper trains 150 episodes per UD; 1 draws a new UD every episode)
     :param ud_sampler: optional ``rng -> (U, 2)`` UD generator used at reset instead of the
         pool and of ``cfg.ud_family`` (e.g. the broad stream,
-        :func:`sb3_mun.envs.distributions.sample_stream_ud`); ``U`` may vary between UDs
+        :func:`sb3_mun.core.distributions.sample_stream_ud`); ``U`` may vary between UDs
+    :param model: the numerical model (default ``MUNModel(cfg)``; pass one with another
+        channel, association or reward component to train on it)
     """
 
     metadata = {"name": "mun_v0", "render_modes": ["human", "rgb_array"], "is_parallelizable": True,
@@ -94,10 +50,13 @@ class MUNParallelEnv(ParallelEnv):
     def __init__(self, cfg: Optional[MUNConfig] = None, render_mode: Optional[str] = None,
                  ud_pool: Optional[Sequence[np.ndarray] | np.ndarray] = None,
                  episodes_per_ud: int = 1,
-                 ud_sampler: Optional[Callable[[np.random.Generator], np.ndarray]] = None) -> None:
+                 ud_sampler: Optional[Callable[[np.random.Generator], np.ndarray]] = None,
+                 model: Optional[MUNModel] = None) -> None:
         self.cfg = cfg if cfg is not None else MUNConfig()
         if not isinstance(self.cfg, MUNConfig):
             raise ValueError(f"cfg must be a MUNConfig, got {type(self.cfg).__name__}")
+        if model is not None and (not isinstance(model, MUNModel) or model.cfg != self.cfg):
+            raise ValueError("model must be a MUNModel of this env's cfg")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: expected None or one of "
                              f"{self.metadata['render_modes']}")
@@ -119,11 +78,7 @@ class MUNParallelEnv(ParallelEnv):
         self._observation_space = gymnasium.spaces.Box(0.0, high, dtype=np.float32)
         self._observation_spaces = {a: self._observation_space for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
-        self._link = LinkModel(self.cfg)
-        self._stencil = coverage_stencil(self.cfg)
-        cfg = self.cfg
-        self._reward_params = np.array([cfg.cell_m, cfg.coverage_radius_m, cfg.alpha1, cfg.alpha2,
-                                        cfg.alpha3, cfg.d_p, float(cfg.reward_mode == "heatmap")])
+        self.model = model if model is not None else MUNModel(self.cfg)
         self._pool_maps: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
         self._ud_index: Optional[int] = None
         self._episodes_on_ud = 0
@@ -299,11 +254,9 @@ class MUNParallelEnv(ParallelEnv):
 
     def _evaluate(self) -> None:
         """Associate users at the current positions; reward parts and observations."""
-        rb_seed = int(self.np_random.integers(0, 2**31 - 1)) if self._link.mode else 0
         (self._serving, self._rbs, self._served, self._served_total, self._covered_density,
-         self._penalty, self._rewards, self._obs) = evaluate_positions(
-            self._users_c, self._pos, self._link.params, self.cfg.n_rb, self._link.mode, rb_seed,
-            self._density, self._stencil, self._obs_map_f32, self._reward_params)
+         self._penalty, self._rewards, self._obs) = self.model.evaluate_prepared(
+            self._users_c, self._pos, self.model.rb_seed(self.np_random), self._density, self._obs_map_f32)
 
     def _observations(self) -> Dict[str, np.ndarray]:
         obs = self._obs
