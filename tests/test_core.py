@@ -30,6 +30,7 @@ HEAVY = ("pettingzoo", "supersuit", "stable_baselines3", "torch", "gymnasium")
 def test_core_heatmap_distributions_and_baselines_import_no_rl_library():
     code = ("import sys\n"
             "import sb3_mun.core, sb3_mun.core.heatmap, sb3_mun.core.distributions, sb3_mun.baselines\n"
+            "import sb3_mun.teacher, sb3_mun.statistics\n"
             f"print([m for m in {HEAVY!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
