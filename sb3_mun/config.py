@@ -11,13 +11,12 @@ import math
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, ClassVar, Dict, Tuple, Union
+from typing import Any, ClassVar, Dict, Tuple
 
 import yaml
 
-from sb3_mun.io_utils import atomic_write_text
+from sb3_mun.io_utils import PathLike, atomic_write_text
 
-PathLike = Union[str, "os.PathLike[str]"]
 
 RB_MODELS = ("full_load", "random")
 REWARD_MODES = ("heatmap", "non_hm")

@@ -45,12 +45,11 @@ from sb3_mun.callbacks import latest_checkpoint
 from sb3_mun.config import UD_FAMILIES, MUNConfig
 from sb3_mun.core.distributions import make_pool
 from sb3_mun.statistics import summarize
-from sb3_mun.io_utils import atomic_write_text
+from sb3_mun.io_utils import PathLike, atomic_write_text
 from sb3_mun.model_io import check_model_file, load_dqn
 from sb3_mun.rollout import Episode, rollout, rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
 
-PathLike = Union[str, "os.PathLike[str]"]
 
 __all__ = [
     "Episode", "rollout", "rollout_many", "load_model", "LoadedModel", "BaselineCache",

@@ -14,9 +14,8 @@ no display needed).
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple, Union
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -25,10 +24,9 @@ from sb3_mun.core.heatmap import ud_heatmap
 from sb3_mun.core.association import associate
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.envs.rendering import draw_deployment
-from sb3_mun.io_utils import atomic_write_with
+from sb3_mun.io_utils import PathLike, atomic_write_with
 from sb3_mun.rollout import Episode
 
-PathLike = Union[str, "os.PathLike[str]"]
 
 #: TensorBoard tag of the training curve, and of the held-out evaluations
 TRAIN_TAG = "connectivity/served_final"

@@ -5,11 +5,10 @@ from __future__ import annotations
 import warnings
 import zipfile
 from pathlib import Path
-from typing import Any, Optional, Tuple, Union
+from typing import Any, Optional, Tuple
 
 from sb3_mun.algorithm import MUNDQN
-
-PathLike = Union[str, Path]
+from sb3_mun.io_utils import PathLike
 
 
 def check_model_file(path: PathLike) -> Path:

@@ -14,11 +14,9 @@ from typing import Any, Dict, Iterator, List, Tuple
 import numpy as np
 import yaml
 
-from sb3_mun.baselines import kmeans_positions
+from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import benchmark_pool, paper_pool
-from sb3_mun.core.association import served_count
-from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
@@ -61,7 +59,7 @@ def reference_record(model_path: Path, n_uds: int) -> Dict[str, Any]:
     for s, scfg, uds in record_scenarios(conf, cfg, n_uds):
         episodes = rollout_many(model, scfg, list(uds), seed=0)
         sym_episodes = rollout_many(SymmetrizedPolicy(model), scfg, list(uds), seed=0)
-        km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
+        km = [placement_served(u, kmeans_positions(u, scfg), scfg)
               for u in uds]
         model_served = [e.final_served for e in episodes]
         sym_served = [e.final_served for e in sym_episodes]

@@ -10,10 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_mun.baselines import kmeans_positions
+from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.core.distributions import paper_pool
-from sb3_mun.core.association import served_count
-from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
@@ -36,7 +34,7 @@ def test_shipped_model_reproduces_its_record(folder):
         rec = record["settings"][setting]
         served = [e.final_served for e in rollout_many(model, scfg, list(uds), seed=record["seed"])]
         assert served == rec["model_final_served"]
-        km = [served_count(u, grid_to_xy(kmeans_positions(u, scfg), scfg), scfg, np.random.default_rng(0))
+        km = [placement_served(u, kmeans_positions(u, scfg), scfg)
               for u in uds]
         assert km == rec["kmeans_served"]
         if rec["beats_kmeans"]:
