@@ -27,7 +27,7 @@ import torch
 
 from sb3_mun.algorithm import MUNDQN
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import paper_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, paper_pool
 from sb3_mun.envs.vec_env import make_vec_env
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.train import dqn_arguments, load_hyperparams
@@ -37,7 +37,7 @@ def build(arch: str, amp: str, seed: int = 0) -> MUNDQN:
     hp = load_hyperparams(["setting1"])
     cfg = MUNConfig.preset("setting1")
     venv = make_vec_env(cfg, n_envs=int(hp["n_envs"]), seed=seed,
-                        ud_pool=paper_pool(["setting1"], "train", 75), reward_scale=hp["reward_scale"])
+                        ud_pool=paper_pool(["setting1"], "train", PAPER_POOL_SIZE), reward_scale=hp["reward_scale"])
     kwargs = dqn_arguments(hp)
     kwargs["learning_starts"] = 600
     model = MUNDQN("CnnPolicy", venv, seed=seed, device="cpu", policy_kwargs=dict(

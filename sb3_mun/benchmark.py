@@ -16,13 +16,13 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import (BENCHMARK_FAMILIES, BENCHMARK_N_UAVS, HELD_OUT_FAMILIES,
+from sb3_mun.core.distributions import (PAPER_POOL_SIZE, BENCHMARK_FAMILIES, BENCHMARK_N_UAVS, HELD_OUT_FAMILIES,
                                         benchmark_pool)
 from sb3_mun.evaluation import Cell
 from sb3_mun.statistics import paired_difference
 
 #: benchmark UDs per family (the pool is prefix-stable: fewer UDs are its first ones)
-BENCHMARK_N_UDS = 75
+BENCHMARK_N_UDS = PAPER_POOL_SIZE
 
 
 def benchmark_column(family: str, n_uavs: int) -> str:

@@ -43,7 +43,7 @@ from sb3_mun.baselines import (best_known_search, greedy_positions, kmeans_posit
                                placement_served, random_positions)
 from sb3_mun.callbacks import latest_checkpoint
 from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.statistics import summarize
 from sb3_mun.io_utils import PathLike, atomic_write_text
 from sb3_mun.model_io import check_model_file, load_dqn
@@ -339,7 +339,7 @@ class Cell:
     held_out: Optional[bool] = None
 
 
-def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = 75,
+def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = PAPER_POOL_SIZE,
                ud_family: Optional[str] = None, n_uavs: Optional[int] = None,
                rb_model: str = "full_load", pool_seed: int = 0) -> List[Cell]:
     """The table's columns, pools outer (in the given order) and settings inner.

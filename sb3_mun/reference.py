@@ -16,7 +16,7 @@ import yaml
 
 from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import benchmark_pool, paper_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, benchmark_pool, paper_pool
 from sb3_mun.evaluation import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
@@ -43,7 +43,7 @@ def record_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
                 yield f"{family}/{k}", dataclasses.replace(cfg, n_uavs=int(k)), uds
         return
     for s in conf["settings"]:
-        yield s, build_config([s], cfg.reward_mode, cfg.rb_model), list(paper_pool([s], "test", 75, seed=0)[:n_uds])
+        yield s, build_config([s], cfg.reward_mode, cfg.rb_model), list(paper_pool([s], "test", PAPER_POOL_SIZE, seed=0)[:n_uds])
 
 
 def reference_record(model_path: Path, n_uds: int) -> Dict[str, Any]:

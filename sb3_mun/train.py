@@ -39,7 +39,7 @@ from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                EvalConnectivityCallback, KMeansScores, StopOnWallTime,
                                latest_checkpoint)
 from sb3_mun.config import MUNConfig, run_eval_pool
-from sb3_mun.core.distributions import paper_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, paper_pool
 from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with, next_free_path
 from sb3_mun.model_io import load_dqn
@@ -330,12 +330,12 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     if resume_entry is not None:
         _check_resumed_scenario(run_dir, cfgs)
 
-    n_train_uds = hp.get("train_uds_per_setting", 75)
+    n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
     if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
         raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
     # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
     train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in groups]
-    eval_pools = [np.concatenate([paper_pool([s], eval_pool, 75, seed=0)[:n_eval_uds] for s in g])
+    eval_pools = [np.concatenate([paper_pool([s], eval_pool, PAPER_POOL_SIZE, seed=0)[:n_eval_uds] for s in g])
                   for g in groups]
     venv = make_mixed_vec_env([(c, n_envs, pool) for c, pool in zip(cfgs, train_pools)],
                               seed=seed, num_cpus=num_cpus,

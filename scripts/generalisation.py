@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 from typing import List, Optional, Tuple
 
+from sb3_mun.core.distributions import PAPER_POOL_SIZE
 from sb3_mun.evaluation import (BaselineCache, evaluate, load_models, make_cells,
                                 shipped_models)
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
@@ -39,8 +40,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=ROOT / "docs")
     p.add_argument("--no-symmetrize", action="store_true", help="leave out the '<model> + sym' rows")
     args = p.parse_args(argv)
-    if not 1 <= args.n_uds <= 75:
-        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
     import torch
 
     torch.set_num_threads(1)

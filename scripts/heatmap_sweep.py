@@ -31,7 +31,7 @@ from sb3_mun.baselines import placement_served
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
 from sb3_mun.core.reward import covered_density
-from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.core.heatmap import density_map, user_counts
 from sb3_mun.evaluation import BaselineCache, baseline_placements
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_with
@@ -62,7 +62,7 @@ def density_greedy(density: np.ndarray, stencil: np.ndarray, n_uavs: int) -> np.
 def sweep(setting: str, n_uds: int) -> List[Dict[str, object]]:
     """Rows of the sweep for one setting's test pool (first ``n_uds`` UDs)."""
     cfg = MUNConfig.preset(setting)
-    uds = make_pool(cfg, 75, 0, "test")[:n_uds]
+    uds = make_pool(cfg, PAPER_POOL_SIZE, 0, "test")[:n_uds]
     base = baseline_placements(cfg, uds, BaselineCache(), names=("K-means", "best known"))
     kmeans, best = base["K-means"]["served"].mean(), base["best known"]["served"].mean()
     stencil = coverage_stencil(cfg)
@@ -118,11 +118,11 @@ def plot(rows: List[Dict[str, object]], path: Path) -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--setting", default="setting1,setting2,setting3")
-    p.add_argument("--n-uds", type=int, default=75, help="test UDs per setting")
+    p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE, help="test UDs per setting")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
     args = p.parse_args(argv)
-    if not 1 <= args.n_uds <= 75:
-        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
     t0 = time.time()
     rows: List[Dict[str, object]] = []
     for s in args.setting.split(","):

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
+from sb3_mun.core.distributions import PAPER_POOL_SIZE
 from sb3_mun.evaluation import BaselineCache, evaluate, load_models, make_cells
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_text, atomic_write_with
 
@@ -113,15 +114,15 @@ def main(argv=None) -> int:
     p.add_argument("--jobs", type=int, default=2, help="training runs side by side")
     p.add_argument("--points", default=",".join(POINTS), help=f"comma separated, from {list(POINTS)}")
     p.add_argument("--run-root", type=Path, default=ROOT / "runs" / "heatmap_sweep")
-    p.add_argument("--n-uds", type=int, default=75, help="setting-1 test UDs scored")
+    p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE, help="setting-1 test UDs scored")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
     args = p.parse_args(argv)
     points = [s.strip() for s in args.points.split(",") if s.strip()]
     unknown = [s for s in points if s not in POINTS]
     if unknown:
         p.error(f"--points {unknown}: expected names from {list(POINTS)}")
-    if not 1 <= args.n_uds <= 75:
-        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
     if args.timesteps < 1 or args.jobs < 1:
         p.error(f"--timesteps {args.timesteps} / --jobs {args.jobs}: must be >= 1")
     if args.train and run_parallel(train_commands(args.run_root, args.timesteps, points), args.jobs,

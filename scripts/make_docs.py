@@ -262,7 +262,8 @@ def table2_test(path: Path) -> str:
     body.append(["best other model + sym (per column)"] + best_other(True))
     for name in ("greedy", "best known"):
         body.append([_row_label(rows[name])] + [_cell(rows[name]["cells"].get(c)) for c in cols])
-    note = ("Test columns of Table II: final served users, mean ± 95 % t-interval over 75 UDs "
+    n_uds = ", ".join(str(n) for n in sorted({results["columns"][c]["n_uds"] for c in cols}))
+    note = (f"Test columns of Table II: final served users, mean ± 95 % t-interval over {n_uds} UDs "
             "(% of best known). The best other model is the per-column maximum over the shipped "
             "models trained on the paper's settings: optimistic by selection.")
     return f"{md_table(['row'] + cols, body)}\n\n{note}{_created(results)}"

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
+from sb3_mun.core.distributions import PAPER_POOL_SIZE
 from sb3_mun.io_utils import atomic_write_with  # noqa: E402
 
 
@@ -43,7 +44,7 @@ def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     scores = []
     for s in settings:
         cfg = build_config([s], conf["mun"]["reward_mode"], conf["mun"]["rb_model"])
-        for users in paper_pool([s], run_eval_pool(conf), 75, seed=0)[:n_eval_uds]:
+        for users in paper_pool([s], run_eval_pool(conf), PAPER_POOL_SIZE, seed=0)[:n_eval_uds]:
             pos = best_known_positions(users, cfg)
             scores.append(served_count(users, grid_to_xy(pos, cfg), cfg, np.random.default_rng(0)))
     return float(np.mean(scores))

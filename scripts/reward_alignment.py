@@ -25,7 +25,7 @@ from typing import Dict, List, Tuple
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.evaluation import BaselineCache, baseline_placements
 
@@ -79,14 +79,14 @@ def main(argv=None) -> int:
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per setting (first N of 75)")
     p.add_argument("--d-p", default="3,1,0.3,0", help="overlap penalty scales, comma separated")
     args = p.parse_args(argv)
-    if not 1 <= args.n_uds <= 75:
-        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
     t0 = time.time()
     rows: List[str] = ["| setting | reward | d_p | reward-max placement served | best known ranked >= K-means "
                        "| K-means | best known |", "|---|---|---|---|---|---|---|"]
     for s in args.setting.split(","):
         base_cfg = MUNConfig.preset(s.strip())
-        uds = make_pool(base_cfg, 75, 0, "test")[:args.n_uds]
+        uds = make_pool(base_cfg, PAPER_POOL_SIZE, 0, "test")[:args.n_uds]
         base = baseline_placements(base_cfg, uds, BaselineCache(), names=("K-means", "best known"))
         starts = {n: base[n]["positions"] for n in ("K-means", "best known")}
         km, bk = base["K-means"]["served"].mean(), base["best known"]["served"].mean()

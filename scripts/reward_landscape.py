@@ -33,7 +33,7 @@ from typing import Dict, List, Sequence, Tuple
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.core.geometry import apply_moves
 from sb3_mun.evaluation import BaselineCache, baseline_placements
@@ -111,7 +111,7 @@ def run(settings: Sequence[str], n_uds: int, variants: Sequence[Dict[str, float]
                        "|---|---|---|---|---|---|"]
     for s in settings:
         base_cfg = MUNConfig.preset(s)
-        uds = make_pool(base_cfg, 75, 0, "test")[:n_uds]
+        uds = make_pool(base_cfg, PAPER_POOL_SIZE, 0, "test")[:n_uds]
         base = baseline_placements(base_cfg, uds, BaselineCache(), names=("K-means", "best known"))
         km, bk = float(base["K-means"]["served"].mean()), float(base["best known"]["served"].mean())
         for v in variants:
@@ -130,8 +130,8 @@ def main(argv=None) -> int:
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per setting (first N of 75)")
     p.add_argument("--out", type=Path, default=None, help="write <out>.md and <out>.csv")
     args = p.parse_args(argv)
-    if not 1 <= args.n_uds <= 75:
-        p.error(f"--n-uds {args.n_uds}: must be in 1..75")
+    if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
+        p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
     settings = [s.strip() for s in args.setting.split(",")]
     for s in settings:
         try:

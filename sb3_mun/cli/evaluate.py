@@ -43,6 +43,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
     from sb3_mun.config import UD_FAMILIES
+    from sb3_mun.core.distributions import PAPER_POOL_SIZE
 
     p = argparse.ArgumentParser(prog=prog, description="Evaluate MA-CDQL models against placement "
                                                        "baselines (the paper's Table II).",
@@ -74,7 +75,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true",
                    help="replace the results of an earlier evaluation: in --out, or without --out "
                         "in evaluations/<name>/ itself rather than a new numbered folder")
-    p.add_argument("--n-uds", type=int, default=75,
+    p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE,
                    help="UDs per cell: the first N of each pool's UD sequence (the sequences are "
                         "prefix-stable, so N > 75 extends the paper's 75-UD pools with more UDs "
                         "of the same generator)")
@@ -95,7 +96,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         f"{', '.join(BENCHMARK_DEFAULT_MODELS)})")
     p.add_argument("--no-benchmark", action="store_true", help="skip the UD benchmark")
     p.add_argument("--benchmark-only", action="store_true", help="only the UD benchmark (no Table II)")
-    p.add_argument("--benchmark-n-uds", type=int, default=75, help="UDs per benchmark family")
+    p.add_argument("--benchmark-n-uds", type=int, default=PAPER_POOL_SIZE, help="UDs per benchmark family")
     p.add_argument("--benchmark-families", default=None,
                    help="benchmark families, comma separated (default: all; see "
                         "sb3_mun.core.distributions.BENCHMARK_FAMILIES)")

@@ -18,6 +18,9 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 
+#: UDs per setting and split of the paper's pools (Table II's columns), and of each benchmark family
+PAPER_POOL_SIZE = 75
+
 #: pool splits: the paper's training and test pools, and a validation pool (ours) that
 #: training uses to pick ``best_model.zip``, so that the test columns stay unseen
 SPLITS = {"train": 0, "test": 1, "val": 2}
@@ -218,7 +221,7 @@ def make_pool(cfg: MUNConfig, n: int, seed: int = 0, split: str = "train") -> np
     return np.stack([sample_ud(cfg, ud_rng(cfg, seed, split, k)) for k in range(n)])
 
 
-def paper_pool(settings: Tuple[str, ...] | List[str], split: str, n_per_setting: int = 75,
+def paper_pool(settings: Tuple[str, ...] | List[str], split: str, n_per_setting: int = PAPER_POOL_SIZE,
                seed: int = 0) -> np.ndarray:
     """The paper's pools: ``n_per_setting`` UDs of each named preset, concatenated.
 
@@ -518,7 +521,7 @@ def stream_rng(seed: int, split: str, index: int) -> np.random.Generator:
     return np.random.default_rng(ss)
 
 
-def benchmark_pool(family: str, n: int = 75, seed: int = 0, split: str = "test",
+def benchmark_pool(family: str, n: int = PAPER_POOL_SIZE, seed: int = 0, split: str = "test",
                    side_m: float = 1000.0, users_range: Tuple[int, int] = STREAM_USERS) -> List[np.ndarray]:
     """A fixed pool of one benchmark family (prefix-stable: the first ``k`` UDs of a pool of
     ``n`` are the pool of ``k``). User counts vary from UD to UD, so it is a list.
