@@ -1,13 +1,32 @@
-"""SB3's DQN with an optional bfloat16 autocast of the gradient updates."""
+"""SB3's DQN with an optional bfloat16 autocast of the gradient updates, and the SB3 warnings
+this package's DQN set-up triggers on purpose."""
 
 from __future__ import annotations
 
-from typing import Optional
+import contextlib
+import warnings
+from typing import Iterator, Optional
 
 import torch
 from stable_baselines3 import DQN
 
 AMP_MODES = (None, "bf16")
+
+
+@contextlib.contextmanager
+def intended_dqn_warnings() -> Iterator[None]:
+    """Silence the SB3 warnings that creating or loading this package's DQN gives by design:
+
+    - ``target_update_interval=1`` with many sub-envs: "after every vec step" on purpose
+      (``sb3_mun/hyperparams/dqn.yml``);
+    - ``n_steps`` "is ignored" because of a custom ``replay_buffer_class``: the n-step
+      buffers (``symmetry_augment``, ``replay_obs_dtype``) take ``n_steps`` themselves, and
+      a loaded model's saved buffer kwargs carry it.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The number of environments used is greater")
+        warnings.filterwarnings("ignore", message=".*n_steps.*is ignored")
+        yield
 
 
 class MUNDQN(DQN):

@@ -180,12 +180,7 @@ def _load(path: PathLike, cfg: Optional[MUNConfig], device: str):
                          f"(grid_cells={train_cfg.grid_cells}), not the {target.grid_m}x{target.grid_m} "
                          f"grid evaluated here (grid_cells={target.grid_cells})")
     # the saved observation space must agree with the config (catches a wrong config.yaml)
-    with warnings.catch_warnings():
-        # SB3 re-warns on load about target_update_interval=1 with many sub-envs (intended)
-        warnings.filterwarnings("ignore", message="The number of environments used is greater")
-        # an evaluation never fills the replay buffer: its n-step set-up does not matter here
-        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored")
-        model = load_dqn(path, device=device, expected_shape=(3, train_cfg.grid_m, train_cfg.grid_m))
+    model = load_dqn(path, device=device, expected_shape=(3, train_cfg.grid_m, train_cfg.grid_m))
     return model, train_cfg, content, run_dir, path
 
 

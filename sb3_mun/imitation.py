@@ -381,9 +381,8 @@ def make_general_model(cfg: MUNConfig, extractor_kwargs: Dict[str, Any], seed: i
     :param dqn_kwargs: other DQN arguments
     :param env: the training env (default: a one-copy vec env of ``cfg``, for the spaces)
     """
-    import warnings
 
-    from sb3_mun.algorithm import MUNDQN
+    from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
     from sb3_mun.envs.vec_env import make_vec_env
     from sb3_mun.policies import ResNetExtractor
 
@@ -392,9 +391,7 @@ def make_general_model(cfg: MUNConfig, extractor_kwargs: Dict[str, Any], seed: i
     kwargs.update(dqn_kwargs or {})
     policy_kwargs = dict(features_extractor_class=ResNetExtractor,
                          features_extractor_kwargs=dict(extractor_kwargs), normalize_images=False)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="The number of environments used is greater")
-        warnings.filterwarnings("ignore", message=".*is ignored because a custom `replay_buffer_class`")
+    with intended_dqn_warnings():
         return MUNDQN("CnnPolicy", env, seed=seed, device=device, policy_kwargs=policy_kwargs,
                       verbose=0, **kwargs)
 

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import warnings
 import zipfile
 from pathlib import Path
 from typing import Any, Optional, Tuple
 
-from sb3_mun.algorithm import MUNDQN
+from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
 from sb3_mun.io_utils import PathLike
 
 
@@ -41,12 +40,7 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
     """
     path = check_model_file(path)
     try:
-        with warnings.catch_warnings():
-            # SB3 warns that n_steps "is ignored" because the saved replay_buffer_class is
-            # NStepReplayBuffer; its saved kwargs carry n_steps, so n-step returns do continue
-            warnings.filterwarnings("ignore", message=".*n_steps.*ignored")
-            # target_update_interval=1 means every vec step on purpose (sb3_mun/hyperparams/dqn.yml)
-            warnings.filterwarnings("ignore", message="The number of environments used is greater")
+        with intended_dqn_warnings():
             model = MUNDQN.load(path, env=None, device=device)
     except Exception as exc:  # corrupt archive members, foreign pickles, ...
         raise ValueError(f"{path} could not be loaded as a DQN model of this package: "

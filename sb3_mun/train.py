@@ -20,7 +20,6 @@ import csv
 import json
 import platform
 import time
-import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -33,7 +32,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_mun.algorithm import MUNDQN
+from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
 from sb3_mun.buffers import OBS_DTYPES, CompactNStepReplayBuffer
 from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                EvalConnectivityCallback, KMeansScores, StopOnWallTime,
@@ -357,11 +356,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
         smoke_from = _recorded_smoke(run_dir)
     else:
-        with warnings.catch_warnings():
-            # target_update_interval=1 means "after every vec step" on purpose (see dqn.yml)
-            warnings.filterwarnings("ignore", message="The number of environments used is greater")
-            # symmetry_augment passes n_steps to its own buffer (dqn_arguments)
-            warnings.filterwarnings("ignore", message=".*is ignored because a custom `replay_buffer_class`")
+        with intended_dqn_warnings():
             model = MUNDQN(hp["policy"], venv, seed=seed, device=device, policy_kwargs=policy_kwargs,
                            verbose=0, **dqn_kwargs)
     model.amp = amp

@@ -17,6 +17,7 @@ from pettingzoo import ParallelEnv
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import sample_ud, validate_users
+from sb3_mun.core.association import RANDOM
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.model import MUNModel
 from sb3_mun.core.observation import observation_map
@@ -79,6 +80,8 @@ class MUNParallelEnv(ParallelEnv):
         self._observation_spaces = {a: self._observation_space for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
         self.model = model if model is not None else MUNModel(self.cfg)
+        self._step_model = self.model.evaluate_prepared  # bound once: the hot path of step()
+        self._draws_rb_seed = self.model.rb_mode == RANDOM
         self._pool_maps: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
         self._ud_index: Optional[int] = None
         self._episodes_on_ud = 0
@@ -255,8 +258,9 @@ class MUNParallelEnv(ParallelEnv):
     def _evaluate(self) -> None:
         """Associate users at the current positions; reward parts and observations."""
         (self._serving, self._rbs, self._served, self._served_total, self._covered_density,
-         self._penalty, self._rewards, self._obs) = self.model.evaluate_prepared(
-            self._users_c, self._pos, self.model.rb_seed(self.np_random), self._density, self._obs_map_f32)
+         self._penalty, self._rewards, self._obs) = self._step_model(
+            self._users_c, self._pos, self.model.rb_seed(self.np_random) if self._draws_rb_seed else 0,
+            self._density, self._obs_map_f32)
 
     def _observations(self) -> Dict[str, np.ndarray]:
         obs = self._obs
