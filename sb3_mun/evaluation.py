@@ -43,14 +43,13 @@ from sb3_mun.baselines import (best_known_search, greedy_positions, kmeans_posit
                                placement_served, random_positions)
 from sb3_mun.callbacks import latest_checkpoint
 from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.envs.distributions import make_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.statistics import summarize
-from sb3_mun.io_utils import atomic_write_text
+from sb3_mun.io_utils import PathLike, atomic_write_text
 from sb3_mun.model_io import check_model_file, load_dqn
 from sb3_mun.rollout import Episode, rollout, rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
 
-PathLike = Union[str, "os.PathLike[str]"]
 
 __all__ = [
     "Episode", "rollout", "rollout_many", "load_model", "LoadedModel", "BaselineCache",
@@ -181,12 +180,7 @@ def _load(path: PathLike, cfg: Optional[MUNConfig], device: str):
                          f"(grid_cells={train_cfg.grid_cells}), not the {target.grid_m}x{target.grid_m} "
                          f"grid evaluated here (grid_cells={target.grid_cells})")
     # the saved observation space must agree with the config (catches a wrong config.yaml)
-    with warnings.catch_warnings():
-        # SB3 re-warns on load about target_update_interval=1 with many sub-envs (intended)
-        warnings.filterwarnings("ignore", message="The number of environments used is greater")
-        # an evaluation never fills the replay buffer: its n-step set-up does not matter here
-        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored")
-        model = load_dqn(path, device=device, expected_shape=(3, train_cfg.grid_m, train_cfg.grid_m))
+    model = load_dqn(path, device=device, expected_shape=(3, train_cfg.grid_m, train_cfg.grid_m))
     return model, train_cfg, content, run_dir, path
 
 
@@ -340,7 +334,7 @@ class Cell:
     held_out: Optional[bool] = None
 
 
-def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = 75,
+def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = PAPER_POOL_SIZE,
                ud_family: Optional[str] = None, n_uavs: Optional[int] = None,
                rb_model: str = "full_load", pool_seed: int = 0) -> List[Cell]:
     """The table's columns, pools outer (in the given order) and settings inner.

@@ -20,7 +20,6 @@ import csv
 import json
 import platform
 import time
-import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -33,13 +32,13 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_mun.algorithm import MUNDQN
+from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
 from sb3_mun.buffers import OBS_DTYPES, CompactNStepReplayBuffer
 from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
                                EvalConnectivityCallback, KMeansScores, StopOnWallTime,
                                latest_checkpoint)
 from sb3_mun.config import MUNConfig, run_eval_pool
-from sb3_mun.envs.distributions import paper_pool
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, paper_pool
 from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with, next_free_path
 from sb3_mun.model_io import load_dqn
@@ -330,12 +329,12 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
     if resume_entry is not None:
         _check_resumed_scenario(run_dir, cfgs)
 
-    n_train_uds = hp.get("train_uds_per_setting", 75)
+    n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
     if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
         raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
     # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
     train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in groups]
-    eval_pools = [np.concatenate([paper_pool([s], eval_pool, 75, seed=0)[:n_eval_uds] for s in g])
+    eval_pools = [np.concatenate([paper_pool([s], eval_pool, PAPER_POOL_SIZE, seed=0)[:n_eval_uds] for s in g])
                   for g in groups]
     venv = make_mixed_vec_env([(c, n_envs, pool) for c, pool in zip(cfgs, train_pools)],
                               seed=seed, num_cpus=num_cpus,
@@ -357,11 +356,7 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
         smoke_from = _recorded_smoke(run_dir)
     else:
-        with warnings.catch_warnings():
-            # target_update_interval=1 means "after every vec step" on purpose (see dqn.yml)
-            warnings.filterwarnings("ignore", message="The number of environments used is greater")
-            # symmetry_augment passes n_steps to its own buffer (dqn_arguments)
-            warnings.filterwarnings("ignore", message=".*is ignored because a custom `replay_buffer_class`")
+        with intended_dqn_warnings():
             model = MUNDQN(hp["policy"], venv, seed=seed, device=device, policy_kwargs=policy_kwargs,
                            verbose=0, **dqn_kwargs)
     model.amp = amp
