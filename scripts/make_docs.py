@@ -628,6 +628,33 @@ def _seed_sweeps(path: Path, with_sym: bool) -> str:
     return f"{md_table(head, body)}\n\n{note}{_created(data)}"
 
 
+@register("seed_benchmark", "docs/seed_sweeps.json", optional=True)
+def seed_benchmark(path: Path) -> str:
+    """The general policy's seeds on the UD benchmark, seed by seed (``benchmark.groups`` of
+    ``scripts/seed_summary.py``'s file)."""
+    data = read_json(path)
+    groups = (data.get("benchmark") or {}).get("groups")
+    if not isinstance(groups, dict):
+        raise ValueError(f"{path}: no benchmark.groups (written by scripts/seed_summary.py)")
+
+    def per_seed(entry: Dict[str, Any], digits: int = 1) -> str:
+        if not entry:
+            return "-"
+        values = ", ".join(f"{v:.{digits}f}" for v in entry["per_seed"])
+        return f"{mean_ci(entry['mean'], entry.get('ci95_seeds'))} ({values})"
+
+    body = [[f"`{name}`", g["n_seeds"], per_seed(g.get("pct_best_known")), per_seed(g.get("held_out_pct")),
+             per_seed(g.get("worst_family_pct")), f"{g['worst_family']}",
+             ", ".join(map(str, g["families_beating_kmeans_per_seed"]))] for name, g in groups.items()]
+    head = ["row", "seeds", "% of best known", "held-out families", "worst family (%)", "worst family of the mean",
+            "families beating K-means beyond the interval, per seed"]
+    note = ("Mean over seeds ± the 95 % t-interval across seeds (the seeds' values); % of best known "
+            f"averaged over the families of {data['benchmark'].get('n_cells', '?')} cells; the last column counts, per "
+            "seed, the families where K-means is more than one user below best known and the row beats it "
+            "beyond the paired 95 % interval.")
+    return f"{md_table(head, body)}\n\n{note}{_created(data)}"
+
+
 @register("study_throughput", "docs/study/report.json", optional=True)
 def study_throughput(path: Path) -> str:
     """The measured study: trials, their states, throughput and the best trial (the study's
