@@ -18,7 +18,7 @@ from typing import List
 import numpy as np
 import torch
 
-from sb3_mun.evaluation import load_model
+from sb3_mun.model_io import load_model
 from sb3_mun.symmetry import SymmetrizedPolicy
 
 

@@ -27,7 +27,8 @@ from typing import List, Tuple
 import numpy as np
 import torch
 
-from sb3_mun.evaluation import load_model, make_cells
+from sb3_mun.cells import make_cells
+from sb3_mun.model_io import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
 

@@ -18,7 +18,7 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import (PAPER_POOL_SIZE, BENCHMARK_FAMILIES, BENCHMARK_N_UAVS, HELD_OUT_FAMILIES,
                                         benchmark_pool)
-from sb3_mun.evaluation import Cell
+from sb3_mun.cells import Cell
 from sb3_mun.statistics import paired_difference
 
 #: benchmark UDs per family (the pool is prefix-stable: fewer UDs are its first ones)

@@ -318,12 +318,12 @@ def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> Lis
     - ``convergence_<model>.png`` per model whose run folder holds TensorBoard events.
 
     :param run: the :class:`sb3_mun.evaluation.EvalRun` of :func:`sb3_mun.evaluation.evaluate`
-    :param models: the :class:`sb3_mun.evaluation.LoadedModel` list evaluated
+    :param models: the :class:`sb3_mun.model_io.LoadedModel` list evaluated
     :param out_dir: destination folder
     :param ud_index: the UD shown
     :return: the written paths
     """
-    from sb3_mun.evaluation import model_cell_cfg
+    from sb3_mun.cells import model_cell_cfg
 
     out = Path(out_dir)
     written: List[Path] = []
@@ -360,11 +360,11 @@ def evaluation_gif(run, models, out_dir: PathLike, ud_index: int = 0) -> Path:
     ``ud_index`` of the first column (:func:`episode_gif`).
 
     :param run: the :class:`sb3_mun.evaluation.EvalRun` of :func:`sb3_mun.evaluation.evaluate`
-    :param models: the :class:`sb3_mun.evaluation.LoadedModel` list evaluated
+    :param models: the :class:`sb3_mun.model_io.LoadedModel` list evaluated
     :param out_dir: destination folder
     :param ud_index: the UD shown
     """
-    from sb3_mun.evaluation import model_cell_cfg
+    from sb3_mun.cells import model_cell_cfg
 
     if not models or not run.cells:
         raise ValueError("an evaluation GIF needs at least one model and one column")

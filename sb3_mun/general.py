@@ -131,7 +131,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
                               "or another --seed / --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
     extractor = arch_kwargs(arch)
-    from sb3_mun.evaluation import BaselineCache
+    from sb3_mun.baseline_cache import BaselineCache
 
     cache = BaselineCache()
     logger = configure(str(run_dir), ["tensorboard", "csv"])

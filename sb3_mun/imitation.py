@@ -3,7 +3,7 @@
 One SB3 DQN Q-network (:class:`~sb3_mun.policies.ResNetExtractor` body), shared by every UAV,
 learns to pick the teacher's moves (:mod:`sb3_mun.teacher`) from each UAV's own 3-channel
 state; execution stays distributed and greedy (``argmax`` of the Q-values, as any MA-CDQL
-model), and the result is an ordinary model zip that :func:`sb3_mun.evaluation.load_model`
+model), and the result is an ordinary model zip that :func:`sb3_mun.model_io.load_model`
 and ``evaluate.py`` take.
 
 The loop, within a wall-time budget:

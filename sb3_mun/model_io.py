@@ -1,12 +1,20 @@
-"""Loading saved models with clear errors (no traceback from deep inside torch or zipfile)."""
+"""Loading saved models with clear errors (no traceback from deep inside torch or zipfile),
+with the MUNConfig they were trained with (:func:`load_model`, :func:`load_models`), and the
+shipped models of ``models/``."""
 
 from __future__ import annotations
 
+import warnings
 import zipfile
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import yaml
 
 from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
+from sb3_mun.callbacks import latest_checkpoint
+from sb3_mun.config import MUNConfig
 from sb3_mun.io_utils import PathLike
 
 
@@ -54,3 +62,145 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
     if env is not None:
         model.set_env(env)
     return model
+
+
+@dataclass
+class LoadedModel:
+    """A model with its training config and where it came from.
+
+    :param name: display name (the run folder's name)
+    :param path: the model file
+    :param model: the SB3 model
+    :param cfg: the MUNConfig it was trained with
+    :param run_dir: the run folder (holds ``config.yaml`` and the TensorBoard events)
+    :param run_config: the whole ``config.yaml`` (settings, hyperparameters, ...)
+    """
+
+    name: str
+    path: Path
+    model: Any
+    cfg: MUNConfig
+    run_dir: Path
+    run_config: Dict[str, Any] = field(default_factory=dict)
+
+
+def _resolve_model_file(path: Path) -> Path:
+    """A run folder stands for its ``best_model.zip``, else ``final_model.zip``, else (with a
+    warning) the latest checkpoint of ``checkpoints/latest.json``."""
+    if path.is_dir():
+        for name in ("best_model.zip", "final_model.zip"):
+            if (path / name).is_file():
+                return path / name
+        entry = latest_checkpoint(path)
+        if entry is not None and Path(entry["model"]).is_file():
+            warnings.warn(f"{path} has no best_model.zip or final_model.zip: evaluating its latest "
+                          f"checkpoint {entry['model']} ({entry.get('timesteps')} timesteps)", stacklevel=3)
+            return Path(entry["model"])
+        raise ValueError(f"{path} is a folder without best_model.zip, final_model.zip or a checkpoint "
+                         "(checkpoints/latest.json)")
+    return path
+
+
+def run_folder(model_path: PathLike) -> Path:
+    """The run folder of a model file: its folder, or the parent of ``checkpoints/``.
+
+    :param model_path: a model ``.zip``
+    """
+    parent = Path(model_path).resolve().parent
+    return parent.parent if parent.name == "checkpoints" else parent
+
+
+def _read_run_config(model_path: Path) -> Tuple[MUNConfig, Dict[str, Any], Path]:
+    run_dir = run_folder(model_path)
+    candidates = [model_path.parent / "config.yaml", run_dir / "config.yaml"]
+    cfg_path = next((p for p in candidates if p.is_file()), None)
+    if cfg_path is None:
+        raise ValueError(f"{model_path}: no config.yaml beside it or in its run folder {run_dir} "
+                         "(the MUNConfig it was trained with)")
+    try:
+        content = yaml.safe_load(cfg_path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{cfg_path} is not valid YAML: {exc}") from None
+    if not isinstance(content, dict) or not isinstance(content.get("mun"), dict):
+        raise ValueError(f"{cfg_path} has no 'mun' mapping (the MUNConfig of the run)")
+    cfg = MUNConfig.from_dict(content["mun"])
+    return cfg, content, run_dir
+
+
+def load_model(path: PathLike, cfg: Optional[MUNConfig] = None,
+               device: str = "cpu") -> Tuple[Any, MUNConfig]:
+    """Load a saved model and the MUNConfig it was trained with.
+
+    The config is the ``mun`` entry of the run's ``config.yaml``, beside the model or in the
+    run folder above ``checkpoints/``. A run folder stands for its ``best_model.zip``
+    (else ``final_model.zip``).
+
+    :param path: the model ``.zip`` (``final_model.zip``, ``best_model.zip``,
+        ``checkpoints/model_<t>.zip``) or its run folder
+    :param cfg: the scenario it will be evaluated on (default: the presets' grid,
+        ``MUNConfig()``); only its grid shape is checked
+    :param device: torch device
+    :return: ``(model, training MUNConfig)``
+    :raises FileNotFoundError: ``path`` does not exist
+    :raises ValueError: not a model of this package, no readable ``config.yaml``, or trained on
+        another grid shape than ``cfg``'s (or than its own config says)
+    """
+    return _load(path, cfg, device)[:2]
+
+
+def _load(path: PathLike, cfg: Optional[MUNConfig], device: str):
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"model file {path} does not exist")
+    path = check_model_file(_resolve_model_file(path))
+    train_cfg, content, run_dir = _read_run_config(path)
+    target = cfg if cfg is not None else MUNConfig()
+    if train_cfg.grid_m != target.grid_m:
+        raise ValueError(f"{path} was trained on a {train_cfg.grid_m}x{train_cfg.grid_m} grid "
+                         f"(grid_cells={train_cfg.grid_cells}), not the {target.grid_m}x{target.grid_m} "
+                         f"grid evaluated here (grid_cells={target.grid_cells})")
+    # the saved observation space must agree with the config (catches a wrong config.yaml)
+    model = load_dqn(path, device=device, expected_shape=(3, train_cfg.grid_m, train_cfg.grid_m))
+    return model, train_cfg, content, run_dir, path
+
+
+def load_models(paths: Sequence[PathLike], cfg: Optional[MUNConfig] = None,
+                device: str = "cpu") -> List[LoadedModel]:
+    """Load several models, named by their run folders (made unique when two share one).
+
+    :param paths: model files or run folders
+    :param cfg: the scenario they will be evaluated on (grid check)
+    :param device: torch device
+    """
+    out: List[LoadedModel] = []
+    for p in paths:
+        model, train_cfg, content, run_dir, file = _load(p, cfg, device)
+        out.append(LoadedModel(run_dir.name, file, model, train_cfg, run_dir, content))
+    names = [m.name for m in out]
+    for m in out:
+        if names.count(m.name) > 1:
+            rel = m.path.relative_to(m.run_dir) if m.path.is_relative_to(m.run_dir) else m.path.name
+            m.name = f"{m.name}/{Path(rel).with_suffix('')}"
+    seen: Dict[str, int] = {}
+    for m in out:  # still equal (the same file twice): number them
+        seen[m.name] = seen.get(m.name, 0) + 1
+        if seen[m.name] > 1:
+            m.name = f"{m.name}#{seen[m.name]}"
+    return out
+
+
+def shipped_models(root: PathLike) -> List[Path]:
+    """The shipped models: ``<root>/*/best_model.zip``, else ``final_model.zip``, by folder name.
+
+    :param root: the ``models/`` folder
+    """
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    out = []
+    for d in sorted(p for p in root.iterdir() if p.is_dir()):
+        for name in ("best_model.zip", "final_model.zip"):
+            if (d / name).is_file():
+                out.append(d / name)
+                break
+    return out

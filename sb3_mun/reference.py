@@ -17,7 +17,7 @@ import yaml
 from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import PAPER_POOL_SIZE, benchmark_pool, paper_pool
-from sb3_mun.evaluation import load_model
+from sb3_mun.model_io import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
 from sb3_mun.train import build_config

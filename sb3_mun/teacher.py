@@ -14,7 +14,7 @@ UAVs, a local search for more). Its labels for a state (the UAV positions of one
    (a detour: sideways or back), and when there are none either, hovering.
 
 Teacher placements are computed in parallel over processes (joblib) and cached on disk in
-the baseline cache (:class:`sb3_mun.evaluation.BaselineCache`), keyed by the UD and the
+the baseline cache (:class:`sb3_mun.baseline_cache.BaselineCache`), keyed by the UD and the
 scenario's physics.
 """
 
@@ -77,7 +77,7 @@ def teacher_positions_many(uds: Sequence[np.ndarray], n_uavs: Sequence[int], cfg
     :param n_uavs: UAV count of each UD
     :param cfg: the scenario (physics, grid); its ``n_uavs`` is replaced per UD
     :param n_jobs: worker processes (joblib); 1 computes here
-    :param cache: a :class:`sb3_mun.evaluation.BaselineCache` (``None``: no caching)
+    :param cache: a :class:`sb3_mun.baseline_cache.BaselineCache` (``None``: no caching)
     :param max_restarts: local-search descents
     :param served: if given, a list that receives each UD's served users at the placement
     :return: per UD ``(I_k, 2)`` grid indices

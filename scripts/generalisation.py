@@ -20,8 +20,10 @@ from pathlib import Path
 from typing import List, Optional, Tuple
 
 from sb3_mun.core.distributions import PAPER_POOL_SIZE
-from sb3_mun.evaluation import (BaselineCache, evaluate, load_models, make_cells,
-                                shipped_models)
+from sb3_mun.baseline_cache import BaselineCache
+from sb3_mun.cells import make_cells
+from sb3_mun.evaluation import evaluate
+from sb3_mun.model_io import load_models, shipped_models
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
 
 ROOT = Path(__file__).resolve().parent.parent

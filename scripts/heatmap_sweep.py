@@ -33,7 +33,7 @@ from sb3_mun.core.geometry import coverage_stencil
 from sb3_mun.core.reward import covered_density
 from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.core.heatmap import density_map, user_counts
-from sb3_mun.evaluation import BaselineCache, baseline_placements
+from sb3_mun.baseline_cache import BaselineCache, baseline_placements
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_with
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -27,7 +27,7 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.envs.mun_env import MUNParallelEnv
-from sb3_mun.evaluation import BaselineCache, baseline_placements
+from sb3_mun.baseline_cache import BaselineCache, baseline_placements
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -36,7 +36,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.core.geometry import apply_moves
-from sb3_mun.evaluation import BaselineCache, baseline_placements
+from sb3_mun.baseline_cache import BaselineCache, baseline_placements
 from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
 from sb3_mun.rollout import start_positions_for
 

@@ -30,7 +30,7 @@ HEAVY = ("pettingzoo", "supersuit", "stable_baselines3", "torch", "gymnasium")
 def test_core_heatmap_distributions_and_baselines_import_no_rl_library():
     code = ("import sys\n"
             "import sb3_mun.core, sb3_mun.core.heatmap, sb3_mun.core.distributions, sb3_mun.baselines\n"
-            "import sb3_mun.teacher, sb3_mun.statistics\n"
+            "import sb3_mun.teacher, sb3_mun.statistics, sb3_mun.baseline_cache, sb3_mun.cells\n"
             f"print([m for m in {HEAVY!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -163,7 +163,8 @@ def test_model_refuses_bad_components():
                                         ("general + sym", "teS2")])
 def test_table2_rows_reproduce_per_ud(row, column):
     """The committed Table II (docs/results_table2.json), UD by UD, on its first 15 UDs."""
-    from sb3_mun.evaluation import load_models, make_cells, model_cell_cfg
+    from sb3_mun.cells import make_cells, model_cell_cfg
+    from sb3_mun.model_io import load_models
     from sb3_mun.rollout import rollout_many
     from sb3_mun.symmetry import SymmetrizedPolicy
 

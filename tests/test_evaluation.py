@@ -17,7 +17,12 @@ import numpy as np
 import pytest
 import yaml
 
+import sb3_mun.baseline_cache as bc
+import sb3_mun.cells as ce
 import sb3_mun.evaluation as ev
+import sb3_mun.model_io as mio
+import sb3_mun.reports as reports
+import sb3_mun.rollout as ro
 from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.distributions import make_pool, paper_pool
@@ -61,7 +66,7 @@ def private_cache(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def loaded(run_dir):
-    return ev.load_models([run_dir / "final_model.zip"])
+    return mio.load_models([run_dir / "final_model.zip"])
 
 
 def load_cli():
@@ -73,7 +78,7 @@ def load_cli():
 
 # --------------------------------------------------------------------------- load_model
 def test_load_model_reads_the_training_config(run_dir):
-    model, cfg = ev.load_model(run_dir / "final_model.zip")
+    model, cfg = mio.load_model(run_dir / "final_model.zip")
     train_cfg = MUNConfig.from_dict(yaml.safe_load((run_dir / "config.yaml").read_text())["mun"])
     assert cfg == train_cfg
     assert tuple(model.observation_space.shape) == (3, cfg.grid_m, cfg.grid_m)
@@ -82,31 +87,31 @@ def test_load_model_reads_the_training_config(run_dir):
 def test_load_model_from_a_checkpoint_and_a_run_folder(run_dir):
     ckpts = sorted((run_dir / "checkpoints").glob("model_*.zip"))
     assert ckpts, "the training fixture should leave a checkpoint"
-    _, cfg = ev.load_model(ckpts[0])  # config.yaml is in the parent folder
+    _, cfg = mio.load_model(ckpts[0])  # config.yaml is in the parent folder
     assert cfg.n_uavs == 3
-    _, cfg2 = ev.load_model(run_dir)  # a run folder stands for its best/final model
+    _, cfg2 = mio.load_model(run_dir)  # a run folder stands for its best/final model
     assert cfg2 == cfg
-    assert ev.run_folder(ckpts[0]) == run_dir.resolve()
+    assert mio.run_folder(ckpts[0]) == run_dir.resolve()
 
 
 def test_load_model_errors(run_dir, tmp_path):
     with pytest.raises(FileNotFoundError):
-        ev.load_model(tmp_path / "missing.zip")
+        mio.load_model(tmp_path / "missing.zip")
     junk = tmp_path / "junk.zip"
     junk.write_text("not a model")
     with pytest.raises(ValueError, match="not a model"):
-        ev.load_model(junk)
+        mio.load_model(junk)
     other_zip = tmp_path / "other.zip"
     with zipfile.ZipFile(other_zip, "w") as zf:
         zf.writestr("hello.txt", "hi")
     with pytest.raises(ValueError, match="not a DQN model"):
-        ev.load_model(other_zip)
+        mio.load_model(other_zip)
     # a real model without its config.yaml
     alone = tmp_path / "alone"
     alone.mkdir()
     shutil.copy(run_dir / "final_model.zip", alone / "final_model.zip")
     with pytest.raises(ValueError, match="config.yaml"):
-        ev.load_model(alone / "final_model.zip")
+        mio.load_model(alone / "final_model.zip")
     # a model whose run was on another grid (9 x 9)
     other = tmp_path / "other_grid"
     other.mkdir()
@@ -115,11 +120,11 @@ def test_load_model_errors(run_dir, tmp_path):
     content["mun"].update(grid_cells=8, heatmap_n=81)
     (other / "config.yaml").write_text(yaml.safe_dump(content))
     with pytest.raises(ValueError, match="grid"):
-        ev.load_model(other / "final_model.zip")
+        mio.load_model(other / "final_model.zip")
     # evaluating the genuine model on another grid
     small = MUNConfig(grid_cells=8, heatmap_n=81)
     with pytest.raises(ValueError, match="grid"):
-        ev.load_model(run_dir / "final_model.zip", cfg=small)
+        mio.load_model(run_dir / "final_model.zip", cfg=small)
 
 
 # --------------------------------------------------------------------------- rollout
@@ -180,27 +185,27 @@ def test_stop_on_cycle_is_ignored_under_random_resource_blocks():
 
 def test_rollout_is_reexported_and_deterministic(loaded):
     m = loaded[0]
-    assert ev.rollout is not None and ev.Episode is not None
+    assert ro.rollout is not None and ro.Episode is not None
     users = paper_pool(["setting1"], "test", 1)[0]
-    ep = ev.rollout(m.model, m.cfg, users, seed=0)
-    assert isinstance(ep, ev.Episode)
+    ep = ro.rollout(m.model, m.cfg, users, seed=0)
+    assert isinstance(ep, ro.Episode)
     T, I = m.cfg.episode_steps, m.cfg.n_uavs
     assert ep.positions.shape == (T + 1, I, 2)
     assert ep.served_total.shape == (T + 1,)
     assert ep.final_served == ep.served_total[-1]
-    again = ev.rollout(m.model, m.cfg, users, seed=0)
+    again = ro.rollout(m.model, m.cfg, users, seed=0)
     assert np.array_equal(ep.positions, again.positions)
     start = kmeans_positions(users, m.cfg)
-    ep_k = ev.rollout(m.model, m.cfg, users, start_positions=start)
+    ep_k = ro.rollout(m.model, m.cfg, users, start_positions=start)
     assert np.array_equal(ep_k.positions[0], start)
     assert ep_k.served_total[0] == placement_served(users, start, m.cfg)
 
 
 def test_a_three_uav_model_plays_five_uavs(loaded):
     m = loaded[0]
-    cfg5 = ev.model_cell_cfg(m.cfg, MUNConfig.preset("setting3"))
+    cfg5 = ce.model_cell_cfg(m.cfg, MUNConfig.preset("setting3"))
     users = make_pool(cfg5, 1, 0, "test")[0]
-    ep = ev.rollout(m.model, cfg5, users)
+    ep = ro.rollout(m.model, cfg5, users)
     assert ep.positions.shape == (cfg5.episode_steps + 1, 5, 2)
 
 
@@ -243,8 +248,8 @@ def test_channels_last_rollouts_play_the_same_episodes_and_restore_the_layout(lo
 # --------------------------------------------------------------------------- evaluation
 @pytest.fixture(scope="module")
 def small_eval(loaded, tmp_path_factory):
-    cache = ev.BaselineCache(tmp_path_factory.mktemp("cache"))
-    cells = ev.make_cells(["setting1", "setting3"], ["train", "test"], n_uds=3)
+    cache = bc.BaselineCache(tmp_path_factory.mktemp("cache"))
+    cells = ce.make_cells(["setting1", "setting3"], ["train", "test"], n_uds=3)
     results, run = ev.evaluate(loaded, cells, seed=0, kmeans_start=True, symmetrize=True,
                                cache=cache, max_restarts=5)
     return results, run, cache, cells
@@ -293,7 +298,7 @@ def test_same_uds_as_the_training_pools(small_eval):
 
 def test_table_layout(small_eval, loaded):
     results, *_ = small_eval
-    table = ev.format_table(results)
+    table = reports.format_table(results)
     for token in ("K-means", loaded[0].name, "greedy", "best known", "trS1", "teS3", "±",
                   "% of best known", "W/T/L vs K-means"):
         assert token in table
@@ -304,10 +309,10 @@ def test_table_layout(small_eval, loaded):
 
 def test_json_and_csv_writers(small_eval, tmp_path):
     results, *_ = small_eval
-    json_path, csv_path = ev.write_results(results, tmp_path / "out")
+    json_path, csv_path = reports.write_results(results, tmp_path / "out")
     assert json.loads(json_path.read_text()) == json.loads(json.dumps(results))
     rows = list(csv.DictReader(io.StringIO(csv_path.read_text())))
-    assert tuple(rows[0]) == ev.CSV_FIELDS
+    assert tuple(rows[0]) == reports.CSV_FIELDS
     assert len(rows) == len(results["rows"]) * len(results["columns"])
     km = next(r for r in rows if r["row"] == "K-means" and r["column"] == "teS1")
     ref = results["rows"][0]["cells"]["teS1"]
@@ -318,9 +323,9 @@ def test_baseline_cache_round_trip(small_eval, loaded):
     results, run, cache, cells = small_eval
     files = list((cache.folder / "baselines").rglob("*.json"))
     assert len(files) == sum(len(c.uds) for c in cells)
-    again = ev.BaselineCache(cache.folder)
+    again = bc.BaselineCache(cache.folder)
     results2, _ = ev.evaluate(loaded, cells[:1], cache=again, max_restarts=5)
-    assert again.misses == 0 and again.hits == len(ev.BASELINES) * len(cells[0].uds)
+    assert again.misses == 0 and again.hits == len(bc.BASELINES) * len(cells[0].uds)
     col = cells[0].column
     first = {r["name"]: r["cells"][col]["per_ud"] for r in results["rows"]}
     second = {r["name"]: r["cells"][col]["per_ud"] for r in results2["rows"]}
@@ -328,46 +333,46 @@ def test_baseline_cache_round_trip(small_eval, loaded):
     for name, values in second.items():
         assert first[name] == values
     # a corrupt entry is recomputed, not trusted
-    key = ev.BaselineCache.key(cells[0].uds[0], cells[0].cfg)
+    key = bc.BaselineCache.key(cells[0].uds[0], cells[0].cfg)
     (cache.folder / "baselines" / key[:2] / f"{key}.json").write_text("{broken")
-    fresh = ev.BaselineCache(cache.folder)
-    base = ev.baseline_placements(cells[0].cfg, cells[0].uds[:1], fresh, max_restarts=5)
-    assert fresh.misses == len(ev.BASELINES)
+    fresh = bc.BaselineCache(cache.folder)
+    base = bc.baseline_placements(cells[0].cfg, cells[0].uds[:1], fresh, max_restarts=5)
+    assert fresh.misses == len(bc.BASELINES)
     assert base["best known"]["served"][0] == run.baselines[cells[0].column]["best known"]["served"][0]
 
 
 def test_cache_folder_from_environment(private_cache):
-    assert ev.cache_dir() == private_cache
-    assert ev.BaselineCache().folder == private_cache
+    assert bc.cache_dir() == private_cache
+    assert bc.BaselineCache().folder == private_cache
 
 
 def test_cache_key_depends_on_ud_and_config():
     cfg = MUNConfig.preset("setting1")
     users = make_pool(cfg, 2, 0, "test")
-    k = ev.BaselineCache.key(users[0], cfg)
-    assert k == ev.BaselineCache.key(users[0].copy(), cfg)
-    assert k != ev.BaselineCache.key(users[1], cfg)
-    assert k != ev.BaselineCache.key(users[0], MUNConfig.preset("setting1", n_uavs=4))
-    assert k != ev.BaselineCache.key(users[0], MUNConfig.preset("setting1", rb_model="random"))
+    k = bc.BaselineCache.key(users[0], cfg)
+    assert k == bc.BaselineCache.key(users[0].copy(), cfg)
+    assert k != bc.BaselineCache.key(users[1], cfg)
+    assert k != bc.BaselineCache.key(users[0], MUNConfig.preset("setting1", n_uavs=4))
+    assert k != bc.BaselineCache.key(users[0], MUNConfig.preset("setting1", rb_model="random"))
     # fields that do not change a placement do not change the key
-    assert k == ev.BaselineCache.key(users[0], MUNConfig.preset("setting1", reward_mode="non_hm"))
+    assert k == bc.BaselineCache.key(users[0], MUNConfig.preset("setting1", reward_mode="non_hm"))
 
 
 def test_make_cells_options_and_errors():
-    cells = ev.make_cells(["setting2"], ["test"], n_uds=2, ud_family="ring", n_uavs=4)
+    cells = ce.make_cells(["setting2"], ["test"], n_uds=2, ud_family="ring", n_uavs=4)
     assert [c.column for c in cells] == ["teS2"]
     assert cells[0].cfg.ud_family == "ring" and cells[0].cfg.n_uavs == 4
     assert cells[0].uds.shape == (2, 100, 2)
-    val = ev.make_cells(["setting1", "setting3"], ["val"], n_uds=2)
+    val = ce.make_cells(["setting1", "setting3"], ["val"], n_uds=2)
     assert [c.column for c in val] == ["vaS1", "vaS3"]
     assert np.array_equal(val[0].uds, make_pool(MUNConfig.preset("setting1"), 2, 0, "val"))
-    assert ev.column_name("setting2", "train") == "trS2"
+    assert ce.column_name("setting2", "train") == "trS2"
     with pytest.raises(ValueError, match="pool='dev'"):
-        ev.column_name("setting1", "dev")
+        ce.column_name("setting1", "dev")
     for kwargs, field in [(dict(settings=["setting9"]), "setting"), (dict(pools=["dev"]), "pool"),
                           (dict(n_uds=0), "n_uds"), (dict(ud_family="spiral"), "ud_family")]:
         with pytest.raises(ValueError, match=field):
-            ev.make_cells(**kwargs)
+            ce.make_cells(**kwargs)
 
 
 # --------------------------------------------------------------------------- figures
@@ -388,7 +393,7 @@ def test_figures_are_written(small_eval, loaded, tmp_path):
 def test_single_figures(run_dir, loaded, tmp_path):
     m = loaded[0]
     users = paper_pool(["setting1"], "test", 1)[0]
-    ep = ev.rollout(m.model, m.cfg, users)
+    ep = ro.rollout(m.model, m.cfg, users)
     p1 = deployment_figure(m.cfg, users, [("K-means", kmeans_positions(users, m.cfg)),
                                           ("model", ep.positions[-1])], tmp_path / "dep.png")
     p2 = trajectory_figure(m.cfg, ep, tmp_path / "traj.png")
@@ -482,7 +487,7 @@ def test_deployment_panels_are_laid_out_in_rows_of_four(loaded, tmp_path):
 
     m = loaded[0]
     users = paper_pool(["setting1"], "test", 1)[0]
-    ep = ev.rollout(m.model, m.cfg, users)
+    ep = ro.rollout(m.model, m.cfg, users)
     panels = [("K-means", kmeans_positions(users, m.cfg))] + [(f"model {k}", ep.positions[-1], ep.positions)
                                                                for k in range(14)]
     panels.append(("best known", kmeans_positions(users, m.cfg)))

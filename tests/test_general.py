@@ -129,7 +129,7 @@ def test_benchmark_summary_hand_computed():
 
 @pytest.mark.parametrize("method", ["teacher", "dqn"])
 def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatch, method):
-    from sb3_mun.evaluation import load_model
+    from sb3_mun.model_io import load_model
     from sb3_mun.general import train_general
     from sb3_mun.rollout import rollout_many
 

@@ -12,7 +12,7 @@ import yaml
 
 from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.core.distributions import paper_pool
-from sb3_mun.evaluation import load_model
+from sb3_mun.model_io import load_model
 from sb3_mun.rollout import rollout_many
 from sb3_mun.symmetry import SymmetrizedPolicy
 from sb3_mun.reference import record_scenarios

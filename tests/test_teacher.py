@@ -95,7 +95,7 @@ def test_labels_are_equivariant_under_the_squares_symmetries(k):
 
 
 def test_teacher_is_the_exact_optimum_for_three_uavs_and_is_cached(tmp_path):
-    from sb3_mun.evaluation import BaselineCache
+    from sb3_mun.baseline_cache import BaselineCache
 
     cfg = MUNConfig()
     uds = benchmark_pool("hotspots", 3)

@@ -411,7 +411,7 @@ def test_resumed_progress_csv_appends_under_one_header(tmp_path):
 def test_interrupted_run_saves_its_final_model(tmp_path):
     """Ctrl-C (SIGINT) saves final_model.zip and a checkpoint at the same timestep, exits 130;
     a run folder without best/final model is evaluated from its latest checkpoint, with a warning."""
-    import sb3_mun.evaluation as ev
+    import sb3_mun.model_io as mio
 
     run_dir = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--threads", "1", "--setting", "setting1",
@@ -433,9 +433,9 @@ def test_interrupted_run_saves_its_final_model(tmp_path):
     (run_dir / "final_model.zip").unlink()
     assert not (run_dir / "best_model.zip").exists()
     with pytest.warns(UserWarning, match="latest checkpoint"):
-        [loaded] = ev.load_models([run_dir])
+        [loaded] = mio.load_models([run_dir])
     assert loaded.path == run_dir / "checkpoints" / entry["model"]
     for p in run_dir.glob("checkpoints/*"):
         p.unlink()
     with pytest.raises(ValueError, match="without best_model.zip, final_model.zip or a checkpoint"):
-        ev.load_models([run_dir])
+        mio.load_models([run_dir])

@@ -208,8 +208,11 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     if out is not None and (out / "results.json").exists() and not args.overwrite:
         return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
                            "or another --out (or none: a new folder under evaluations/)")
-    from sb3_mun.evaluation import (BaselineCache, evaluate, format_table, load_models,
-                                    make_cells, shipped_models, write_results)
+    from sb3_mun.baseline_cache import BaselineCache
+    from sb3_mun.cells import make_cells
+    from sb3_mun.evaluation import evaluate
+    from sb3_mun.model_io import load_models, shipped_models
+    from sb3_mun.reports import format_table, write_results
     from sb3_mun.io_utils import claim_free_dir
     from sb3_mun.seeds import (benchmark_seed_stats, format_benchmark_seed_groups, format_seed_groups,
                                seed_group_stats)

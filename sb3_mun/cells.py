@@ -1,0 +1,125 @@
+"""The cells of an evaluation: a column (``teS1``, ``ring/4``, ...) is a scenario and its UDs.
+
+A Table II cell is one (setting, pool): the first ``n_uds`` UDs of the preset's pool
+(:func:`sb3_mun.core.distributions.make_pool`, the pools the models were trained on), or of a
+generalisation family ``--ud FAMILY``, flown by the preset's (or ``--n-uavs``) UAVs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+from sb3_mun.config import UD_FAMILIES, MUNConfig
+from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
+
+SETTINGS = ("setting1", "setting2", "setting3")
+#: the pools of the paper's Table II (the default columns)
+POOLS = ("train", "test")
+#: every pool a cell can draw from: the table's, and the validation pool that training uses to
+#: pick ``best_model.zip`` (column ``vaS1`` ...), disjoint from both
+ALL_POOLS = ("train", "val", "test")
+#: column prefix of each pool
+_POOL_PREFIX = {"train": "tr", "val": "va", "test": "te"}
+#: MUNConfig fields of a model's observation (taken from its training config)
+_OBSERVATION_FIELDS = ("reward_mode", "heatmap_n", "coh_r_m", "broad_r", "heatmap_iters")
+#: MUNConfig fields of a setting's UDs and UAVs (taken from the evaluated preset)
+_SCENARIO_FIELDS = ("n_uavs", "hotspot_sizes", "n_scattered", "hotspot_std_m",
+                    "hotspot_min_sep_m", "hotspot_margin_m", "ud_family")
+
+
+def column_name(setting: str, pool: str) -> str:
+    """``("setting1", "train") -> "trS1"``, ``("setting2", "val") -> "vaS2"``,
+    ``("setting3", "test") -> "teS3"``."""
+    if pool not in _POOL_PREFIX:
+        raise ValueError(f"pool={pool!r}: expected one of {ALL_POOLS}")
+    return f"{_POOL_PREFIX[pool]}S{setting[-1]}"
+
+
+@dataclass
+class Cell:
+    """One column of the table: a setting's pool under one scenario.
+
+    :param column: e.g. ``"teS1"``
+    :param setting: preset name
+    :param pool: ``"train"``, ``"val"`` or ``"test"``
+    :param cfg: the scenario (preset + ``ud_family`` / ``n_uavs`` / ``rb_model`` overrides)
+    :param uds: the UDs ``(n, U, 2)`` (m), or a list of ``(U_k, 2)`` when user counts vary
+    :param ud_family: the UD family's name when it is not ``cfg.ud_family`` (benchmark cells)
+    :param held_out: for benchmark cells, whether the family is held out from training
+    """
+
+    column: str
+    setting: str
+    pool: str
+    cfg: MUNConfig
+    uds: Union[np.ndarray, List[np.ndarray]]
+    ud_family: Optional[str] = None
+    held_out: Optional[bool] = None
+
+
+def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = PAPER_POOL_SIZE,
+               ud_family: Optional[str] = None, n_uavs: Optional[int] = None,
+               rb_model: str = "full_load", pool_seed: int = 0) -> List[Cell]:
+    """The table's columns, pools outer (in the given order) and settings inner.
+
+    :param settings: preset names
+    :param pools: any of ``"train"``, ``"val"``, ``"test"`` (:data:`ALL_POOLS`)
+    :param n_uds: UDs per cell (the first ``n_uds`` of the 75-UD pool; the pools are prefix-stable)
+    :param ud_family: a generalisation family (``None``: the presets' hot spots)
+    :param n_uavs: UAV count replacing the presets' (``None``: keep it)
+    :param rb_model: ``"full_load"`` or ``"random"``
+    :param pool_seed: seed of ``make_pool``
+    """
+    for s in settings:
+        if s not in SETTINGS:
+            raise ValueError(f"setting={s!r}: expected one of {SETTINGS}")
+    for p in pools:
+        if p not in ALL_POOLS:
+            raise ValueError(f"pool={p!r}: expected one of {ALL_POOLS}")
+    if not settings or not pools:
+        raise ValueError("settings and pools must each name at least one entry")
+    if not (isinstance(n_uds, (int, np.integer)) and n_uds >= 1):
+        raise ValueError(f"n_uds={n_uds!r}: must be an int >= 1")
+    if ud_family is not None and ud_family not in UD_FAMILIES:
+        raise ValueError(f"ud_family={ud_family!r}: expected one of {UD_FAMILIES}")
+    cells = []
+    for pool in pools:
+        for s in settings:
+            overrides: Dict[str, Any] = {"rb_model": rb_model}
+            if ud_family is not None:
+                overrides["ud_family"] = ud_family
+            if n_uavs is not None:
+                overrides["n_uavs"] = n_uavs
+            cfg = MUNConfig.preset(s, **overrides)
+            _check_uav_count(cfg, s)
+            uds = make_pool(cfg, int(n_uds), pool_seed, pool)
+            cells.append(Cell(column_name(s, pool), s, pool, cfg, uds))
+    return cells
+
+
+def _check_uav_count(cfg: MUNConfig, setting: str) -> None:
+    """Every row places ``cfg.n_uavs`` UAVs on distinct intersections (the models' start
+    positions) and K-means makes one cluster of users per UAV."""
+    if cfg.n_uavs > cfg.grid_m ** 2:
+        raise ValueError(f"n_uavs={cfg.n_uavs}: more UAVs than the {cfg.grid_m ** 2} intersections of "
+                         f"the {cfg.grid_m}x{cfg.grid_m} grid")
+    if cfg.n_uavs > cfg.n_users:
+        raise ValueError(f"n_uavs={cfg.n_uavs}: more UAVs than the {cfg.n_users} users of {setting} "
+                         "(K-means needs a user per UAV)")
+
+
+def model_cell_cfg(model_cfg: MUNConfig, cell_cfg: MUNConfig) -> MUNConfig:
+    """The config a model plays a cell with: the cell's scenario and physics, the model's
+    observation (``reward_mode``, heatmap parameters).
+
+    :param model_cfg: the model's training config
+    :param cell_cfg: the cell's scenario
+    """
+    if model_cfg.grid_m != cell_cfg.grid_m:
+        raise ValueError(f"the model was trained on a {model_cfg.grid_m}x{model_cfg.grid_m} grid, the "
+                         f"cell is {cell_cfg.grid_m}x{cell_cfg.grid_m}: the grid shape must match")
+    return dataclasses.replace(cell_cfg, **{f: getattr(model_cfg, f) for f in _OBSERVATION_FIELDS})
