@@ -213,8 +213,8 @@ class StudySpec:
     :param study_name: the study's name in the storage
     :param study_dir: folder of the trials' run folders and the report
     :param storage: storage URL or journal path (:func:`make_storage`)
-    :param train_kwargs: :func:`sb3_mun.train.train` arguments of every trial (no ``run_dir``,
-        ``overrides``, ``mun_overrides``)
+    :param train_kwargs: :class:`sb3_mun.train.TrainConfig` fields of every trial (no
+        ``run_dir``, ``overrides``, ``mun_overrides``)
     :param overrides: fixed hyperparameter overrides (``--params``) under the sampled ones
     :param mun_overrides: fixed MUNConfig overrides (``--mun``) under the sampled ones
     :param search: search space (:data:`SEARCHES`)
@@ -295,7 +295,7 @@ class StudySpec:
         """Train one trial's run; its value is the best evaluation's mean final served users."""
         import optuna
 
-        from sb3_mun.train import train
+        from sb3_mun.train import TrainConfig, train
 
         if max_total_trials is not None:
             earlier = [t for t in trial.study.get_trials(deepcopy=False) if t.number < trial.number
@@ -308,11 +308,10 @@ class StudySpec:
         run_dir = self.study_dir / f"trial_{trial.number}"
         trial.set_user_attr("run_dir", str(run_dir))
         pruning = TrialEvalCallback(trial)
-        kwargs = dict(self.train_kwargs, eval_freq=max(1, total // self.n_evaluations), run_dir=run_dir,
-                      overwrite=True, overrides={**self.overrides, **hp},
-                      mun_overrides={**self.mun_overrides, **mun}, callback_after_eval=pruning,
-                      progress_bar=False, verbose=0)
-        result = train(**kwargs)
+        config = TrainConfig(**dict(self.train_kwargs, eval_freq=max(1, total // self.n_evaluations),
+                                    run_dir=run_dir, overwrite=True, overrides={**self.overrides, **hp},
+                                    mun_overrides={**self.mun_overrides, **mun}, progress_bar=False, verbose=0))
+        result = train(config, callback_after_eval=pruning)
         trial.set_user_attr("kmeans_served", float(result.kmeans_served))
         trial.set_user_attr("timesteps", int(result.timesteps))
         trial.set_user_attr("wall_s", round(float(result.wall_s), 1))

@@ -54,6 +54,12 @@ NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_u
 
 #: a run of at most this many times ``learning_starts`` is a smoke run (see :func:`smoke_learning_starts`)
 SMOKE_FACTOR = 2
+#: MUNConfig fields a run cannot override: its own arguments, or what defines the presets' UD pools
+FIXED_MUN_FIELDS = ("n_uavs", "reward_mode", "rb_model", "grid_cells", "cell_m", "hotspot_sizes",
+                    "n_scattered", "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m",
+                    "ud_family")
+#: pools the training-time evaluations may use (never the training pool)
+EVAL_POOLS = ("val", "test")
 
 
 @dataclass
@@ -205,15 +211,9 @@ def build_config(settings: Sequence[str], reward_mode: str = "heatmap",
     cfgs = [MUNConfig.preset(s, reward_mode=reward_mode, rb_model=rb_model) for s in settings]
     n_uavs = {c.n_uavs for c in cfgs}
     if len(n_uavs) != 1:
-        raise ValueError(f"settings={list(settings)} mix UAV counts {sorted(n_uavs)}; one run trains "
-                         "one UAV count (train setting3 on its own)")
+        raise ValueError(f"settings={list(settings)} mix UAV counts {sorted(n_uavs)}; a scenario has one "
+                         "UAV count (group_settings splits a run over several counts into scenarios)")
     return cfgs[0]
-
-
-# fields a run cannot override: its own arguments, or what defines the presets' UD pools
-FIXED_MUN_FIELDS = ("n_uavs", "reward_mode", "rb_model", "grid_cells", "cell_m", "hotspot_sizes",
-                    "n_scattered", "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m",
-                    "ud_family")
 
 
 def apply_mun_overrides(cfg: MUNConfig, overrides: Optional[Dict[str, Any]]) -> MUNConfig:
@@ -248,17 +248,9 @@ def group_settings(settings: Sequence[str]) -> List[List[str]]:
     return list(groups.values())
 
 
-def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
-          arch: Optional[str] = None, total_timesteps: Optional[int] = None, seed: int = 0,
-          n_envs: Optional[int] = None, device: str = "auto", tensorboard_log: str = "runs",
-          run_dir: Optional[Path] = None, save_freq: int = 100_000, eval_freq: int = 50_000,
-          n_eval_uds: int = 25, eval_pool: Optional[str] = None, resume: Optional[Path] = None,
-          hyperparams: Optional[Path] = None, overrides: Optional[Dict[str, Any]] = None,
-          rb_model: str = "full_load", num_cpus: int = 0, amp: Optional[str] = None,
-          progress_bar: bool = True, overwrite: bool = False, max_minutes: Optional[float] = None,
-          mun_overrides: Optional[Dict[str, Any]] = None,
-          callback_after_eval: Optional[BaseCallback] = None, verbose: int = 1) -> TrainResult:
-    """Train (or resume) one MA-CDQL policy.
+@dataclass
+class TrainConfig:
+    """Everything one MA-CDQL run is made of: the options of ``sb3-mun-train``.
 
     :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
         is the paper's training set for 3 UAVs); presets of different UAV counts
@@ -292,125 +284,217 @@ def train(settings: Sequence[str] = ("setting1",), reward_mode: str = "heatmap",
         e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
         :data:`FIXED_MUN_FIELDS`); a resumed run must pass the same ones (checked against its
         ``config.yaml``)
+    :param verbose: 0 silent, 1 summary and evaluations
+    """
+
+    settings: Sequence[str] = ("setting1",)
+    reward_mode: str = "heatmap"
+    arch: Optional[str] = None
+    total_timesteps: Optional[int] = None
+    seed: int = 0
+    n_envs: Optional[int] = None
+    device: str = "auto"
+    tensorboard_log: str = "runs"
+    run_dir: Optional[Path] = None
+    save_freq: int = 100_000
+    eval_freq: int = 50_000
+    n_eval_uds: int = 25
+    eval_pool: Optional[str] = None
+    resume: Optional[Path] = None
+    hyperparams: Optional[Path] = None
+    overrides: Dict[str, Any] = field(default_factory=dict)
+    rb_model: str = "full_load"
+    num_cpus: int = 0
+    amp: Optional[str] = None
+    progress_bar: bool = True
+    overwrite: bool = False
+    max_minutes: Optional[float] = None
+    mun_overrides: Dict[str, Any] = field(default_factory=dict)
+    verbose: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.settings, str):
+            raise ValueError(f"settings={self.settings!r}: expected a sequence of preset names, e.g. ['setting1']")
+        self.settings = tuple(self.settings)
+        self.overrides = dict(self.overrides or {})
+        self.mun_overrides = dict(self.mun_overrides or {})
+
+
+class ExperimentManager:
+    """One training run in rl-baselines3-zoo's steps: :meth:`setup` (hyperparameters,
+    scenarios, run folder), :meth:`create_envs`, :meth:`create_model`,
+    :meth:`create_callbacks`, :meth:`learn`; :meth:`run` does them in order.
+
+    :param config: the run
     :param callback_after_eval: run after each evaluation
         (:class:`~sb3_mun.callbacks.EvalConnectivityCallback`'s); ``False`` from it stops the run
         (then the run evaluates and saves as usual)
-    :param verbose: 0 silent, 1 summary and evaluations
     """
-    t0 = time.time()
-    settings = list(settings)
-    groups = group_settings(settings)
-    cfgs = [apply_mun_overrides(build_config(g, reward_mode, rb_model), mun_overrides) for g in groups]
-    hp = load_hyperparams(settings, hyperparams, overrides)
-    dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
-    arch = arch or hp["arch"]
-    extractor_kwargs = arch_kwargs(arch)
-    n_envs = int(n_envs if n_envs is not None else hp["n_envs"])
-    total = int(total_timesteps if total_timesteps is not None else hp["n_timesteps"])
-    if total < 1:
-        raise ValueError(f"total_timesteps={total}: must be >= 1")
-    device = resolve_device(device)
-    resume_entry = _resume_entry(Path(resume)) if resume is not None else None
-    if resume_entry is not None and run_dir is None:
-        run_dir = resume_entry["run_dir"]
-    run_dir = choose_run_dir(run_dir, Path(tensorboard_log) / run_name(settings, reward_mode, seed),
-                             resuming=resume_entry is not None, overwrite=overwrite)
-    smoke_from = None
-    if resume_entry is None and "learning_starts" in hp:
-        adjusted = smoke_learning_starts(total, int(hp["learning_starts"]))
-        if adjusted is not None and "learning_starts" not in (overrides or {}):
-            smoke_from, hp["learning_starts"] = int(hp["learning_starts"]), adjusted
-            dqn_kwargs["learning_starts"] = adjusted
-            if verbose:
-                print(f"smoke run: {total} timesteps <= {SMOKE_FACTOR} x learning_starts={smoke_from}: "
-                      f"learning starts after {adjusted} timesteps instead (config.yaml records it)")
-    eval_pool = _resolve_eval_pool(eval_pool, run_dir if resume_entry is not None else None)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    if resume_entry is not None:
-        _check_resumed_scenario(run_dir, cfgs)
 
-    n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
-    if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
-        raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
-    # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
-    train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in groups]
-    eval_pools = [np.concatenate([paper_pool([s], eval_pool, PAPER_POOL_SIZE, seed=0)[:n_eval_uds] for s in g])
-                  for g in groups]
-    venv = make_mixed_vec_env([(c, n_envs, pool) for c, pool in zip(cfgs, train_pools)],
-                              seed=seed, num_cpus=num_cpus,
-                              episodes_per_ud=int(hp["episodes_per_ud"]),
-                              reward_scale=float(hp["reward_scale"]))
-    policy_kwargs = dict(hp.get("policy_kwargs") or {})
-    # the named architecture, refined by any features_extractor_kwargs of the hyperparameters
-    extractor_kwargs.update(policy_kwargs.pop("features_extractor_kwargs", None) or {})
-    policy_kwargs.update(features_extractor_class=ResNetExtractor,
-                         features_extractor_kwargs=extractor_kwargs, normalize_images=False)
+    def __init__(self, config: TrainConfig, callback_after_eval: Optional[BaseCallback] = None) -> None:
+        self.config = config
+        self.callback_after_eval = callback_after_eval
+        self._t0 = time.time()
 
-    if resume_entry is not None:
-        model = load_dqn(resume_entry["model"], env=venv, device=device)
-        if resume_entry.get("replay_buffer"):
-            model.load_replay_buffer(resume_entry["replay_buffer"])
-        model.set_random_seed(seed + model.num_timesteps)
-        # the model's own, whatever the hyperparameter file says now
-        hp["learning_starts"] = int(model.learning_starts)
-        hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
-        smoke_from = _recorded_smoke(run_dir)
-    else:
-        with intended_dqn_warnings():
-            model = MUNDQN(hp["policy"], venv, seed=seed, device=device, policy_kwargs=policy_kwargs,
-                           verbose=0, **dqn_kwargs)
-    model.amp = amp
-    model.set_logger(run_logger(run_dir, resume=resume_entry is not None))
-    _write_run_config(run_dir, cfgs, groups, settings, hp, arch, extractor_kwargs, n_envs, seed,
-                      total, amp, eval_pool, smoke_from)
+    def setup(self) -> None:
+        """Read the hyperparameters, build the scenarios and choose (or resume) the run folder."""
+        c = self.config
+        self.settings = list(c.settings)
+        self.groups = group_settings(self.settings)
+        self.cfgs = [apply_mun_overrides(build_config(g, c.reward_mode, c.rb_model), c.mun_overrides)
+                     for g in self.groups]
+        self.hp = hp = load_hyperparams(self.settings, c.hyperparams, c.overrides)
+        self.dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
+        self.arch = c.arch or hp["arch"]
+        self.extractor_kwargs = arch_kwargs(self.arch)
+        self.n_envs = int(c.n_envs if c.n_envs is not None else hp["n_envs"])
+        self.total = int(c.total_timesteps if c.total_timesteps is not None else hp["n_timesteps"])
+        if self.total < 1:
+            raise ValueError(f"total_timesteps={self.total}: must be >= 1")
+        self.device = resolve_device(c.device)
+        self.resume_entry = _resume_entry(Path(c.resume)) if c.resume is not None else None
+        run_dir = c.run_dir
+        if self.resume_entry is not None and run_dir is None:
+            run_dir = self.resume_entry["run_dir"]
+        self.run_dir = choose_run_dir(run_dir, Path(c.tensorboard_log) / run_name(self.settings, c.reward_mode, c.seed),
+                                      resuming=self.resume_entry is not None, overwrite=c.overwrite)
+        self.smoke_from = None
+        if self.resume_entry is None and "learning_starts" in hp:
+            adjusted = smoke_learning_starts(self.total, int(hp["learning_starts"]))
+            if adjusted is not None and "learning_starts" not in c.overrides:
+                self.smoke_from, hp["learning_starts"] = int(hp["learning_starts"]), adjusted
+                self.dqn_kwargs["learning_starts"] = adjusted
+                if c.verbose:
+                    print(f"smoke run: {self.total} timesteps <= {SMOKE_FACTOR} x learning_starts={self.smoke_from}: "
+                          f"learning starts after {adjusted} timesteps instead (config.yaml records it)")
+        self.eval_pool = _resolve_eval_pool(c.eval_pool, self.run_dir if self.resume_entry is not None else None)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.resume_entry is not None:
+            _check_resumed_scenario(self.run_dir, self.cfgs)
+        n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
+        if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
+            raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
+        # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
+        self.train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in self.groups]
+        self.eval_pools = [np.concatenate([paper_pool([s], self.eval_pool, PAPER_POOL_SIZE, seed=0)[:c.n_eval_uds]
+                                           for s in g]) for g in self.groups]
 
-    kmeans = [KMeansScores(c, pool) for c, pool in zip(cfgs, train_pools)]
-    # one entry per env copy, in sub-env order (part by part)
-    connectivity = ConnectivityCallback([c.n_uavs for c in cfgs for _ in range(n_envs)],
-                                        [k for k in kmeans for _ in range(n_envs)])
-    evaluator = EvalConnectivityCallback(cfgs, eval_pools, eval_freq, run_dir, seed=seed,
-                                         callback_after_eval=callback_after_eval, verbose=verbose)
-    checkpoints = AtomicCheckpointCallback(save_freq, run_dir)
-    callbacks = [connectivity, evaluator, checkpoints]
-    if max_minutes is not None:
-        callbacks.append(StopOnWallTime(max_minutes))
-    remaining = total - model.num_timesteps
-    if verbose:
-        print(banner(run_dir, settings, cfgs, reward_mode, device, total, model.num_timesteps), flush=True)
-    final_path = run_dir / "final_model.zip"
-    try:
-        if remaining > 0:
-            model.learn(remaining, callback=CallbackList(callbacks),
-                        reset_num_timesteps=resume_entry is None, progress_bar=progress_bar,
-                        # all sub-envs end their episodes together: dump SB3's rollout/
-                        # and time/ tags once per episode end
-                        log_interval=venv.num_envs)
-    except KeyboardInterrupt:
-        checkpoints.save()
+    def create_envs(self):
+        """The parameter-shared vec env over every scenario's training pool."""
+        return make_mixed_vec_env([(cfg, self.n_envs, pool) for cfg, pool in zip(self.cfgs, self.train_pools)],
+                                  seed=self.config.seed, num_cpus=self.config.num_cpus,
+                                  episodes_per_ud=int(self.hp["episodes_per_ud"]),
+                                  reward_scale=float(self.hp["reward_scale"]))
+
+    def create_model(self, venv) -> MUNDQN:
+        """A new DQN with the ResNet extractor, or the resumed run's model and replay buffer."""
+        c, hp = self.config, self.hp
+        policy_kwargs = dict(hp.get("policy_kwargs") or {})
+        # the named architecture, refined by any features_extractor_kwargs of the hyperparameters
+        self.extractor_kwargs.update(policy_kwargs.pop("features_extractor_kwargs", None) or {})
+        policy_kwargs.update(features_extractor_class=ResNetExtractor,
+                             features_extractor_kwargs=self.extractor_kwargs, normalize_images=False)
+        if self.resume_entry is not None:
+            model = load_dqn(self.resume_entry["model"], env=venv, device=self.device)
+            if self.resume_entry.get("replay_buffer"):
+                model.load_replay_buffer(self.resume_entry["replay_buffer"])
+            model.set_random_seed(c.seed + model.num_timesteps)
+            # the model's own, whatever the hyperparameter file says now
+            hp["learning_starts"] = int(model.learning_starts)
+            hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
+            self.smoke_from = _recorded_smoke(self.run_dir)
+        else:
+            with intended_dqn_warnings():
+                model = MUNDQN(hp["policy"], venv, seed=c.seed, device=self.device, policy_kwargs=policy_kwargs,
+                               verbose=0, **self.dqn_kwargs)
+        model.amp = c.amp
+        model.set_logger(run_logger(self.run_dir, resume=self.resume_entry is not None))
+        _write_run_config(self.run_dir, self.cfgs, self.groups, self.settings, hp, self.arch, self.extractor_kwargs,
+                          self.n_envs, c.seed, self.total, c.amp, self.eval_pool, self.smoke_from)
+        return model
+
+    def create_callbacks(self) -> List[BaseCallback]:
+        """Connectivity logging, the evaluations (``best_model.zip``), atomic checkpoints and
+        the wall-time budget."""
+        c = self.config
+        kmeans = [KMeansScores(cfg, pool) for cfg, pool in zip(self.cfgs, self.train_pools)]
+        # one entry per env copy, in sub-env order (part by part)
+        connectivity = ConnectivityCallback([cfg.n_uavs for cfg in self.cfgs for _ in range(self.n_envs)],
+                                            [k for k in kmeans for _ in range(self.n_envs)])
+        self.evaluator = EvalConnectivityCallback(self.cfgs, self.eval_pools, c.eval_freq, self.run_dir, seed=c.seed,
+                                                  callback_after_eval=self.callback_after_eval, verbose=c.verbose)
+        self.checkpoints = AtomicCheckpointCallback(c.save_freq, self.run_dir)
+        callbacks: List[BaseCallback] = [connectivity, self.evaluator, self.checkpoints]
+        if c.max_minutes is not None:
+            callbacks.append(StopOnWallTime(c.max_minutes))
+        return callbacks
+
+    def learn(self, model: MUNDQN, venv, callbacks: List[BaseCallback]) -> TrainResult:
+        """Train up to the total timesteps, then evaluate once more and save; Ctrl-C saves
+        ``final_model.zip`` and a checkpoint first."""
+        c, run_dir, evaluator = self.config, self.run_dir, self.evaluator
+        remaining = self.total - model.num_timesteps
+        if c.verbose:
+            print(banner(run_dir, self.settings, self.cfgs, c.reward_mode, self.device, self.total, model.num_timesteps),
+                  flush=True)
+        final_path = run_dir / "final_model.zip"
+        try:
+            if remaining > 0:
+                model.learn(remaining, callback=CallbackList(callbacks),
+                            reset_num_timesteps=self.resume_entry is None, progress_bar=c.progress_bar,
+                            # all sub-envs end their episodes together: dump SB3's rollout/
+                            # and time/ tags once per episode end
+                            log_interval=venv.num_envs)
+        except KeyboardInterrupt:
+            self.checkpoints.save()
+            atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
+            model.logger.close()
+            if c.verbose:
+                print(f"\ninterrupted at {model.num_timesteps} timesteps: {final_path} and a checkpoint "
+                      f"saved; continue with --resume {run_dir}")
+            raise
+        finally:
+            venv.close()
+        if not evaluator.evaluations or evaluator.evaluations[-1]["timesteps"] != model.num_timesteps:
+            evaluator.evaluate()  # final evaluation (may also update best_model.zip)
+        self.checkpoints.save()
         atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
         model.logger.close()
-        if verbose:
-            print(f"\ninterrupted at {model.num_timesteps} timesteps: {final_path} and a checkpoint "
-                  f"saved; continue with --resume {run_dir}")
-        raise
-    finally:
-        venv.close()
-    if not evaluator.evaluations or evaluator.evaluations[-1]["timesteps"] != model.num_timesteps:
-        evaluator.evaluate()  # final evaluation (may also update best_model.zip)
-    checkpoints.save()
-    atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
-    model.logger.close()
-    best = run_dir / "best_model.zip"
-    result = TrainResult(run_dir=run_dir, final_model=final_path,
-                         best_model=best if best.exists() else None,
-                         timesteps=int(model.num_timesteps), wall_s=time.time() - t0,
-                         best_served=float(evaluator.best_served),
-                         kmeans_served=evaluator.evaluations[-1]["kmeans"],
-                         evaluations=evaluator.evaluations, eval_pool=eval_pool,
-                         smoke=smoke_from is not None)
-    if verbose:
-        print(summary(result))
-    return result
+        best = run_dir / "best_model.zip"
+        result = TrainResult(run_dir=run_dir, final_model=final_path,
+                             best_model=best if best.exists() else None,
+                             timesteps=int(model.num_timesteps), wall_s=time.time() - self._t0,
+                             best_served=float(evaluator.best_served),
+                             kmeans_served=evaluator.evaluations[-1]["kmeans"],
+                             evaluations=evaluator.evaluations, eval_pool=self.eval_pool,
+                             smoke=self.smoke_from is not None)
+        if c.verbose:
+            print(summary(result))
+        return result
+
+    def run(self) -> TrainResult:
+        """:meth:`setup`, :meth:`create_envs`, :meth:`create_model`, :meth:`create_callbacks`,
+        :meth:`learn`."""
+        self.setup()
+        venv = self.create_envs()
+        try:
+            model = self.create_model(venv)
+            callbacks = self.create_callbacks()
+        except BaseException:
+            venv.close()
+            raise
+        return self.learn(model, venv, callbacks)
+
+
+def train(config: TrainConfig, callback_after_eval: Optional[BaseCallback] = None) -> TrainResult:
+    """Train (or resume) one MA-CDQL policy: ``ExperimentManager(config).run()``.
+
+    :param config: the run
+    :param callback_after_eval: run after each evaluation; ``False`` from it stops the run
+    """
+    if not isinstance(config, TrainConfig):
+        raise ValueError(f"config must be a TrainConfig, got {type(config).__name__}")
+    return ExperimentManager(config, callback_after_eval).run()
 
 
 def banner(run_dir: Path, settings: Sequence[str], cfgs: Sequence[MUNConfig], reward_mode: str,
@@ -556,10 +640,6 @@ def _check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
             raise ValueError(f"--resume {run_dir}: the scenario differs from the run's config.yaml "
                              f"({detail}); resume with the run's --setting, --reward-mode, "
                              "--rb-model and --mun")
-
-
-#: pools the training-time evaluations may use (never the training pool)
-EVAL_POOLS = ("val", "test")
 
 
 def _resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) -> str:

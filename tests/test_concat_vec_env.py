@@ -13,7 +13,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.envs import ConcatVecEnv, make_mixed_vec_env, make_vec_env
 from sb3_mun.core.distributions import make_pool
 from sb3_mun.policies import ResNetExtractor
-from sb3_mun.train import group_settings, train
+from sb3_mun.train import TrainConfig, group_settings, train
 
 S1, S3 = MUNConfig.preset("setting1"), MUNConfig.preset("setting3")
 TINY = dict(features_extractor_class=ResNetExtractor, normalize_images=False,
@@ -112,10 +112,10 @@ def test_group_settings():
 
 
 def test_train_across_uav_counts(tmp_path):
-    result = train(["setting1", "setting3"], total_timesteps=16 * 60, n_envs=2, seed=0,
+    result = train(TrainConfig(["setting1", "setting3"], total_timesteps=16 * 60, n_envs=2, seed=0,
                    run_dir=tmp_path / "mixed", eval_freq=16 * 30, save_freq=10**6, n_eval_uds=2,
                    progress_bar=False, verbose=0, device="cpu",
-                   overrides={"learning_starts": 100, "buffer_size": 2000, "batch_size": 16})
+                   overrides={"learning_starts": 100, "buffer_size": 2000, "batch_size": 16}))
     content = yaml.safe_load((tmp_path / "mixed" / "config.yaml").read_text())
     assert [p["n_uavs"] for p in content["parts"]] == [3, 5]
     assert [p["settings"] for p in content["parts"]] == [["setting1"], ["setting3"]]

@@ -48,12 +48,12 @@ def one_torch_thread():
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, one_torch_thread) -> Path:
     """A tiny trained run (config.yaml, final/best model, checkpoint, TensorBoard events)."""
-    from sb3_mun.train import train
+    from sb3_mun.train import TrainConfig, train
 
     path = tmp_path_factory.mktemp("runs") / "tiny_hm"
-    train(["setting1"], run_dir=path, total_timesteps=400, n_envs=1, eval_freq=10**6,
+    train(TrainConfig(["setting1"], run_dir=path, total_timesteps=400, n_envs=1, eval_freq=10**6,
           save_freq=10**6, n_eval_uds=2, progress_bar=False, verbose=0,
-          overrides=dict(learning_starts=100, buffer_size=1000, batch_size=16))
+          overrides=dict(learning_starts=100, buffer_size=1000, batch_size=16)))
     return path
 
 

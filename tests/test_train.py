@@ -20,7 +20,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.model_io import load_dqn
-from sb3_mun.train import load_hyperparams, train
+from sb3_mun.train import TrainConfig, load_hyperparams, train
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["arch=cpu", "learning_starts=200", "buffer_size=3000", "batch_size=16"]
@@ -193,15 +193,15 @@ def test_cli_errors_exit_2(tmp_path):
 def test_existing_run_is_not_overwritten(tiny_run):
     run_dir, _ = tiny_run
     with pytest.raises(FileExistsError, match="--resume"):
-        train(["setting1"], run_dir=run_dir, total_timesteps=10, progress_bar=False, verbose=0)
+        train(TrainConfig(["setting1"], run_dir=run_dir, total_timesteps=10, progress_bar=False, verbose=0))
 
 
 def test_same_seed_same_training(tmp_path):
     kw = dict(total_timesteps=450, n_envs=1, eval_freq=10**6, save_freq=10**6, n_eval_uds=2,
               progress_bar=False, verbose=0, device="cpu",
               overrides=dict(learning_starts=180, buffer_size=1000, batch_size=16))
-    a = train(["setting1"], run_dir=tmp_path / "a", seed=3, **kw)
-    b = train(["setting1"], run_dir=tmp_path / "b", seed=3, **kw)
+    a = train(TrainConfig(["setting1"], run_dir=tmp_path / "a", seed=3, **kw))
+    b = train(TrainConfig(["setting1"], run_dir=tmp_path / "b", seed=3, **kw))
     pa = load_dqn(a.final_model).q_net.state_dict()
     pb = load_dqn(b.final_model).q_net.state_dict()
     assert all(np.array_equal(pa[k].numpy(), pb[k].numpy()) for k in pa)
@@ -249,11 +249,11 @@ def test_mun_overrides():
 def test_resume_refuses_another_scenario(tiny_run):
     run_dir, _ = tiny_run
     with pytest.raises(ValueError, match=r"d_p: run 3.0, now 1.0"):
-        train(["setting1"], resume=run_dir, total_timesteps=10, progress_bar=False, verbose=0,
-              mun_overrides={"d_p": 1.0})
+        train(TrainConfig(["setting1"], resume=run_dir, total_timesteps=10, progress_bar=False, verbose=0,
+              mun_overrides={"d_p": 1.0}))
     with pytest.raises(ValueError, match="reward_mode: run 'heatmap', now 'non_hm'"):
-        train(["setting1"], reward_mode="non_hm", resume=run_dir, total_timesteps=10,
-              progress_bar=False, verbose=0)
+        train(TrainConfig(["setting1"], reward_mode="non_hm", resume=run_dir, total_timesteps=10,
+              progress_bar=False, verbose=0))
 
 
 def test_resume_check_covers_every_part_of_a_mixed_run(tmp_path):
@@ -276,7 +276,7 @@ def test_symmetry_augment_and_linear_learning_rate(tmp_path):
     kw = dict(progress_bar=False, verbose=0, eval_freq=10_000, save_freq=600, n_eval_uds=2, n_envs=1,
               overrides={"learning_starts": 90, "buffer_size": 1000, "batch_size": 8,
                          "symmetry_augment": True, "learning_rate": "lin_1e-3"})
-    res = train(["setting1"], run_dir=tmp_path / "r", total_timesteps=600, **kw)
+    res = train(TrainConfig(["setting1"], run_dir=tmp_path / "r", total_timesteps=600, **kw))
     model = load_dqn(res.final_model, device="cpu")
     assert model.replay_buffer_class is SymmetricNStepReplayBuffer
     assert model.replay_buffer_kwargs == {"n_steps": 3, "gamma": 0.95, "obs_dtype": "float16"}
@@ -291,7 +291,7 @@ def test_symmetry_augment_and_linear_learning_rate(tmp_path):
     # a resumed run keeps its buffer, and config.yaml records the storage that buffer has
     # (whatever the hyperparameters say now; runs saved before float16 keep float32)
     kw["overrides"] = {**kw["overrides"], "replay_obs_dtype": "float32"}
-    res2 = train(["setting1"], resume=tmp_path / "r", total_timesteps=900, **kw)
+    res2 = train(TrainConfig(["setting1"], resume=tmp_path / "r", total_timesteps=900, **kw))
     assert res2.timesteps >= 900
     assert yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())["hyperparams"]["replay_obs_dtype"] == "float16"
 
@@ -302,8 +302,8 @@ def test_symmetry_augment_and_linear_learning_rate(tmp_path):
                                              ("symmetry_augment", "yes", "symmetry_augment='yes'")])
 def test_bad_schedule_or_augment_values(tmp_path, key, value, match):
     with pytest.raises(ValueError, match=match):
-        train(["setting1"], run_dir=tmp_path / "r", total_timesteps=10, progress_bar=False, verbose=0,
-              overrides={key: value})
+        train(TrainConfig(["setting1"], run_dir=tmp_path / "r", total_timesteps=10, progress_bar=False, verbose=0,
+              overrides={key: value}))
 
 
 # --------------------------------------------------------------------------- CLI frictions

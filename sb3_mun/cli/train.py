@@ -171,11 +171,11 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
             return _optimize(args, settings, overrides)
         if settings == ["general"]:
             return _train_general(args, overrides)
-        from sb3_mun.train import train
+        from sb3_mun.train import TrainConfig, train
 
-        train(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume, overrides=overrides,
-              progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-              mun_overrides=parse_params(args.mun, "--mun"))
+        train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
+                          overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
+                          mun_overrides=parse_params(args.mun, "--mun")))
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     except KeyboardInterrupt:
@@ -184,7 +184,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
 
 
 def train_kwargs(args: argparse.Namespace, settings: List[str]) -> Dict[str, Any]:
-    """The :func:`sb3_mun.train.train` arguments of the options that every run of a command
+    """The :class:`sb3_mun.train.TrainConfig` fields of the options that every run of a command
     shares (not the run folder, resume, overrides or progress bar)."""
     return dict(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
                 total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
