@@ -29,7 +29,7 @@ from sb3_mun.baselines import kmeans_positions
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import served_count
 from sb3_mun.core.geometry import grid_to_xy
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.io_utils import atomic_write_text, atomic_write_with, read_jsonl
 from sb3_mun.rollout import rollout_many
 
 
@@ -184,17 +184,12 @@ class EvalConnectivityCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         self.last_eval_step = self.num_timesteps
-        log = self.save_dir / "evaluations.jsonl"
-        if log.exists():  # resumed run: keep the best so far
-            for line in log.read_text().splitlines():
-                try:
-                    row = json.loads(line)
-                except json.JSONDecodeError:
-                    continue
-                self.evaluations.append(row)
-                self.best_served = max(self.best_served, row["served_final"])
-            if self.evaluations:  # wall_s counts the whole run's training time, across resumes
-                self._t0 = time.time() - float(self.evaluations[-1]["wall_s"])
+        # a resumed run: keep the best so far
+        for row in read_jsonl(self.save_dir / "evaluations.jsonl"):
+            self.evaluations.append(row)
+            self.best_served = max(self.best_served, row["served_final"])
+        if self.evaluations:  # wall_s counts the whole run's training time, across resumes
+            self._t0 = time.time() - float(self.evaluations[-1]["wall_s"])
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last_eval_step >= self.eval_freq:

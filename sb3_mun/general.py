@@ -117,7 +117,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
         raise ValueError(f"method={method!r}: expected one of {METHODS}")
     if not max_minutes > 0:
         raise ValueError(f"max_minutes={max_minutes!r}: must be > 0")
-    from sb3_mun.train import resolve_device
+    from sb3_mun.train import choose_run_dir, resolve_device
 
     device = resolve_device(device)
     t0 = time.time()
@@ -125,10 +125,8 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     icfg = ImitationConfig(**{"n_uavs": tuple(n_uavs), "max_minutes": float(max_minutes),
                               "n_jobs": n_jobs, **(imitation or {})})
     mode = "hm" if reward_mode == "heatmap" else "non_hm"
-    run_dir = Path(run_dir) if run_dir is not None else Path(tensorboard_log) / f"general_{method}_{mode}_{seed}"
-    if (run_dir / "config.yaml").exists() and not overwrite:
-        raise FileExistsError(f"{run_dir} already holds a run: pass --overwrite to start again, "
-                              "or another --seed / --run-dir")
+    run_dir = choose_run_dir(run_dir, Path(tensorboard_log) / f"general_{method}_{mode}_{seed}",
+                             overwrite=overwrite, resumable=False)
     run_dir.mkdir(parents=True, exist_ok=True)
     extractor = arch_kwargs(arch)
     from sb3_mun.baseline_cache import BaselineCache

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -40,6 +41,26 @@ def atomic_path(path: PathLike, suffix: str = "") -> Iterator[Path]:
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def read_jsonl(path: PathLike) -> list:
+    """The JSON objects of a JSON-lines file (``evaluations.jsonl``), in order; a torn line (a
+    run killed while appending) and blank lines are skipped.
+
+    :param path: the file (a missing file reads as no lines)
+    """
+    path = Path(path)
+    if not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return rows
 
 
 def atomic_write_bytes(path: PathLike, data: bytes) -> None:

@@ -149,10 +149,7 @@ def load_model(path: PathLike, cfg: Optional[MUNConfig] = None,
 
 
 def _load(path: PathLike, cfg: Optional[MUNConfig], device: str):
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"model file {path} does not exist")
-    path = check_model_file(_resolve_model_file(path))
+    path = check_model_file(_resolve_model_file(Path(path)))  # a missing path: FileNotFoundError
     train_cfg, content, run_dir = _read_run_config(path)
     target = cfg if cfg is not None else MUNConfig()
     if train_cfg.grid_m != target.grid_m:

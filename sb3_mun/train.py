@@ -583,7 +583,7 @@ def _holds_run(path: Path) -> bool:
 
 
 def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = False,
-                   overwrite: bool = False) -> Path:
+                   overwrite: bool = False, resumable: bool = True) -> Path:
     """The folder of a run.
 
     A named ``run_dir`` is used as it is; one that holds a run (``config.yaml``) is refused for
@@ -594,14 +594,15 @@ def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = Fals
     :param default: ``<tensorboard_log>/<run_name>``
     :param resuming: a resumed run (its folder holds the run by design)
     :param overwrite: start afresh in a folder that holds a run
+    :param resumable: the run type can be resumed (the refusal suggests ``--resume``)
     :raises FileExistsError: a named folder that holds a run, for a new run without ``overwrite``
     """
     if run_dir is not None:
         run_dir = Path(run_dir)
         if not resuming and not overwrite and _holds_run(run_dir):
-            raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
-                                  "--overwrite to start again, or another --run-dir (or none: a new "
-                                  "numbered folder)")
+            resume = f"--resume {run_dir} to continue it, " if resumable else ""
+            raise FileExistsError(f"{run_dir} already holds a run: pass {resume}--overwrite to start again, "
+                                  "or another --run-dir (or none: a new numbered folder)")
         return run_dir
     return Path(default) if overwrite else next_free_path(default, _holds_run)
 

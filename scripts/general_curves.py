@@ -12,7 +12,6 @@ docs/general_runs/general_teacher_non_hm_0 --out docs/general_curves``
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Dict, List
 
@@ -22,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
 
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_with  # noqa: E402
+from sb3_mun.io_utils import atomic_write_csv, atomic_write_with, read_jsonl  # noqa: E402
 
 
 def run_label(run_dir: Path) -> str:
@@ -35,8 +34,7 @@ def run_label(run_dir: Path) -> str:
 
 def read_curve(run_dir: Path) -> List[Dict[str, float]]:
     """The validations of a run, in order."""
-    lines = (run_dir / "evaluations.jsonl").read_text().splitlines()
-    return [json.loads(line) for line in lines if line.strip()]
+    return read_jsonl(run_dir / "evaluations.jsonl")
 
 
 def main(argv: List[str] | None = None) -> int:

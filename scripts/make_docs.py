@@ -48,7 +48,7 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 import yaml
 
 from sb3_mun.config import MUNConfig, run_eval_pool
-from sb3_mun.io_utils import atomic_write_text
+from sb3_mun.io_utils import atomic_write_text, read_jsonl
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -812,16 +812,7 @@ def _model_dirs(models: Path) -> List[Path]:
 
 
 def _evaluations(run: Path) -> List[Dict[str, Any]]:
-    path = run / "evaluations.jsonl"
-    if not path.is_file():
-        return []
-    out = []
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return out
+    return read_jsonl(run / "evaluations.jsonl")
 
 
 def _settings_label(settings: Sequence[str]) -> str:

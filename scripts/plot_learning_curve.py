@@ -12,7 +12,6 @@ Run: ``python scripts/plot_learning_curve.py runs/setting1_hm_0 --out docs/learn
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import List
 
@@ -24,7 +23,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from sb3_mun.core.distributions import PAPER_POOL_SIZE
-from sb3_mun.io_utils import atomic_write_with  # noqa: E402
+from sb3_mun.io_utils import atomic_write_with, read_jsonl  # noqa: E402
 
 
 def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
@@ -60,7 +59,7 @@ def main() -> None:
     fig, (ax_t, ax_s) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     lines: List[str] = []
     for run in args.runs:
-        rows = [json.loads(line) for line in (run / "evaluations.jsonl").read_text().splitlines() if line]
+        rows = read_jsonl(run / "evaluations.jsonl")
         wall = np.array([r["wall_s"] for r in rows]) / 60.0
         steps = np.array([r["timesteps"] for r in rows])
         served = np.array([r["served_final"] for r in rows])

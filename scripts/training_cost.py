@@ -12,7 +12,6 @@ two runs side by side, one torch thread each, unless the run says otherwise).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Dict, List, Optional
@@ -20,6 +19,7 @@ from typing import Dict, List, Optional
 import yaml
 
 from sb3_mun.config import run_eval_pool
+from sb3_mun.io_utils import read_jsonl
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -29,12 +29,7 @@ def read_evaluations(run_dir: Path) -> List[Dict[str, float]]:
     path = run_dir / "evaluations.jsonl"
     if not path.is_file():
         raise ValueError(f"{run_dir}: no evaluations.jsonl (is it a training run folder?)")
-    rows = []
-    for line in path.read_text().splitlines():
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
+    rows = read_jsonl(path)
     if not rows:
         raise ValueError(f"{path} holds no evaluation")
     return rows
