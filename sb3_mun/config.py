@@ -117,7 +117,7 @@ class MUNConfig:
 
     PRESETS: ClassVar[Dict[str, Dict[str, Any]]] = {
         # hot-spot spread and separation calibrated so the K-means baseline serves what the
-        # paper's K-means row reports (see bench/calibrate_kmeans.py and the README)
+        # paper's K-means row reports (see scripts/calibrate_kmeans.py and the README)
         "setting1": dict(n_uavs=3, hotspot_sizes=(15, 35, 40), n_scattered=10,
                          hotspot_std_m=320.0, hotspot_min_sep_m=250.0),
         "setting2": dict(n_uavs=3, hotspot_sizes=(20, 20, 25, 25), n_scattered=10,

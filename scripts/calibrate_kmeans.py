@@ -16,8 +16,8 @@ averages K draws per UD from that generator.
 values: the grid of all combinations is run, for a sweep). The pools' random streams do not
 depend on these two fields, so a sweep compares shapes on common random numbers.
 
-Run: ``python bench/calibrate_kmeans.py`` (about 30 s); e.g.
-``python bench/calibrate_kmeans.py --settings setting3 --std 30 40 60 --json out.json``.
+Run: ``python scripts/calibrate_kmeans.py`` (about 30 s); e.g.
+``python scripts/calibrate_kmeans.py --settings setting3 --std 30 40 60 --json out.json``.
 """
 
 from __future__ import annotations
