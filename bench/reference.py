@@ -21,7 +21,8 @@ Contents
   ``step(actions)`` do what ``sb3_mun.envs.MUNParallelEnv.step`` does (moves with C4,
   association, the four-part reward, 3-channel ``M x M`` observations as nested lists).
 
-Not a script: imported by the ``bench/`` scripts. Run e.g. ``python bench/bench_env.py``.
+Not a script: imported by the ``bench/`` scripts (which check the package against it before
+timing) and by ``tests/test_physics.py``. Run e.g. ``python bench/bench_env.py``.
 """
 
 from __future__ import annotations
@@ -86,10 +87,9 @@ def ref_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float]], 
                 s_u.append(0.0)
                 n_u.append(RB_INFEASIBLE)
                 continue
-            interference = 0.0
-            for j in range(n_uavs):
-                if j != i and cov_u[j]:
-                    interference += p * g_u[j]
+            # an exact sum: users at mirror-image positions get identical SINRs, so their
+            # ties are broken by index (as in the compiled kernel), not by rounding
+            interference = math.fsum(p * g_u[j] for j in range(n_uavs) if j != i and cov_u[j])
             s = p * g_u[i] / (n0 + interference)
             s_u.append(s)
             if s <= 0.0:

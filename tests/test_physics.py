@@ -1,12 +1,14 @@
 """The system model: path loss, SINR, RBs and the two-stage association.
 
-Expectations are computed here by hand (``math``) or by an independent, literal pure-Python
-implementation of the issue's algorithm, never with the package's own helpers.
+Expectations are computed here by hand (``math``) or by the independent, literal pure-Python
+implementation of ``bench/reference.py``, never with the package's own helpers.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,35 +62,22 @@ def hand_need(sinr, cfg=CFG):
     return math.ceil(cfg.r_min_bps / (cfg.rb_bandwidth_hz * math.log2(1 + sinr)))
 
 
+def _bench_reference():
+    """``bench/reference.py``: the literal pure-Python model the benchmarks also check against."""
+    spec = importlib.util.spec_from_file_location("sb3_mun_bench_reference",
+                                                  Path(__file__).resolve().parent.parent / "bench" / "reference.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+REFERENCE = _bench_reference()
+
+
 def reference_associate(users, uavs, cfg=CFG):
-    """Literal per-user implementation of the issue's full-load two-stage association."""
-    users = [tuple(map(float, u)) for u in users]
-    uavs = [tuple(map(float, v)) for v in uavs]
-    n_u, n_i = len(users), len(uavs)
-    sinr = [[hand_sinr(users[u], uavs, i, cfg) for i in range(n_i)] for u in range(n_u)]
-    r = cfg.coverage_radius_m
-    covers = [[math.hypot(users[u][0] - uavs[i][0], users[u][1] - uavs[i][1]) <= r
-               for i in range(n_i)] for u in range(n_u)]
-    ranking = [sorted((i for i in range(n_i) if covers[u][i]), key=lambda i: (-sinr[u][i], i))
-               for u in range(n_u)]
-    serving = [-1] * n_u
-    rbs = [0] * n_u
-    remaining = [cfg.n_rb] * n_i
-    k = 0
-    while True:
-        requests = [u for u in range(n_u) if serving[u] < 0 and len(ranking[u]) > k]
-        if not requests:
-            break
-        for i in range(n_i):
-            mine = sorted((u for u in requests if ranking[u][k] == i),
-                          key=lambda u: (-sinr[u][i], u))
-            for u in mine:
-                need = hand_need(sinr[u][i], cfg)
-                if need <= remaining[i]:
-                    serving[u] = i
-                    rbs[u] = need
-                    remaining[i] -= need
-        k += 1
+    """The literal per-user two-stage association of ``bench/reference.py``, as arrays."""
+    serving, rbs = REFERENCE.ref_associate(np.asarray(users, dtype=float).tolist(),
+                                           np.asarray(uavs, dtype=float).tolist(), cfg)
     return np.array(serving), np.array(rbs)
 
 
