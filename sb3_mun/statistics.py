@@ -76,3 +76,27 @@ def paired_difference(values: Sequence[float], reference: Sequence[float]) -> Di
     if ci is None:
         return {"mean": mean, "ci95": None, "beyond": 0}
     return {"mean": mean, "ci95": ci, "beyond": int(mean - ci > 0) - int(mean + ci < 0)}
+
+
+def paired_comparison(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:
+    """Paired comparison of two rows' per-UD values on the same UDs: the mean difference with
+    its 95 % t-interval, wins / ties / losses and the two-sided paired t-test.
+
+    :param a: row ``a``'s values, one per UD
+    :param b: row ``b``'s values on the same UDs
+    :return: ``mean`` (of ``a - b``), ``ci95`` (half-width), ``n``, ``wins`` / ``ties`` /
+        ``losses`` of ``a`` against ``b``, ``p`` (``None`` for one UD or zero spread)
+    :raises ValueError: ``a`` and ``b`` of different lengths (they must share the UDs)
+    """
+    from scipy import stats
+
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"a has shape {x.shape} and b {y.shape}: one value per UD, the same UDs")
+    mean, ci = t_interval(x - y)
+    out: Dict[str, Any] = {"mean": mean, "ci95": ci, "n": int(x.size), "wins": int((x > y).sum()),
+                           "ties": int((x == y).sum()), "losses": int((x < y).sum()), "p": None}
+    if x.size > 1 and float(np.std(x - y)) > 0:
+        out["p"] = float(stats.ttest_rel(x, y).pvalue)
+    return out
+

@@ -38,7 +38,6 @@ import dataclasses
 import difflib
 import importlib.util
 import json
-import math
 import re
 import sys
 from dataclasses import dataclass
@@ -49,6 +48,7 @@ import yaml
 
 from sb3_mun.config import MUNConfig, run_eval_pool
 from sb3_mun.io_utils import atomic_write_text, read_jsonl
+from sb3_mun.statistics import paired_comparison
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -149,26 +149,11 @@ def mean_ci(mean: Optional[float], ci: Optional[float], signed: bool = False) ->
     return m if ci is None else f"{m} ± {ci:.2f}"
 
 
-def _t_interval(values: Sequence[float]) -> Tuple[float, Optional[float]]:
-    """Mean and 95 % t-interval half-width (``t(0.975, n-1) s / sqrt(n)``), as
-    :func:`sb3_mun.statistics.summarize`."""
-    from scipy import stats
-
-    n = len(values)
-    mean = sum(values) / n
-    if n < 2:
-        return mean, None
-    s = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
-    return mean, float(stats.t.ppf(0.975, n - 1) * s / math.sqrt(n))
-
-
 def _paired(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:
     """Per-UD paired difference ``a - b``: mean, 95 % CI, wins / ties / losses of ``a``."""
     if len(a) != len(b):
         raise ValueError(f"paired rows have {len(a)} and {len(b)} UDs: they must share the UDs")
-    mean, ci = _t_interval([x - y for x, y in zip(a, b)])
-    return {"mean": mean, "ci95": ci, "wins": sum(x > y for x, y in zip(a, b)),
-            "ties": sum(x == y for x, y in zip(a, b)), "losses": sum(x < y for x, y in zip(a, b))}
+    return paired_comparison(a, b)
 
 
 def _row_label(row: Dict[str, Any]) -> str:

@@ -3,7 +3,7 @@
 Every row of a cell is scored on the same UDs (and the models from the same start positions),
 so the per-UD difference ``a - b`` removes the UD-to-UD spread that the rows' own intervals
 carry. For each column it prints the mean difference with its 95 % t-interval over the UDs
-(``sb3_mun.statistics.summarize`` of the differences), the per-UD wins / ties / losses of ``a``
+(``sb3_mun.statistics.paired_comparison``), the per-UD wins / ties / losses of ``a``
 against ``b``, and the two-sided paired t-test's p-value. A difference whose interval holds 0
 is not shown to be one.
 
@@ -19,33 +19,10 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
-import numpy as np
 
-from sb3_mun.statistics import summarize
+from sb3_mun.statistics import paired_comparison as paired
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def paired(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:
-    """Paired comparison of two rows' per-UD served users on the same UDs.
-
-    :param a: served users of row ``a``, one per UD
-    :param b: served users of row ``b`` on the same UDs
-    :return: ``mean`` (of ``a - b``), ``ci95`` (half-width), ``n``, ``wins`` / ``ties`` /
-        ``losses`` of ``a`` against ``b``, ``p`` (two-sided paired t-test; ``None`` for one UD
-        or zero spread)
-    """
-    from scipy import stats
-
-    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(f"a has shape {x.shape} and b {y.shape}: one value per UD, the same UDs")
-    d = summarize(x - y)
-    out = {"mean": d["mean"], "ci95": d["ci95"], "n": d["n"], "wins": int((x > y).sum()),
-           "ties": int((x == y).sum()), "losses": int((x < y).sum()), "p": None}
-    if d["n"] > 1 and d["std"] > 0:
-        out["p"] = float(stats.ttest_rel(x, y).pvalue)
-    return out
 
 
 def compare(results: Dict[str, Any], row_a: str, row_b: str,
