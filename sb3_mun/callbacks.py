@@ -25,9 +25,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image
 from threadpoolctl import threadpool_limits
 
-from sb3_mun.baselines import kmeans_positions
+from sb3_mun.baselines import kmeans_positions, placement_served
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.association import served_count
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.io_utils import atomic_write_text, atomic_write_with, read_jsonl
 from sb3_mun.rollout import rollout_many
@@ -51,8 +50,7 @@ class KMeansScores:
             users = self.pool[index]
             with threadpool_limits(1):  # sklearn's OpenMP threads are ~15x slower on 100 users
                 pos = kmeans_positions(users, self.cfg)
-            self._cache[index] = served_count(users, grid_to_xy(pos, self.cfg), self.cfg,
-                                              np.random.default_rng(index))
+            self._cache[index] = placement_served(users, pos, self.cfg, seed=index)
         return self._cache[index]
 
 

@@ -28,14 +28,9 @@ from sb3_mun.io_utils import atomic_write_with, read_jsonl  # noqa: E402
 
 def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     """Mean served users of the best-known placement on the run's evaluation UDs."""
-    try:
-        from sb3_mun.baselines import best_known_positions
-        from sb3_mun.core.geometry import grid_to_xy
-    except ImportError:
-        return None
-    from sb3_mun.core.distributions import paper_pool
+    from sb3_mun.baselines import best_known_positions, placement_served
     from sb3_mun.config import run_eval_pool
-    from sb3_mun.core.association import served_count
+    from sb3_mun.core.distributions import paper_pool
     from sb3_mun.train import build_config
 
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())
@@ -45,7 +40,7 @@ def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
         cfg = build_config([s], conf["mun"]["reward_mode"], conf["mun"]["rb_model"])
         for users in paper_pool([s], run_eval_pool(conf), PAPER_POOL_SIZE, seed=0)[:n_eval_uds]:
             pos = best_known_positions(users, cfg)
-            scores.append(served_count(users, grid_to_xy(pos, cfg), cfg, np.random.default_rng(0)))
+            scores.append(placement_served(users, pos, cfg))
     return float(np.mean(scores))
 
 
