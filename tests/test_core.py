@@ -159,10 +159,14 @@ def test_model_refuses_bad_components():
         MUNParallelEnv(MUNConfig(n_uavs=3), model=MUNModel(MUNConfig(n_uavs=4)))
 
 
-@pytest.mark.parametrize("row,column", [("setting1_hm", "teS1"), ("setting3_non_hm", "teS3"),
-                                        ("general + sym", "teS2")])
+_TABLE2_ROWS = [r["name"] for r in json.loads((ROOT / "docs" / "results_table2.json").read_text())["rows"]
+                if r["kind"] in ("model", "model_symmetrized")]
+
+
+@pytest.mark.parametrize("row,column", [(r, c) for r in _TABLE2_ROWS for c in ("teS1", "teS3")])
 def test_table2_rows_reproduce_per_ud(row, column):
-    """The committed Table II (docs/results_table2.json), UD by UD, on its first 15 UDs."""
+    """The committed Table II (docs/results_table2.json), UD by UD, on the first 15 UDs of a
+    3-UAV and a 5-UAV test column, for every model row (plain and symmetrised)."""
     from sb3_mun.cells import make_cells, model_cell_cfg
     from sb3_mun.model_io import load_models
     from sb3_mun.rollout import rollout_many
