@@ -28,8 +28,7 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
+# bench/reference.py, beside this script (python puts a script's folder first on sys.path)
 from reference import ref_density_map, ref_heatmap  # noqa: E402
 
 from sb3_mun.config import MUNConfig  # noqa: E402
