@@ -20,14 +20,13 @@ from sb3_mun.core.distributions import sample_ud, validate_users
 from sb3_mun.core.association import RANDOM
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.model import MUNModel
-from sb3_mun.core.observation import observation_map
 
 
 class MUNParallelEnv(ParallelEnv):
     """Multi-UAV network user-connectivity environment (PettingZoo parallel API).
 
     Observation of each UAV: ``Box(0, high, (3, M, M), float32)``, channel-first, index
-    ``[x, y]``: [0] the UD map (see :func:`observation_map`), [1] one-hot of this UAV's
+    ``[x, y]``: [0] the UD map (see :func:`sb3_mun.core.observation.observation_map`), [1] one-hot of this UAV's
     position, [2] number of UAVs at each intersection. Action: ``Discrete(5)``,
     0 +y, 1 -y, 2 -x, 3 +x, 4 hover; a move off the area leaves the UAV in place.
     Episodes truncate after ``cfg.episode_steps`` steps (never terminate).
@@ -172,13 +171,13 @@ class MUNParallelEnv(ParallelEnv):
         if options.get("users") is not None:
             self._users = validate_users(options["users"], cfg)
             self._ud_index = None
-            self._obs_map, self._density = observation_map(self._users, cfg)
+            self._obs_map_f32, self._density = self.model.maps(self._users)
         elif self.ud_sampler is not None:
             if self._stream_ud is None or self._episodes_on_ud >= self.episodes_per_ud:
                 users = validate_users(self.ud_sampler(self.np_random), cfg)
-                self._stream_ud = (users, *observation_map(users, cfg))
+                self._stream_ud = (users, *self.model.maps(users))
                 self._episodes_on_ud = 0
-            self._users, self._obs_map, self._density = self._stream_ud
+            self._users, self._obs_map_f32, self._density = self._stream_ud
             self._ud_index = None
         elif self.ud_pool is not None:
             if self._ud_index is None or self._episodes_on_ud >= self.episodes_per_ud:
@@ -186,19 +185,18 @@ class MUNParallelEnv(ParallelEnv):
                 self._episodes_on_ud = 0
             self._users = self.ud_pool[self._ud_index]
             if self._ud_index not in self._pool_maps:
-                self._pool_maps[self._ud_index] = observation_map(self._users, cfg)
-            self._obs_map, self._density = self._pool_maps[self._ud_index]
+                self._pool_maps[self._ud_index] = self.model.maps(self._users)
+            self._obs_map_f32, self._density = self._pool_maps[self._ud_index]
         else:
             self._users = sample_ud(cfg, self.np_random)
             self._ud_index = None
-            self._obs_map, self._density = observation_map(self._users, cfg)
+            self._obs_map_f32, self._density = self.model.maps(self._users)
         self._episodes_on_ud += 1
         if options.get("uav_positions") is not None:
             self._pos = self._check_positions(options["uav_positions"])
         else:
             self._pos = random_start_positions(self.np_random, cfg.n_uavs, cfg.grid_m)
         self._users_c = np.ascontiguousarray(self._users, dtype=np.float64)
-        self._obs_map_f32 = self._obs_map.astype(np.float32)
         self.agents = list(self.possible_agents)
         self._t = 0
         self._evaluate()
