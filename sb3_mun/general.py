@@ -117,7 +117,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
         raise ValueError(f"method={method!r}: expected one of {METHODS}")
     if not max_minutes > 0:
         raise ValueError(f"max_minutes={max_minutes!r}: must be > 0")
-    from sb3_mun.train import choose_run_dir, resolve_device
+    from sb3_mun.train import choose_run_dir, resolve_device, run_name
 
     device = resolve_device(device)
     t0 = time.time()
@@ -125,7 +125,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     icfg = ImitationConfig(**{"n_uavs": tuple(n_uavs), "max_minutes": float(max_minutes),
                               "n_jobs": n_jobs, **(imitation or {})})
     mode = "hm" if reward_mode == "heatmap" else "non_hm"
-    run_dir = choose_run_dir(run_dir, Path(tensorboard_log) / f"general_{method}_{mode}_{seed}",
+    run_dir = choose_run_dir(run_dir, Path(tensorboard_log) / run_name([f"general_{method}"], reward_mode, seed),
                              overwrite=overwrite, resumable=False)
     run_dir.mkdir(parents=True, exist_ok=True)
     extractor = arch_kwargs(arch)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -79,21 +78,17 @@ def sample_params(trial: Any, search: str) -> Tuple[Dict[str, Any], Dict[str, An
     :param search: the search space (:data:`SEARCHES`)
     :return: ``(hyperparameter overrides, MUNConfig overrides)``
     """
-    hp: Dict[str, Any] = {}
-    mun: Dict[str, Any] = {}
+    params: Dict[str, Any] = {}
     for name, (kind, args) in search_keys(search).items():
         if kind == "log":
-            value: Any = trial.suggest_float(name, *args, log=True)
+            params[name] = trial.suggest_float(name, *args, log=True)
         elif kind == "float":
-            value = trial.suggest_float(name, *args)
+            params[name] = trial.suggest_float(name, *args)
         elif kind == "int":
-            value = trial.suggest_int(name, *args)
+            params[name] = trial.suggest_int(name, *args)
         else:
-            value = trial.suggest_categorical(name, list(args))
-        (hp if name in SEARCH_SPACES["dqn"] else mun)[name] = value
-    if "learning_rate" in hp:
-        hp["learning_rate"] = f"lin_{hp['learning_rate']:.6g}"
-    return hp, mun
+            params[name] = trial.suggest_categorical(name, list(args))
+    return split_params(params)
 
 
 def split_params(params: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
@@ -199,11 +194,13 @@ class StudyFull(Exception):
     """The study already has ``--max-total-trials`` trials (a race of two workers)."""
 
 
-def _counted(study: Any) -> int:
+def _counted(study: Any, before: Optional[int] = None) -> int:
+    """Trials that count toward ``--max-total-trials``: complete, pruned or running (of those
+    numbered below ``before``, when given)."""
     from optuna.trial import TrialState
 
-    return len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED,
-                                                         TrialState.RUNNING)))
+    trials = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING))
+    return len(trials) if before is None else sum(t.number < before for t in trials)
 
 
 @dataclass
@@ -298,11 +295,10 @@ class StudySpec:
         from sb3_mun.train import TrainConfig, train
 
         if max_total_trials is not None:
-            earlier = [t for t in trial.study.get_trials(deepcopy=False) if t.number < trial.number
-                       and t.state.name in ("COMPLETE", "PRUNED", "RUNNING")]
-            if len(earlier) >= max_total_trials:
+            earlier = _counted(trial.study, before=trial.number)
+            if earlier >= max_total_trials:
                 trial.study.stop()
-                raise StudyFull(f"the study has {len(earlier)} trials (--max-total-trials {max_total_trials})")
+                raise StudyFull(f"the study has {earlier} trials (--max-total-trials {max_total_trials})")
         hp, mun = sample_params(trial, self.search)
         total = int(self.train_kwargs["total_timesteps"])
         run_dir = self.study_dir / f"trial_{trial.number}"
@@ -527,8 +523,3 @@ def _plots(study: Any, folder: Path, with_importances: bool) -> List[Path]:
         plt.close(fig)
         out.append(path)
     return out
-
-
-def default_threads(n_jobs: int) -> int:
-    """torch threads per worker: this machine's cores shared by the workers."""
-    return max(1, (os.cpu_count() or 1) // n_jobs)

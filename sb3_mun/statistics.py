@@ -93,8 +93,8 @@ def paired_comparison(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:
     x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     if x.shape != y.shape or x.ndim != 1:
         raise ValueError(f"a has shape {x.shape} and b {y.shape}: one value per UD, the same UDs")
-    mean, ci = t_interval(x - y)
-    out: Dict[str, Any] = {"mean": mean, "ci95": ci, "n": int(x.size), "wins": int((x > y).sum()),
+    d = paired_difference(x, y)
+    out: Dict[str, Any] = {"mean": d["mean"], "ci95": d["ci95"], "n": int(x.size), "wins": int((x > y).sum()),
                            "ties": int((x == y).sum()), "losses": int((x < y).sum()), "p": None}
     if x.size > 1 and float(np.std(x - y)) > 0:
         out["p"] = float(stats.ttest_rel(x, y).pvalue)

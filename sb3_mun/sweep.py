@@ -133,19 +133,22 @@ class SeedSweep:
         self.verbose = verbose
         self.state = self._load_or_create()
 
+    @staticmethod
+    def _new_entry(seed: int) -> Dict[str, Any]:
+        """The manifest entry of a run not started yet (paths relative to the sweep folder)."""
+        return {"seed": seed, "run_dir": seed_run_dir(".", seed).name, "state": "pending",
+                "returncode": None, "wall_s": 0.0, "log": f"logs/seed_{seed}.log"}
+
     def _load_or_create(self) -> Dict[str, Any]:
         old = read_sweep(self.sweep_dir)
         if old is None:
             return {"train_args": self.train_args, "seeds": self.seeds,
-                    "runs": {str(s): {"seed": s, "run_dir": seed_run_dir(".", s).name, "state": "pending",
-                                      "returncode": None, "wall_s": 0.0, "log": f"logs/seed_{s}.log"}
-                             for s in self.seeds}}
+                    "runs": {str(s): self._new_entry(s) for s in self.seeds}}
         if old["train_args"] != self.train_args:
             raise ValueError(f"{self.sweep_dir} holds a sweep of other options ({' '.join(old['train_args'])}); "
                              "continue it with the same options or pass another --run-dir")
         for s in self.seeds:  # more seeds for the same configuration
-            old["runs"].setdefault(str(s), {"seed": s, "run_dir": seed_run_dir(".", s).name, "state": "pending",
-                                            "returncode": None, "wall_s": 0.0, "log": f"logs/seed_{s}.log"})
+            old["runs"].setdefault(str(s), self._new_entry(s))
         old["seeds"] = sorted(set(old["seeds"]) | set(self.seeds))
         return old
 
@@ -175,7 +178,7 @@ class SeedSweep:
                     log = open(self.sweep_dir / entry["log"], "a")
                     cmd = self.command(seed)
                     env = dict(os.environ, PYTHONUNBUFFERED="1")
-                    # a session of its own: Ctrl-C reaches the runs once, forwarded below
+                    # its own process group: Ctrl-C reaches each run once, forwarded below
                     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
                                             start_new_session=True)
                     running[seed] = (proc, log, time.time())

@@ -4,6 +4,18 @@
 from __future__ import annotations
 
 import argparse
+import os
+from typing import List
+
+
+def csv_list(text: str) -> List[str]:
+    """``"a, b,,c"`` -> ``["a", "b", "c"]`` (comma-separated option values)."""
+    return [s.strip() for s in text.split(",") if s.strip()]
+
+
+def threads_per_worker(n_workers: int) -> int:
+    """torch threads of each of ``n_workers`` processes sharing this machine's cores."""
+    return max(1, (os.cpu_count() or 1) // n_workers)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):

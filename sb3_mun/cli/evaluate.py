@@ -24,17 +24,13 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from sb3_mun.cli import HelpFormatter
+from sb3_mun.cli import HelpFormatter, csv_list
 
 #: base folder of the default output folders (relative to the working directory)
 EVALUATIONS_DIR = Path("evaluations")
 #: shipped models the default call scores on the UD benchmark: the general policy and the
 #: older policy trained on several UAV counts
 BENCHMARK_DEFAULT_MODELS = ("general", "setting123_hm")
-
-
-def _csv_list(text: str) -> List[str]:
-    return [s.strip() for s in text.split(",") if s.strip()]
 
 
 def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
@@ -120,9 +116,9 @@ def _benchmark_cells(args: argparse.Namespace, rb_model: str):
 
     if args.benchmark_n_uds < 1:
         raise ValueError(f"--benchmark-n-uds={args.benchmark_n_uds}: must be >= 1")
-    families = _csv_list(args.benchmark_families) if args.benchmark_families else list(BENCHMARK_FAMILIES)
+    families = csv_list(args.benchmark_families) if args.benchmark_families else list(BENCHMARK_FAMILIES)
     try:
-        counts = [int(k) for k in _csv_list(args.benchmark_n_uavs)]
+        counts = [int(k) for k in csv_list(args.benchmark_n_uavs)]
     except ValueError:
         raise ValueError(f"--benchmark-n-uavs={args.benchmark_n_uavs!r}: expected whole numbers, "
                          "comma separated") from None
@@ -252,7 +248,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     try:
         rb_model = args.rb_model or models[0].cfg.rb_model
         cells = [] if args.benchmark_only else make_cells(
-            _csv_list(args.setting), _csv_list(args.pool), args.n_uds, ud_family=args.ud,
+            csv_list(args.setting), csv_list(args.pool), args.n_uds, ud_family=args.ud,
             n_uavs=args.n_uavs, rb_model=rb_model)
         bench_cells = _benchmark_cells(args, rb_model) if run_benchmark else []
     except ValueError as exc:

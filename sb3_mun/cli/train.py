@@ -17,7 +17,7 @@ from typing import Any, Dict, List, Optional
 
 import yaml
 
-from sb3_mun.cli import HelpFormatter
+from sb3_mun.cli import HelpFormatter, csv_list, threads_per_worker
 
 
 def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
@@ -160,7 +160,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
         if args.seeds is not None:
             return _seed_sweep(args, argv)
         overrides = parse_params(args.params)
-        settings = [s.strip() for s in args.setting.split(",") if s.strip()]
+        settings = csv_list(args.setting)
         if args.threads is not None:
             if args.threads < 1:
                 raise ValueError(f"--threads={args.threads}: must be >= 1")
@@ -199,7 +199,7 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
     """``--optimize``: :func:`sb3_mun.optimize.optimize` over this command's run options."""
     from pathlib import Path
 
-    from sb3_mun.optimize import StudySpec, default_threads, optimize
+    from sb3_mun.optimize import StudySpec, optimize
     from sb3_mun.train import load_hyperparams, run_name
 
     if settings == ["general"]:
@@ -219,7 +219,7 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
                      overrides=overrides, mun_overrides=parse_params(args.mun, "--mun"), search=args.search,
                      n_evaluations=args.n_evaluations, sampler=args.sampler, pruner=args.pruner,
                      n_startup_trials=args.n_startup_trials, heartbeat_s=args.heartbeat_s,
-                     threads=args.threads or default_threads(n_jobs))
+                     threads=args.threads or threads_per_worker(n_jobs))
     print(f"study {name}: {spec.storage}, trials in {study_dir}/trial_<n>, {n_jobs} worker(s) here, "
           f"search {args.search}, {kwargs['total_timesteps']} timesteps per trial", flush=True)
     summary = optimize(spec, n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=n_jobs)
@@ -233,8 +233,6 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
 
 def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
     """``--seeds``: :class:`sb3_mun.sweep.SeedSweep` over this command's other options."""
-    import os
-
     from sb3_mun.sweep import PER_RUN_OPTIONS, SeedSweep, parse_seeds, strip_options
     from sb3_mun.train import run_name
 
@@ -246,16 +244,15 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
         raise ValueError("--resume: a sweep resumes its runs itself; run the same --seeds command again")
     if args.n_workers < 1:
         raise ValueError(f"--n-workers={args.n_workers}: must be >= 1")
-    settings = [s.strip() for s in args.setting.split(",") if s.strip()]
+    settings = csv_list(args.setting)
     shared = strip_options(argv, PER_RUN_OPTIONS)
     if args.threads is None:
-        shared += ["--threads", str(max(1, (os.cpu_count() or 1) // args.n_workers))]
+        shared += ["--threads", str(threads_per_worker(args.n_workers))]
     if not args.no_progress_bar:
         shared.append("--no-progress-bar")
-    if settings == ["general"]:
-        name = f"general_{args.method}_{'hm' if args.reward_mode == 'heatmap' else 'non_hm'}"
-    else:
-        name = run_name(settings, args.reward_mode, 0).rsplit("_", 1)[0]
+    # the runs' own default name without the seed (general_<method>_<mode> for the general policy)
+    parts = [f"general_{args.method}"] if settings == ["general"] else settings
+    name = run_name(parts, args.reward_mode, 0).rsplit("_", 1)[0]
     from pathlib import Path
 
     sweep_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "sweeps" / name
