@@ -18,8 +18,8 @@ from typing import List
 import numpy as np
 import torch
 
-from sb3_mun.model_io import load_model
-from sb3_mun.symmetry import SymmetrizedPolicy
+from sb3_mun.evaluation.loading import load_model
+from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 
 def time_per_state(policy, obs: np.ndarray, repeats: int, inner: int) -> float:

@@ -10,7 +10,7 @@ setting3) and each ``rb_model`` (default ``full_load`` and ``random``):
   reset from a 75-UD train pool whose heatmaps are cached per pool UD (as in training: the
   cache is warmed first, so no heatmap is computed while timing);
 
-for the package (``ours``) and the literal per-user pure-Python ``bench/reference.py``
+for the package (``ours``) and the literal per-user pure-Python ``sb3_mun/testing/literal_model.py``
 (``ref``). Each measurement is repeated ``--repeats`` times; the repeats of both alternate,
 and the table shows the best (and median) steps/s and the ratio ours/ref of the best. Targets: ours >= 20x
 the reference and >= 5,000 steps/s.
@@ -42,13 +42,11 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from gymnasium.utils import seeding  # noqa: E402
 
-# bench/reference.py, beside this script (python puts a script's folder first on sys.path)
-from reference import ReferenceMUN  # noqa: E402
-
 from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.envs import MUNParallelEnv  # noqa: E402
-from sb3_mun.core.distributions import make_pool  # noqa: E402
 from sb3_mun.core.heatmap import density_map  # noqa: E402
+from sb3_mun.envs import MUNParallelEnv  # noqa: E402
+from sb3_mun.testing.literal_model import LiteralMUN  # noqa: E402
+from sb3_mun.uds.families import make_pool  # noqa: E402
 
 TARGET_RATIO = 20.0
 TARGET_STEPS_S = 5000.0
@@ -88,7 +86,7 @@ def verify(cfg: MUNConfig, pool: np.ndarray, n_episodes: int) -> dict:
         env.reset(seed=1000 + ep, options={"users": users, "uav_positions": starts[ep]})
         # the env draws one RB seed per association from np_random: give the reference a
         # generator in the same state (same seed) so both draw the same RB orders
-        ref = ReferenceMUN(cfg, rb_seed_rng=seeding.np_random(1000 + ep)[0])
+        ref = LiteralMUN(cfg, rb_seed_rng=seeding.np_random(1000 + ep)[0])
         ref.reset(users, starts[ep], env.density)
         for t in range(T):
             o1, r1, te1, tr1, i1 = env.step(acts[ep][t])
@@ -145,7 +143,7 @@ def time_steps_ours(cfg, users, n_steps, seed=0) -> float:
 
 
 def time_steps_ref(cfg, users, dens, n_steps, seed=0) -> float:
-    ref = ReferenceMUN(cfg)
+    ref = LiteralMUN(cfg)
     T = cfg.episode_steps
     n_ep = max(1, n_steps // T)
     acts = action_dicts(ref.agents_all, n_ep, T, seed)
@@ -183,7 +181,7 @@ def time_episodes_ours(cfg, pool, n_steps, seed=0) -> float:
 
 
 def time_episodes_ref(cfg, pool_lists, dens_lists, n_steps, seed=0) -> float:
-    ref = ReferenceMUN(cfg)
+    ref = LiteralMUN(cfg)
     rng = random.Random(seed)
     T = cfg.episode_steps
     n_ep = max(1, n_steps // T)

@@ -3,7 +3,7 @@
 For ``n`` x ``n`` pixels (default 101), ``--users`` users (default 100, the first UD of the
 setting-1 train pool, or uniform users with ``--uniform``) and ``--iterations`` broadening
 passes (default 3), with the config defaults ``coh_r_m`` and ``broad_r``: checks that the
-package's heatmap equals the literal version of ``bench/reference.py`` (``H0`` by looping
+package's heatmap equals the literal version of ``sb3_mun/testing/literal_model.py`` (``H0`` by looping
 every pixel and user, then Jacobi passes of the clipped box mean by explicit loops) with
 ``np.allclose`` (and that ``H0`` matches exactly), and that ``density_map`` (downsampled,
 scaled ``H2``) equals its loop version; then prints both times (best of ``--repeats`` for the
@@ -28,12 +28,10 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-# bench/reference.py, beside this script (python puts a script's folder first on sys.path)
-from reference import ref_density_map, ref_heatmap  # noqa: E402
-
 from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.core.distributions import make_pool  # noqa: E402
 from sb3_mun.core.heatmap import cohesion_counts, density_map, ud_heatmap  # noqa: E402
+from sb3_mun.testing.literal_model import literal_density_map, literal_heatmap  # noqa: E402
+from sb3_mun.uds.families import make_pool  # noqa: E402
 
 TARGET_RATIO = 100.0
 
@@ -75,16 +73,16 @@ def main(argv=None) -> int:
     ref_times = []
     for _ in range(args.ref_repeats):
         t0 = time.perf_counter()
-        h_ref = ref_heatmap(users_l, side, n, coh, br, it)
+        h_ref = literal_heatmap(users_l, side, n, coh, br, it)
         ref_times.append(time.perf_counter() - t0)
     h_ref = np.array(h_ref)
-    h0_ok = np.array_equal(cohesion_counts(users, side, n, coh), np.array(ref_heatmap(users_l, side, n, coh, br, 0)))
+    h0_ok = np.array_equal(cohesion_counts(users, side, n, coh), np.array(literal_heatmap(users_l, side, n, coh, br, 0)))
     ok = np.allclose(h, h_ref, rtol=1e-12, atol=1e-12)
     max_err = float(np.max(np.abs(h - h_ref)))
 
     dens_ok = None
     if n == cfg0.heatmap_n and (coh, br, it) == (cfg0.coh_r_m, cfg0.broad_r, cfg0.heatmap_iters):
-        dens_ok = bool(np.allclose(density_map(users, cfg0), np.array(ref_density_map(users_l, cfg0)),
+        dens_ok = bool(np.allclose(density_map(users, cfg0), np.array(literal_density_map(users_l, cfg0)),
                                    rtol=1e-12, atol=1e-12))
 
     ours, ref = min(ours_times), min(ref_times)

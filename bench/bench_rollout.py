@@ -2,7 +2,7 @@
 
 For each shipped model given (default ``models/setting1_hm`` on teS1 and
 ``models/setting3_hm`` on teS3) and each policy (plain greedy, :class:`SymmetrizedPolicy`),
-one process times :func:`sb3_mun.rollout.rollout_many` on the 75 test UDs of the model's
+one process times :func:`sb3_mun.evaluation.rollout.rollout_many` on the 75 test UDs of the model's
 setting in three ways, interleaved:
 
 - ``reference``: ``fast_layout=False, stop_on_cycle=False`` (SB3's contiguous weights, every
@@ -27,10 +27,10 @@ from typing import List, Tuple
 import numpy as np
 import torch
 
-from sb3_mun.cells import make_cells
-from sb3_mun.model_io import load_model
-from sb3_mun.rollout import rollout_many
-from sb3_mun.symmetry import SymmetrizedPolicy
+from sb3_mun.evaluation.cells import make_cells
+from sb3_mun.evaluation.loading import load_model
+from sb3_mun.evaluation.rollout import rollout_many
+from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 DEFAULT_CASES = ["models/setting1_hm:setting1", "models/setting3_hm:setting3"]
 

@@ -25,12 +25,12 @@ from typing import Dict, List
 import numpy as np
 import torch
 
-from sb3_mun.algorithm import MUNDQN
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import PAPER_POOL_SIZE, paper_pool
+from sb3_mun.dqn.dqn import MUNDQN
 from sb3_mun.envs.vec_env import make_vec_env
+from sb3_mun.experiment.manager import dqn_arguments, load_hyperparams
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.train import dqn_arguments, load_hyperparams
+from sb3_mun.uds.families import PAPER_POOL_SIZE, paper_pool
 
 
 def build(arch: str, amp: str, seed: int = 0) -> MUNDQN:

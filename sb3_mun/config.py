@@ -11,12 +11,11 @@ import math
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, ClassVar, Dict, Tuple
+from typing import Any, ClassVar, Dict, Sequence, Tuple
 
 import yaml
 
-from sb3_mun.io_utils import PathLike, atomic_write_text
-
+from sb3_mun.common.files import PathLike, atomic_write_text
 
 RB_MODELS = ("full_load", "random")
 REWARD_MODES = ("heatmap", "non_hm")
@@ -265,3 +264,21 @@ class MUNConfig:
             text = Path(source).read_text()
         data = yaml.safe_load(text)
         return cls.from_dict(data)
+
+
+def build_config(settings: Sequence[str], reward_mode: str = "heatmap",
+                 rb_model: str = "full_load") -> MUNConfig:
+    """The MUNConfig of a (possibly mixed) run: physics of the first setting.
+
+    :param settings: preset names; all must have the same UAV count and user count
+    :param reward_mode: ``heatmap`` or ``non_hm``
+    :param rb_model: ``full_load`` or ``random``
+    """
+    if not settings:
+        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3")
+    cfgs = [MUNConfig.preset(s, reward_mode=reward_mode, rb_model=rb_model) for s in settings]
+    n_uavs = {c.n_uavs for c in cfgs}
+    if len(n_uavs) != 1:
+        raise ValueError(f"settings={list(settings)} mix UAV counts {sorted(n_uavs)}; a scenario has one "
+                         "UAV count (group_settings splits a run over several counts into scenarios)")
+    return cfgs[0]

@@ -2,7 +2,7 @@
 
 For each preset (setting1/2/3) and each ``rb_model`` (``full_load``, ``random``): the mean
 served users (with a 95 % confidence interval over the UDs, Student t) of the K-means
-baseline -- ``sb3_mun.baselines.kmeans_positions(users, cfg, seed=0, n_init=10)``, i.e.
+baseline -- ``sb3_mun.placements.baselines.kmeans_positions(users, cfg, seed=0, n_init=10)``, i.e.
 k = n_uavs centroids snapped to the nearest intersection, scored with
 ``sb3_mun.core.association.served_count`` -- over the train pool
 ``make_pool(cfg, 75, seed=0, split="train")``, printed beside the paper's K-means numbers
@@ -37,11 +37,11 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from sb3_mun.baselines import kmeans_positions  # noqa: E402
 from sb3_mun.config import MUNConfig  # noqa: E402
-from sb3_mun.core.distributions import make_pool  # noqa: E402
 from sb3_mun.core.association import served_count  # noqa: E402
 from sb3_mun.core.geometry import grid_to_xy  # noqa: E402
+from sb3_mun.placements.baselines import kmeans_positions  # noqa: E402
+from sb3_mun.uds.families import make_pool  # noqa: E402
 
 PAPER_KMEANS = {"setting1": 48.53, "setting2": 48.80, "setting3": 86.49}
 TOLERANCE = 3.0

@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
 
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_with, read_jsonl  # noqa: E402
+from sb3_mun.common.files import atomic_write_csv, atomic_write_with, read_jsonl  # noqa: E402
 
 
 def run_label(run_dir: Path) -> str:

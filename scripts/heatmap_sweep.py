@@ -27,14 +27,14 @@ from typing import Dict, List
 
 import numpy as np
 
-from sb3_mun.baselines import placement_served
+from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
-from sb3_mun.core.reward import covered_density
-from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
 from sb3_mun.core.heatmap import density_map, user_counts
-from sb3_mun.baseline_cache import BaselineCache, baseline_placements
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_with
+from sb3_mun.core.reward import covered_density
+from sb3_mun.placements.baselines import placement_served
+from sb3_mun.placements.cache import BaselineCache, baseline_placements
+from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 

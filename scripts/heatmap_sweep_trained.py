@@ -27,12 +27,12 @@ import time
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
-from sb3_mun.core.distributions import PAPER_POOL_SIZE
-from sb3_mun.baseline_cache import BaselineCache
-from sb3_mun.cells import make_cells
-from sb3_mun.evaluation import evaluate
-from sb3_mun.model_io import load_models
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_text, atomic_write_with
+from sb3_mun.common.files import atomic_write_csv, atomic_write_text, atomic_write_with
+from sb3_mun.evaluation.cells import make_cells
+from sb3_mun.evaluation.loading import load_models
+from sb3_mun.evaluation.loop import evaluate
+from sb3_mun.placements.cache import BaselineCache
+from sb3_mun.uds.families import PAPER_POOL_SIZE
 
 ROOT = Path(__file__).resolve().parent.parent
 

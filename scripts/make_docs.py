@@ -46,9 +46,9 @@ from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tupl
 
 import yaml
 
+from sb3_mun.common.files import atomic_write_text, read_jsonl
+from sb3_mun.common.statistics import paired_comparison
 from sb3_mun.config import MUNConfig, run_eval_pool
-from sb3_mun.io_utils import atomic_write_text, read_jsonl
-from sb3_mun.statistics import paired_comparison
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -493,12 +493,12 @@ def benchmark_ablation_table(path: Path) -> str:
 @register("benchmark_summary", "docs/benchmark.json", optional=True)
 def benchmark_summary_table(path: Path) -> str:
     """One line per row of the UD benchmark, in the targets' terms (``summary`` of the file,
-    written by :func:`sb3_mun.benchmark.benchmark_summary`)."""
+    written by :func:`sb3_mun.evaluation.ud_benchmark.benchmark_summary`)."""
     results = read_json(path)
     _check_results(results, path)
     summary = results.get("summary")
     if not isinstance(summary, dict) or not isinstance(summary.get("rows"), dict):
-        raise ValueError(f"{path}: no 'summary' with 'rows' (written by sb3_mun.benchmark.benchmark_summary)")
+        raise ValueError(f"{path}: no 'summary' with 'rows' (written by sb3_mun.evaluation.ud_benchmark.benchmark_summary)")
     n_weak = len(summary.get("weak_kmeans_cells", []))
     counts = sorted({int(v["n_uavs"]) for v in results["columns"].values()})
     body = []
@@ -523,7 +523,7 @@ def benchmark_summary_table(path: Path) -> str:
     return f"{md_table(head, body)}\n\n{note}{_created(results)}"
 
 
-@register("search_spaces", "sb3_mun/optimize.py")
+@register("search_spaces", "sb3_mun/experiment/optimize.py")
 def search_spaces(path: Path) -> str:
     """The search spaces of ``--optimize`` (``SEARCH_SPACES``, read from source: no import)."""
     tree = ast.parse(path.read_text())
@@ -643,11 +643,11 @@ def seed_benchmark(path: Path) -> str:
 @register("study_throughput", "docs/study/report.json", optional=True)
 def study_throughput(path: Path) -> str:
     """The measured study: trials, their states, throughput and the best trial (the study's
-    ``report.json``, written by :func:`sb3_mun.optimize.write_report`)."""
+    ``report.json``, written by :func:`sb3_mun.experiment.optimize.write_report`)."""
     data = read_json(path)
     tp = data.get("throughput")
     if not tp:
-        raise ValueError(f"{path}: no throughput (written by sb3_mun.optimize.write_report)")
+        raise ValueError(f"{path}: no throughput (written by sb3_mun.experiment.optimize.write_report)")
     best = data.get("best") or {}
     states = ", ".join(f"{n} {s.lower()}" for s, n in sorted(data["n_trials"].items()))
     body = [[f"`{data['study']}`", f"`{data['search']}`", states, f"{tp['mean_trial_min']:.1f} min",
@@ -813,7 +813,7 @@ def shipped_models(models: Path) -> str:
         mun = cfg.get("mun") or {}
         parts = cfg.get("parts") or [{"n_uavs": mun.get("n_uavs")}]
         uavs = " and ".join(str(p.get("n_uavs")) for p in parts)
-        ref = d / "reference.json"
+        ref = d / "expected_episodes.json"
         source = (json.loads(ref.read_text()).get("source") if ref.is_file() else None) or "best_model.zip"
         shipped = Path(source).name
         evals = _evaluations(d)
@@ -836,7 +836,7 @@ def shipped_models(models: Path) -> str:
     head = ["folder", "state and reward", "trained on settings", "UAVs", "d_p", "arch",
             "shipped file of the run", "timesteps or wall time (shipped / run)", "run's evaluation pool"]
     note = ("Each folder holds the model as `best_model.zip` (a copy of the run's file named here), the "
-            "`config.yaml` it was trained with, the run's `evaluations.jsonl` and the `reference.json` "
+            "`config.yaml` it was trained with, the run's `evaluations.jsonl` and the `expected_episodes.json` "
             "record that `tests/test_shipped_models.py` reproduces. The evaluation pool is where the run's "
             "periodic evaluations (first 25 UDs per setting) picked its `best_model.zip`.")
     return f"{md_table(head, body)}\n\n{note}"
@@ -973,7 +973,7 @@ def _dataclass_fields(path: Path, cls_name: str) -> Tuple[List[Tuple[str, Any]],
     return fields, ast.get_docstring(cls) or ""
 
 
-@register("imitation_config", "sb3_mun/imitation.py")
+@register("imitation_config", "sb3_mun/imitation/dagger.py")
 def imitation_config(path: Path) -> str:
     """``ImitationConfig`` (teacher-guided training of the general policy): defaults and meaning."""
     fields, doc = _dataclass_fields(path, "ImitationConfig")

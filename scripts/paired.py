@@ -3,7 +3,7 @@
 Every row of a cell is scored on the same UDs (and the models from the same start positions),
 so the per-UD difference ``a - b`` removes the UD-to-UD spread that the rows' own intervals
 carry. For each column it prints the mean difference with its 95 % t-interval over the UDs
-(``sb3_mun.statistics.paired_comparison``), the per-UD wins / ties / losses of ``a``
+(``sb3_mun.common.statistics.paired_comparison``), the per-UD wins / ties / losses of ``a``
 against ``b``, and the two-sided paired t-test's p-value. A difference whose interval holds 0
 is not shown to be one.
 
@@ -19,8 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
-
-from sb3_mun.statistics import paired_comparison as paired
+from sb3_mun.common.statistics import paired_comparison as paired
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -3,7 +3,7 @@ env timesteps, with the K-means and best-known placements on the same UDs as lin
 
 Reads ``evaluations.jsonl`` of one or more run folders (written by ``train.py`` at every
 evaluation) and their ``config.yaml``; the best-known line is computed on the same UDs
-(``sb3_mun.baselines.best_known_positions``) of the run's ``eval_pool``: the validation pool,
+(``sb3_mun.placements.baselines.best_known_positions``) of the run's ``eval_pool``: the validation pool,
 or the test pool for runs whose config.yaml records no pool.
 
 Run: ``python scripts/plot_learning_curve.py runs/setting1_hm_0 --out docs/learning_curve.png``
@@ -22,16 +22,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
-from sb3_mun.core.distributions import PAPER_POOL_SIZE
-from sb3_mun.io_utils import atomic_write_with, read_jsonl  # noqa: E402
+from sb3_mun.common.files import atomic_write_with, read_jsonl  # noqa: E402
+from sb3_mun.uds.families import PAPER_POOL_SIZE
 
 
 def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     """Mean served users of the best-known placement on the run's evaluation UDs."""
-    from sb3_mun.baselines import best_known_positions, placement_served
-    from sb3_mun.config import run_eval_pool
-    from sb3_mun.core.distributions import paper_pool
-    from sb3_mun.train import build_config
+    from sb3_mun.config import build_config, run_eval_pool
+    from sb3_mun.placements.baselines import best_known_positions, placement_served
+    from sb3_mun.uds.families import paper_pool
 
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())
     settings = conf["settings"]

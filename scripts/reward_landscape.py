@@ -32,13 +32,13 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
+from sb3_mun.common.files import atomic_write_csv, atomic_write_text
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
-from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.core.geometry import apply_moves
-from sb3_mun.baseline_cache import BaselineCache, baseline_placements
-from sb3_mun.io_utils import atomic_write_csv, atomic_write_text
-from sb3_mun.rollout import start_positions_for
+from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.evaluation.rollout import start_positions_for
+from sb3_mun.placements.cache import BaselineCache, baseline_placements
+from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-from sb3_mun.io_utils import atomic_write_text
-from sb3_mun.sweep import read_sweep
+from sb3_mun.common.files import atomic_write_text
+from sb3_mun.experiment.seed_sweep import read_sweep
 
 
 def summary(table2: Dict[str, Any], benchmark: Optional[Dict[str, Any]], sweeps: List[Path]) -> Dict[str, Any]:

@@ -1,15 +1,15 @@
 """Copy a run's best model into ``models/<name>/`` with the config it was trained with and a
-small reference record that ``tests/test_shipped_models.py`` reproduces. The shipped zip
+small file of expected episodes that ``tests/test_shipped_models.py`` reproduces. The shipped zip
 leaves out Adam's moment estimates (half the file; see :func:`slim_copy`).
 
 ``models/<name>/`` gets ``best_model.zip`` (the run's ``--model-file``, by default its
-``best_model.zip``; ``reference.json`` names the source), ``config.yaml``, ``evaluations.jsonl`` (the
-training-time evaluations) and ``reference.json``: the model's and K-means' final served users
+``best_model.zip``; ``expected_episodes.json`` names the source), ``config.yaml``, ``evaluations.jsonl`` (the
+training-time evaluations) and ``expected_episodes.json``: the model's and K-means' final served users
 on the first ``--n-uds`` test UDs of each setting the model was trained on (deterministic, so
 the test compares exactly).
 
 Run: ``python scripts/ship_model.py runs/setting1_hm_0 setting1_hm`` (``python
-scripts/ship_model.py models/<name> <name>`` only rewrites ``reference.json``)
+scripts/ship_model.py models/<name> <name>`` only rewrites ``expected_episodes.json``)
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with
-from sb3_mun.model_io import load_dqn
-from sb3_mun.reference import reference_record
+from sb3_mun.common.files import atomic_write_text, atomic_write_with
+from sb3_mun.evaluation.loading import load_dqn
+from sb3_mun.evaluation.shipped import expected_episodes
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -48,21 +48,21 @@ def main() -> None:
     args = parser.parse_args()
     dest = ROOT / "models" / args.name
     dest.mkdir(parents=True, exist_ok=True)
-    if args.run.resolve() != dest.resolve():  # else: only refresh reference.json of a shipped model
+    if args.run.resolve() != dest.resolve():  # else: only refresh expected_episodes.json of a shipped model
         slim_copy(args.run / args.model_file, dest / "best_model.zip")
         shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
         if (args.run / "evaluations.jsonl").exists():
             shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
-    record = reference_record(dest / "best_model.zip", args.n_uds)
-    previous = dest / "reference.json"
+    expected = expected_episodes(dest / "best_model.zip", args.n_uds)
+    previous = dest / "expected_episodes.json"
     if args.run.resolve() != dest.resolve():  # which file of which run was shipped
-        record["source"] = f"{args.run.name}/{args.model_file}"
+        expected["source"] = f"{args.run.name}/{args.model_file}"
     elif previous.is_file():  # a refresh keeps the recorded source
         source = json.loads(previous.read_text()).get("source")
         if source is not None:
-            record["source"] = source
-    atomic_write_text(dest / "reference.json", json.dumps(record, indent=1))
-    for s, r in record["settings"].items():
+            expected["source"] = source
+    atomic_write_text(dest / "expected_episodes.json", json.dumps(expected, indent=1))
+    for s, r in expected["settings"].items():
         print(f"{args.name} {s}: model {np.mean(r['model_final_served']):.2f}, + sym "
               f"{np.mean(r['sym_final_served']):.2f} vs K-means {np.mean(r['kmeans_served']):.2f} "
               f"on {args.n_uds} test UDs")

@@ -18,8 +18,8 @@ from typing import Dict, List, Optional
 
 import yaml
 
+from sb3_mun.common.files import read_jsonl
 from sb3_mun.config import run_eval_pool
-from sb3_mun.io_utils import read_jsonl
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""Greedy, random and best-known placements (sb3_mun.baselines)."""
+"""Greedy, random and best-known placements (sb3_mun.placements.baselines)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from sb3_mun.baselines import (MAX_EXHAUSTIVE, best_known_positions, best_known_search,
-                               greedy_positions, kmeans_positions, n_placements,
-                               placement_served, random_positions)
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import make_pool
 from sb3_mun.core.association import served_count
 from sb3_mun.core.geometry import grid_to_xy
+from sb3_mun.placements.baselines import (
+    MAX_EXHAUSTIVE,
+    best_known_positions,
+    best_known_search,
+    greedy_positions,
+    kmeans_positions,
+    n_placements,
+    placement_served,
+    random_positions,
+)
+from sb3_mun.uds.families import make_pool
 
 
 def tiny_cfg(grid_cells: int = 4, n_uavs: int = 3, cell_m: float = 100.0, n_rb: int = 4,

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from sklearn.cluster import KMeans
 
-from sb3_mun.baselines import kmeans_centroids, kmeans_positions
-from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import make_pool
+from sb3_mun.core.geometry import grid_to_xy
+from sb3_mun.placements.baselines import kmeans_centroids, kmeans_positions
+from sb3_mun.uds.families import make_pool
 
 
 @pytest.mark.parametrize("name", ["setting1", "setting2", "setting3"])

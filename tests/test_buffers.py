@@ -9,8 +9,7 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from sb3_mun.buffers import CompactNStepReplayBuffer
-from sb3_mun.symmetry import SymmetricNStepReplayBuffer
+from sb3_mun.dqn.buffers import CompactNStepReplayBuffer, SymmetricNStepReplayBuffer
 
 M = 11
 

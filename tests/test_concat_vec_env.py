@@ -8,12 +8,12 @@ import yaml
 from stable_baselines3 import DQN
 from stable_baselines3.common.vec_env import VecMonitor
 
-from sb3_mun.callbacks import ConnectivityCallback
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs import ConcatVecEnv, make_mixed_vec_env, make_vec_env
-from sb3_mun.core.distributions import make_pool
+from sb3_mun.experiment.callbacks import ConnectivityCallback
+from sb3_mun.experiment.manager import TrainConfig, group_settings, train
 from sb3_mun.policies import ResNetExtractor
-from sb3_mun.train import TrainConfig, group_settings, train
+from sb3_mun.uds.families import make_pool
 
 S1, S3 = MUNConfig.preset("setting1"), MUNConfig.preset("setting3")
 TINY = dict(features_extractor_class=ResNetExtractor, normalize_images=False,

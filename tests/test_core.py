@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 from sb3_mun.config import MUNConfig
 from sb3_mun.core import MOVES, Action, ChannelParams, MUNModel, StepResult, apply_moves
 from sb3_mun.core.channel import RB_INFEASIBLE
-from sb3_mun.core.distributions import paper_pool
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.core.records import pack, record_dtype
 from sb3_mun.core.reward import RewardParams
+from sb3_mun.uds.families import paper_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 CFG = MUNConfig()
@@ -29,8 +29,8 @@ HEAVY = ("pettingzoo", "supersuit", "stable_baselines3", "torch", "gymnasium")
 
 def test_core_heatmap_distributions_and_baselines_import_no_rl_library():
     code = ("import sys\n"
-            "import sb3_mun.core, sb3_mun.core.heatmap, sb3_mun.core.distributions, sb3_mun.baselines\n"
-            "import sb3_mun.teacher, sb3_mun.statistics, sb3_mun.baseline_cache, sb3_mun.cells\n"
+            "import sb3_mun.core, sb3_mun.core.heatmap, sb3_mun.uds.families, sb3_mun.placements.baselines\n"
+            "import sb3_mun.placements.teacher, sb3_mun.common.statistics, sb3_mun.placements.cache, sb3_mun.evaluation.cells\n"
             f"print([m for m in {HEAVY!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -167,10 +167,10 @@ _TABLE2_ROWS = [r["name"] for r in json.loads((ROOT / "docs" / "results_table2.j
 def test_table2_rows_reproduce_per_ud(row, column):
     """The committed Table II (docs/results_table2.json), UD by UD, on the first 15 UDs of a
     3-UAV and a 5-UAV test column, for every model row (plain and symmetrised)."""
-    from sb3_mun.cells import make_cells, model_cell_cfg
-    from sb3_mun.model_io import load_models
-    from sb3_mun.rollout import rollout_many
-    from sb3_mun.symmetry import SymmetrizedPolicy
+    from sb3_mun.evaluation.cells import make_cells, model_cell_cfg
+    from sb3_mun.evaluation.loading import load_models
+    from sb3_mun.evaluation.rollout import rollout_many
+    from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     results = json.loads((ROOT / "docs" / "results_table2.json").read_text())
     expected = next(r for r in results["rows"] if r["name"] == row)["cells"][column]["per_ud"][:15]

@@ -7,11 +7,12 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.core import distributions as D
-from sb3_mun.core.distributions import GENERATORS, make_pool, paper_pool, sample_ud, validate_users
+from sb3_mun.uds import families as D
+from sb3_mun.uds.families import GENERATORS, make_pool, paper_pool, sample_ud, validate_users
 
 PRESETS = ("setting1", "setting2", "setting3")
 

@@ -8,14 +8,15 @@ import warnings
 import gymnasium
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs import MUNParallelEnv, mun_v0
-from sb3_mun.core.distributions import make_pool
-from sb3_mun.core.heatmap import density_map, user_counts
 from sb3_mun.core.association import associate
+from sb3_mun.core.heatmap import density_map, user_counts
+from sb3_mun.envs import MUNParallelEnv, mun_v0
+from sb3_mun.uds.families import make_pool
 
 API_CFGS = {
     "setting1": MUNConfig.preset("setting1"),

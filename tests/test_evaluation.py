@@ -1,5 +1,5 @@
 """Model loading, rollouts, the evaluation table / JSON / CSV, the baseline cache, figures and
-the evaluate.py CLI (sb3_mun.evaluation, sb3_mun.figures, evaluate.py)."""
+the evaluate.py CLI (sb3_mun.evaluation.loop, sb3_mun.evaluation.figures, evaluate.py)."""
 
 from __future__ import annotations
 
@@ -17,17 +17,22 @@ import numpy as np
 import pytest
 import yaml
 
-import sb3_mun.baseline_cache as bc
-import sb3_mun.cells as ce
-import sb3_mun.evaluation as ev
-import sb3_mun.model_io as mio
-import sb3_mun.reports as reports
-import sb3_mun.rollout as ro
-from sb3_mun.baselines import kmeans_positions, placement_served
+import sb3_mun.evaluation.cells as ce
+import sb3_mun.evaluation.loading as mio
+import sb3_mun.evaluation.loop as ev
+import sb3_mun.evaluation.reports as reports
+import sb3_mun.evaluation.rollout as ro
+import sb3_mun.placements.cache as bc
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import make_pool, paper_pool
-from sb3_mun.figures import (convergence_figure, deployment_figure, epoch_means, read_scalars,
-                             trajectory_figure)
+from sb3_mun.evaluation.figures import (
+    convergence_figure,
+    deployment_figure,
+    epoch_means,
+    read_scalars,
+    trajectory_figure,
+)
+from sb3_mun.placements.baselines import kmeans_positions, placement_served
+from sb3_mun.uds.families import make_pool, paper_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -48,7 +53,7 @@ def one_torch_thread():
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory, one_torch_thread) -> Path:
     """A tiny trained run (config.yaml, final/best model, checkpoint, TensorBoard events)."""
-    from sb3_mun.train import TrainConfig, train
+    from sb3_mun.experiment.manager import TrainConfig, train
 
     path = tmp_path_factory.mktemp("runs") / "tiny_hm"
     train(TrainConfig(["setting1"], run_dir=path, total_timesteps=400, n_envs=1, eval_freq=10**6,
@@ -147,7 +152,7 @@ class _OscillatingPolicy:
 
 
 def test_stop_on_cycle_fills_in_a_hand_computed_two_cycle():
-    from sb3_mun.rollout import rollout_many
+    from sb3_mun.evaluation.rollout import rollout_many
 
     cfg = MUNConfig()  # grid_m = 11, T = 30
     top = cfg.grid_m - 1
@@ -175,7 +180,7 @@ def test_stop_on_cycle_fills_in_a_hand_computed_two_cycle():
 
 
 def test_stop_on_cycle_is_ignored_under_random_resource_blocks():
-    from sb3_mun.rollout import rollout_many
+    from sb3_mun.evaluation.rollout import rollout_many
 
     cfg = MUNConfig(rb_model="random")
     policy = _OscillatingPolicy(cfg)
@@ -217,8 +222,8 @@ def _conv_weights(model):
 def test_channels_last_rollouts_play_the_same_episodes_and_restore_the_layout(loaded):
     import torch
 
-    from sb3_mun.rollout import channels_last, rollout_many
-    from sb3_mun.symmetry import SymmetrizedPolicy
+    from sb3_mun.evaluation.rollout import channels_last, rollout_many
+    from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     m = loaded[0]
     uds = list(paper_pool(["setting1"], "test", 4))
@@ -377,7 +382,7 @@ def test_make_cells_options_and_errors():
 
 # --------------------------------------------------------------------------- figures
 def test_figures_are_written(small_eval, loaded, tmp_path):
-    from sb3_mun.figures import evaluation_figures
+    from sb3_mun.evaluation.figures import evaluation_figures
 
     _, run, _, _ = small_eval
     one = ev.EvalRun([c for c in run.cells if c.column == "trS3"], run.baselines, run.episodes)

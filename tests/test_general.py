@@ -12,14 +12,14 @@ import pytest
 import torch
 import yaml
 
-from sb3_mun.benchmark import benchmark_cells, benchmark_summary, format_benchmark
+from sb3_mun.common.statistics import paired_difference, summarize
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import HELD_OUT_FAMILIES, sample_stream_ud
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.envs.mun_env import MUNParallelEnv
-from sb3_mun.statistics import paired_difference, summarize
+from sb3_mun.evaluation.rollout import start_positions_for
+from sb3_mun.evaluation.ud_benchmark import benchmark_cells, benchmark_summary, format_benchmark
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.rollout import start_positions_for
+from sb3_mun.uds.families import HELD_OUT_FAMILIES, sample_stream_ud
 
 
 def test_start_intersections_are_distinct():
@@ -129,9 +129,9 @@ def test_benchmark_summary_hand_computed():
 
 @pytest.mark.parametrize("method", ["teacher", "dqn"])
 def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatch, method):
-    from sb3_mun.model_io import load_model
-    from sb3_mun.general import train_general
-    from sb3_mun.rollout import rollout_many
+    from sb3_mun.evaluation.loading import load_model
+    from sb3_mun.evaluation.rollout import rollout_many
+    from sb3_mun.experiment.general import train_general
 
     monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
     run = tmp_path / "run"

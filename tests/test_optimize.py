@@ -1,4 +1,4 @@
-"""Optuna studies (sb3_mun.optimize, sb3-mun-train --optimize): tiny budgets only."""
+"""Optuna studies (sb3_mun.experiment.optimize, sb3-mun-train --optimize): tiny budgets only."""
 
 from __future__ import annotations
 
@@ -14,9 +14,16 @@ import yaml
 from optuna.trial import TrialState
 
 from sb3_mun.cli.train import main as train_main
-from sb3_mun.optimize import (SEARCH_SPACES, StudySpec, best_hyperparams_yaml, make_storage, sample_params,
-                              search_keys, split_params)
-from sb3_mun.train import load_hyperparams
+from sb3_mun.experiment.manager import load_hyperparams
+from sb3_mun.experiment.optimize import (
+    SEARCH_SPACES,
+    StudySpec,
+    best_hyperparams_yaml,
+    make_storage,
+    sample_params,
+    search_keys,
+    split_params,
+)
 
 TINY = ["--setting", "setting1", "--total-timesteps", "300", "--n-envs", "1", "--save-freq", "300",
         "--n-eval-uds", "2", "--n-evaluations", "1", "--threads", "1", "--no-progress-bar"]

@@ -9,10 +9,10 @@ import importlib
 import importlib.metadata
 import re
 import sys
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
@@ -24,7 +24,7 @@ def _name(requirement: str) -> str:
 
 def test_default_hyperparameters_are_package_data():
     import sb3_mun
-    from sb3_mun.train import DEFAULT_HYPERPARAMS, load_hyperparams
+    from sb3_mun.experiment.manager import DEFAULT_HYPERPARAMS, load_hyperparams
 
     assert Path(str(DEFAULT_HYPERPARAMS)) == Path(sb3_mun.__file__).parent / "hyperparams" / "dqn.yml"
     assert DEFAULT_HYPERPARAMS.is_file()

@@ -1,24 +1,25 @@
 """The system model: path loss, SINR, RBs and the two-stage association.
 
 Expectations are computed here by hand (``math``) or by the independent, literal pure-Python
-implementation of ``bench/reference.py``, never with the package's own helpers.
+implementation of ``sb3_mun/testing/literal_model.py``, never with the package's own helpers.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core import channel as physics
 from sb3_mun.core.association import associate, served_count
-from sb3_mun.core.channel import ChannelParams, link as _link
+from sb3_mun.core.channel import ChannelParams
+from sb3_mun.core.channel import link as _link
 from sb3_mun.core.records import pack
+from sb3_mun.testing import literal_model
 
 CP = pack(ChannelParams.from_config(MUNConfig()))
 
@@ -62,21 +63,12 @@ def hand_need(sinr, cfg=CFG):
     return math.ceil(cfg.r_min_bps / (cfg.rb_bandwidth_hz * math.log2(1 + sinr)))
 
 
-def _bench_reference():
-    """``bench/reference.py``: the literal pure-Python model the benchmarks also check against."""
-    spec = importlib.util.spec_from_file_location("sb3_mun_bench_reference",
-                                                  Path(__file__).resolve().parent.parent / "bench" / "reference.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-REFERENCE = _bench_reference()
+REFERENCE = literal_model
 
 
 def reference_associate(users, uavs, cfg=CFG):
-    """The literal per-user two-stage association of ``bench/reference.py``, as arrays."""
-    serving, rbs = REFERENCE.ref_associate(np.asarray(users, dtype=float).tolist(),
+    """The literal per-user two-stage association of ``sb3_mun/testing/literal_model.py``, as arrays."""
+    serving, rbs = REFERENCE.literal_associate(np.asarray(users, dtype=float).tolist(),
                                            np.asarray(uavs, dtype=float).tolist(), cfg)
     return np.array(serving), np.array(rbs)
 

@@ -126,7 +126,7 @@ def test_atomic_write_csv_round_trip_and_errors(tmp_path):
     no temporary file left, and an empty table refused by name."""
     import csv
 
-    from sb3_mun.io_utils import atomic_write_csv
+    from sb3_mun.common.files import atomic_write_csv
 
     rows = [{"row": "K-means", "mean": 49.6}, {"row": "best known", "mean": 56.65}]
     path = tmp_path / "table.csv"

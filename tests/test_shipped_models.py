@@ -1,5 +1,5 @@
-"""Every model shipped in models/ loads with its config, reproduces its recorded episodes on
-fixed test UDs exactly, and beats K-means there wherever its record says it does."""
+"""Every model shipped in models/ loads with its config, reproduces its expected episodes on
+fixed test UDs exactly, and beats K-means there wherever those say it does."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_mun.baselines import kmeans_positions, placement_served
-from sb3_mun.core.distributions import paper_pool
-from sb3_mun.model_io import load_model
-from sb3_mun.rollout import rollout_many
-from sb3_mun.symmetry import SymmetrizedPolicy
-from sb3_mun.reference import record_scenarios
+from sb3_mun.evaluation.loading import load_model
+from sb3_mun.evaluation.rollout import rollout_many
+from sb3_mun.evaluation.shipped import expected_scenarios
+from sb3_mun.placements.baselines import kmeans_positions, placement_served
+from sb3_mun.policies.symmetry import SymmetrizedPolicy
+from sb3_mun.uds.families import paper_pool
 
 MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").glob("*")
                 if (p / "best_model.zip").exists())
@@ -23,12 +23,12 @@ MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").g
 
 @pytest.mark.skipif(not MODELS, reason="no shipped models")
 @pytest.mark.parametrize("folder", MODELS, ids=[p.name for p in MODELS])
-def test_shipped_model_reproduces_its_record(folder):
+def test_shipped_model_reproduces_its_expected_episodes(folder):
     assert (folder / "best_model.zip").stat().st_size < 6e6  # small enough to ship (no Adam moments)
-    record = json.loads((folder / "reference.json").read_text())
+    record = json.loads((folder / "expected_episodes.json").read_text())
     model, cfg = load_model(folder / "best_model.zip")
     conf = yaml.safe_load((folder / "config.yaml").read_text())
-    scenarios = list(record_scenarios(conf, cfg, record["n_uds"]))
+    scenarios = list(expected_scenarios(conf, cfg, record["n_uds"]))
     assert set(record["settings"]) == {name for name, _, _ in scenarios}
     for setting, scfg, uds in scenarios:
         rec = record["settings"][setting]
@@ -71,7 +71,7 @@ def test_each_paper_setting_has_a_shipped_heatmap_model_that_beats_kmeans(settin
     margins = {}
     for folder in MODELS:
         conf = yaml.safe_load((folder / "config.yaml").read_text())
-        rec = json.loads((folder / "reference.json").read_text())["settings"].get(setting)
+        rec = json.loads((folder / "expected_episodes.json").read_text())["settings"].get(setting)
         if conf["mun"]["reward_mode"] != "heatmap" or rec is None:
             continue
         km = np.mean(rec["kmeans_served"])

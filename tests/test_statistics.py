@@ -1,4 +1,4 @@
-"""Intervals over UDs and seeds (sb3_mun.statistics, sb3_mun.seeds) against hand-computed cases."""
+"""Intervals over UDs and seeds (sb3_mun.common.statistics, sb3_mun.evaluation.seed_stats) against hand-computed cases."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from sb3_mun.seeds import benchmark_seed_stats, format_seed_groups, group_rows, seed_group_stats
-from sb3_mun.statistics import paired_difference, summarize, t_interval
+from sb3_mun.common.statistics import paired_difference, summarize, t_interval
+from sb3_mun.evaluation.seed_stats import benchmark_seed_stats, format_seed_groups, group_rows, seed_group_stats
 
 
 def test_t_interval_hand_case():

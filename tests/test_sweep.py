@@ -1,4 +1,4 @@
-"""Seed sweeps (sb3_mun.sweep, sb3-mun-train --seeds) and their evaluation over seeds."""
+"""Seed sweeps (sb3_mun.experiment.seed_sweep, sb3-mun-train --seeds) and their evaluation over seeds."""
 
 from __future__ import annotations
 
@@ -10,7 +10,14 @@ import pytest
 
 from sb3_mun.cli.evaluate import main as evaluate_main
 from sb3_mun.cli.train import main as train_main
-from sb3_mun.sweep import SWEEP_FILE, SeedSweep, parse_seeds, read_sweep, strip_options, sweep_model_paths
+from sb3_mun.experiment.seed_sweep import (
+    SWEEP_FILE,
+    SeedSweep,
+    parse_seeds,
+    read_sweep,
+    strip_options,
+    sweep_model_paths,
+)
 
 TINY = ["--setting", "setting1", "--total-timesteps", "300", "--n-envs", "1", "--eval-freq", "300",
         "--save-freq", "300", "--n-eval-uds", "2", "--threads", "1"]

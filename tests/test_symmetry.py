@@ -10,12 +10,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.envs import mun_v0
-from sb3_mun.core.distributions import paper_pool
 from sb3_mun.core.geometry import apply_moves
-from sb3_mun.symmetry import (ELEMENTS, SymmetricNStepReplayBuffer, action_permutation,
-                              gather_indices, transform_array, transform_grid_points,
-                              transform_points)
+from sb3_mun.dqn.buffers import SymmetricNStepReplayBuffer
+from sb3_mun.envs import mun_v0
+from sb3_mun.policies.symmetry import (
+    ELEMENTS,
+    action_permutation,
+    gather_indices,
+    transform_array,
+    transform_grid_points,
+    transform_points,
+)
+from sb3_mun.uds.families import paper_pool
 
 M = 11
 
@@ -168,6 +174,7 @@ def test_buffer_rejects_other_spaces():
 @pytest.fixture(scope="module")
 def tiny_dqn():
     from stable_baselines3 import DQN
+
     from sb3_mun.envs import make_vec_env
     from sb3_mun.policies import ResNetExtractor
     venv = make_vec_env(MUNConfig.preset("setting1"), n_envs=1, seed=0)
@@ -181,7 +188,7 @@ def tiny_dqn():
 
 def test_symmetrized_q_values_are_exactly_equivariant(tiny_dqn):
     """Q_sym(g s, perm_g a) == Q_sym(s, a); Q_sym is the mean of the eight frames' Q-values."""
-    from sb3_mun.symmetry import SymmetrizedPolicy
+    from sb3_mun.policies.symmetry import SymmetrizedPolicy
     pol = SymmetrizedPolicy(tiny_dqn)
     rng = np.random.default_rng(0)
     obs = rng.random((4, 3, M, M)).astype(np.float32)
@@ -201,8 +208,8 @@ def test_symmetrized_q_values_are_exactly_equivariant(tiny_dqn):
 
 
 def test_symmetrized_policy_predict(tiny_dqn):
-    from sb3_mun.rollout import rollout
-    from sb3_mun.symmetry import SymmetrizedPolicy
+    from sb3_mun.evaluation.rollout import rollout
+    from sb3_mun.policies.symmetry import SymmetrizedPolicy
     pol = SymmetrizedPolicy(tiny_dqn)
     obs = np.random.default_rng(1).random((5, 3, M, M)).astype(np.float32)
     acts, state = pol.predict(obs)

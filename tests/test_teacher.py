@@ -8,19 +8,25 @@ import itertools
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from sb3_mun.baselines import best_known_positions
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import benchmark_pool
-from sb3_mun.core.geometry import random_start_positions
-from sb3_mun.envs.mun_env import MUNParallelEnv
-from sb3_mun.core.geometry import apply_moves
+from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.observation import position_channels
-from sb3_mun.imitation import LabelledStates, multilabel_loss, rollin_episode
-from sb3_mun.symmetry import ELEMENTS, action_permutation, transform_grid_points
-from sb3_mun.teacher import (HOVER, follow_labels, match_targets, move_labels, teacher_positions,
-                             teacher_positions_many)
+from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.imitation.dagger import LabelledStates, multilabel_loss, rollin_episode
+from sb3_mun.placements.baselines import best_known_positions
+from sb3_mun.placements.teacher import (
+    HOVER,
+    follow_labels,
+    match_targets,
+    move_labels,
+    teacher_positions,
+    teacher_positions_many,
+)
+from sb3_mun.policies.symmetry import ELEMENTS, action_permutation, transform_grid_points
+from sb3_mun.uds.families import benchmark_pool
 
 M = 11
 
@@ -95,7 +101,7 @@ def test_labels_are_equivariant_under_the_squares_symmetries(k):
 
 
 def test_teacher_is_the_exact_optimum_for_three_uavs_and_is_cached(tmp_path):
-    from sb3_mun.baseline_cache import BaselineCache
+    from sb3_mun.placements.cache import BaselineCache
 
     cfg = MUNConfig()
     uds = benchmark_pool("hotspots", 3)

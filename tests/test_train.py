@@ -19,8 +19,8 @@ import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.model_io import load_dqn
-from sb3_mun.train import TrainConfig, load_hyperparams, train
+from sb3_mun.evaluation.loading import load_dqn
+from sb3_mun.experiment.manager import TrainConfig, load_hyperparams, train
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["arch=cpu", "learning_starts=200", "buffer_size=3000", "batch_size=16"]
@@ -66,8 +66,8 @@ def test_run_layout(tiny_run):
 
 def test_evaluations_use_the_validation_pool(tiny_run):
     """best_model.zip is picked on the validation pool, not on the test pool of Table II."""
-    from sb3_mun.callbacks import KMeansScores
-    from sb3_mun.core.distributions import paper_pool
+    from sb3_mun.experiment.callbacks import KMeansScores
+    from sb3_mun.uds.families import paper_pool
 
     run_dir, _ = tiny_run
     assert yaml.safe_load((run_dir / "config.yaml").read_text())["eval_pool"] == "val"
@@ -80,7 +80,7 @@ def test_evaluations_use_the_validation_pool(tiny_run):
 
 
 def test_eval_pool_of_new_and_resumed_runs(tmp_path):
-    from sb3_mun.train import _resolve_eval_pool
+    from sb3_mun.experiment.manager import _resolve_eval_pool
 
     assert _resolve_eval_pool(None, None) == "val"
     assert _resolve_eval_pool("test", None) == "test"
@@ -221,8 +221,8 @@ def test_hyperparams_file_defaults_are_table_one():
 
 def test_resumed_evaluations_keep_counting_wall_time(tmp_path):
     """evaluations.jsonl's wall_s is the run's training time, across a resume."""
-    from sb3_mun.callbacks import EvalConnectivityCallback
-    from sb3_mun.core.distributions import make_pool
+    from sb3_mun.experiment.callbacks import EvalConnectivityCallback
+    from sb3_mun.uds.families import make_pool
 
     (tmp_path / "evaluations.jsonl").write_text(
         json.dumps({"timesteps": 900, "wall_s": 1000.0, "served_final": 40.0, "served_mean": 38.0,
@@ -234,7 +234,7 @@ def test_resumed_evaluations_keep_counting_wall_time(tmp_path):
 
 
 def test_mun_overrides():
-    from sb3_mun.train import apply_mun_overrides
+    from sb3_mun.experiment.manager import apply_mun_overrides
 
     cfg = MUNConfig.preset("setting3")
     out = apply_mun_overrides(cfg, {"d_p": 1.0, "coh_r_m": 200.0})
@@ -257,7 +257,7 @@ def test_resume_refuses_another_scenario(tiny_run):
 
 
 def test_resume_check_covers_every_part_of_a_mixed_run(tmp_path):
-    from sb3_mun.train import _check_resumed_scenario
+    from sb3_mun.experiment.manager import _check_resumed_scenario
 
     s1, s3 = MUNConfig.preset("setting1"), MUNConfig.preset("setting3")
     content = {"mun": s1.to_dict(), "parts": [{"mun": s1.to_dict()}, {"mun": s3.to_dict()}]}
@@ -272,7 +272,7 @@ def test_resume_check_covers_every_part_of_a_mixed_run(tmp_path):
 def test_symmetry_augment_and_linear_learning_rate(tmp_path):
     """symmetry_augment: the run's buffer is the augmenting n-step buffer (resumable);
     lin_<x> decays the learning rate over the run."""
-    from sb3_mun.symmetry import SymmetricNStepReplayBuffer
+    from sb3_mun.dqn.buffers import SymmetricNStepReplayBuffer
     kw = dict(progress_bar=False, verbose=0, eval_freq=10_000, save_freq=600, n_eval_uds=2, n_envs=1,
               overrides={"learning_starts": 90, "buffer_size": 1000, "batch_size": 8,
                          "symmetry_augment": True, "learning_rate": "lin_1e-3"})
@@ -335,7 +335,7 @@ def test_abbreviated_flags_are_refused(args, capsys):
 
 
 def test_run_folder_choice(tmp_path):
-    from sb3_mun.train import choose_run_dir
+    from sb3_mun.common.run_folder import choose_run_dir
 
     default = tmp_path / "setting1_hm_0"
     assert choose_run_dir(None, default) == default
@@ -354,7 +354,7 @@ def test_run_folder_choice(tmp_path):
 
 
 def test_smoke_learning_starts():
-    from sb3_mun.train import smoke_learning_starts
+    from sb3_mun.experiment.manager import smoke_learning_starts
 
     assert smoke_learning_starts(5000, 5000) == 500
     assert smoke_learning_starts(300, 5000) == 100
@@ -386,7 +386,7 @@ def test_second_default_run_is_numbered_and_a_smoke_run(tiny_run):
 def test_resumed_progress_csv_appends_under_one_header(tmp_path):
     from stable_baselines3.common.logger import CSVOutputFormat
 
-    from sb3_mun.train import AppendingCSVOutputFormat
+    from sb3_mun.experiment.manager import AppendingCSVOutputFormat
 
     path = tmp_path / "progress.csv"
     first = CSVOutputFormat(str(path))
@@ -411,7 +411,7 @@ def test_resumed_progress_csv_appends_under_one_header(tmp_path):
 def test_interrupted_run_saves_its_final_model(tmp_path):
     """Ctrl-C (SIGINT) saves final_model.zip and a checkpoint at the same timestep, exits 130;
     a run folder without best/final model is evaluated from its latest checkpoint, with a warning."""
-    import sb3_mun.model_io as mio
+    import sb3_mun.evaluation.loading as mio
 
     run_dir = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--threads", "1", "--setting", "setting1",

@@ -4,12 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from sb3_mun.core import distributions as D
-from sb3_mun.core.distributions import (BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, IN_STREAM_FAMILIES,
-                                        STREAM_GENERATORS, STREAM_KINDS, STREAM_USERS, benchmark_pool,
-                                        sample_stream_ud, stream_rng)
+from sb3_mun.uds import families as D
+from sb3_mun.uds.families import (
+    BENCHMARK_FAMILIES,
+    HELD_OUT_FAMILIES,
+    IN_STREAM_FAMILIES,
+    STREAM_GENERATORS,
+    STREAM_KINDS,
+    STREAM_USERS,
+    benchmark_pool,
+    sample_stream_ud,
+    stream_rng,
+)
 
 
 def test_held_out_families_are_not_stream_kinds():

@@ -13,7 +13,7 @@ columns trS1 trS2 trS3 teS1 teS2 teS3; mean ± 95 % CI over UDs, % of best known
 against K-means) and writes results.json, results.csv and the figures into
 ``evaluations/<name>/`` (``<name>``: the first model's run folder, or ``shipped``; a new
 ``<name>_1``, ``<name>_2``, ... when that folder exists) or ``--out``.
-See sb3_mun.evaluation for the protocol.
+See sb3_mun.evaluation.loop for the protocol.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
     from sb3_mun.config import UD_FAMILIES
-    from sb3_mun.core.distributions import PAPER_POOL_SIZE
+    from sb3_mun.uds.families import PAPER_POOL_SIZE
 
     p = argparse.ArgumentParser(prog=prog, description="Evaluate MA-CDQL models against placement "
                                                        "baselines (the paper's Table II).",
@@ -95,7 +95,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--benchmark-n-uds", type=int, default=PAPER_POOL_SIZE, help="UDs per benchmark family")
     p.add_argument("--benchmark-families", default=None,
                    help="benchmark families, comma separated (default: all; see "
-                        "sb3_mun.core.distributions.BENCHMARK_FAMILIES)")
+                        "sb3_mun.uds.families.BENCHMARK_FAMILIES)")
     p.add_argument("--benchmark-n-uavs", default="2,3,4,5,6", help="UAV counts of the benchmark")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
@@ -111,8 +111,8 @@ def _fail(prog: str, message: str) -> int:
 
 def _benchmark_cells(args: argparse.Namespace, rb_model: str):
     """The benchmark's cells from the ``--benchmark-*`` options."""
-    from sb3_mun.benchmark import benchmark_cells
-    from sb3_mun.core.distributions import BENCHMARK_FAMILIES
+    from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+    from sb3_mun.uds.families import BENCHMARK_FAMILIES
 
     if args.benchmark_n_uds < 1:
         raise ValueError(f"--benchmark-n-uds={args.benchmark_n_uds}: must be >= 1")
@@ -128,8 +128,8 @@ def _benchmark_cells(args: argparse.Namespace, rb_model: str):
 def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     """Score ``models`` on the benchmark cells: every model plain, the general policies also
     ``+ sym`` and from the K-means start; print the summary table."""
-    from sb3_mun.benchmark import benchmark_summary, format_benchmark
-    from sb3_mun.evaluation import evaluate
+    from sb3_mun.evaluation.loop import evaluate
+    from sb3_mun.evaluation.ud_benchmark import benchmark_summary, format_benchmark
 
     general = [m.name for m in models if (m.run_config.get("settings") or []) == ["general"]]
     print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
@@ -151,7 +151,7 @@ def default_out_name(models, shipped: bool, groups: Sequence[str] = ()) -> str:
     :param shipped: the default shipped set was evaluated (no ``--model``)
     :param groups: names of the seed sweeps evaluated
     """
-    from sb3_mun.figures import safe_name
+    from sb3_mun.evaluation.figures import safe_name
 
     if shipped:
         return "shipped"
@@ -165,7 +165,7 @@ def expand_seed_sweeps(paths: Sequence[str]) -> List[Tuple[str, Optional[str]]]:
     :return: ``(model path, sweep name or None)`` per model; a sweep's name is its folder's
     :raises ValueError: a sweep without a finished run, or two sweeps of the same name
     """
-    from sb3_mun.sweep import read_sweep, sweep_model_paths
+    from sb3_mun.experiment.seed_sweep import read_sweep, sweep_model_paths
 
     out: List[Tuple[str, Optional[str]]] = []
     names = set()
@@ -204,14 +204,18 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     if out is not None and (out / "results.json").exists() and not args.overwrite:
         return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
                            "or another --out (or none: a new folder under evaluations/)")
-    from sb3_mun.baseline_cache import BaselineCache
-    from sb3_mun.cells import make_cells
-    from sb3_mun.evaluation import evaluate
-    from sb3_mun.model_io import load_models, shipped_models
-    from sb3_mun.reports import format_table, write_results
-    from sb3_mun.io_utils import claim_free_dir
-    from sb3_mun.seeds import (benchmark_seed_stats, format_benchmark_seed_groups, format_seed_groups,
-                               seed_group_stats)
+    from sb3_mun.common.files import claim_free_dir
+    from sb3_mun.evaluation.cells import make_cells
+    from sb3_mun.evaluation.loading import load_models, shipped_models
+    from sb3_mun.evaluation.loop import evaluate
+    from sb3_mun.evaluation.reports import format_table, write_results
+    from sb3_mun.evaluation.seed_stats import (
+        benchmark_seed_stats,
+        format_benchmark_seed_groups,
+        format_seed_groups,
+        seed_group_stats,
+    )
+    from sb3_mun.placements.cache import BaselineCache
 
     paths = args.model
     if not paths:
@@ -293,11 +297,11 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return 0
     written = list(write_results(results, out)) + written
     if not args.no_figures:
-        from sb3_mun.figures import evaluation_figures
+        from sb3_mun.evaluation.figures import evaluation_figures
 
         written += evaluation_figures(run, models, out)
     if args.gif:
-        from sb3_mun.figures import evaluation_gif
+        from sb3_mun.evaluation.figures import evaluation_gif
 
         written.append(evaluation_gif(run, models, out))
     print(f"\nwrote {len(written)} files into {out} (results.json, results.csv"

@@ -171,7 +171,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
             return _optimize(args, settings, overrides)
         if settings == ["general"]:
             return _train_general(args, overrides)
-        from sb3_mun.train import TrainConfig, train
+        from sb3_mun.experiment.manager import TrainConfig, train
 
         train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
                           overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
@@ -184,7 +184,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
 
 
 def train_kwargs(args: argparse.Namespace, settings: List[str]) -> Dict[str, Any]:
-    """The :class:`sb3_mun.train.TrainConfig` fields of the options that every run of a command
+    """The :class:`sb3_mun.experiment.manager.TrainConfig` fields of the options that every run of a command
     shares (not the run folder, resume, overrides or progress bar)."""
     return dict(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
                 total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
@@ -196,11 +196,12 @@ def train_kwargs(args: argparse.Namespace, settings: List[str]) -> Dict[str, Any
 
 
 def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str, Any]) -> int:
-    """``--optimize``: :func:`sb3_mun.optimize.optimize` over this command's run options."""
+    """``--optimize``: :func:`sb3_mun.experiment.optimize.optimize` over this command's run options."""
     from pathlib import Path
 
-    from sb3_mun.optimize import StudySpec, optimize
-    from sb3_mun.train import load_hyperparams, run_name
+    from sb3_mun.common.run_folder import run_name
+    from sb3_mun.experiment.manager import load_hyperparams
+    from sb3_mun.experiment.optimize import StudySpec, optimize
 
     if settings == ["general"]:
         raise ValueError("--optimize: studies train MA-CDQL on the paper's settings (DQN); the "
@@ -232,9 +233,9 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
 
 
 def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
-    """``--seeds``: :class:`sb3_mun.sweep.SeedSweep` over this command's other options."""
-    from sb3_mun.sweep import PER_RUN_OPTIONS, SeedSweep, parse_seeds, strip_options
-    from sb3_mun.train import run_name
+    """``--seeds``: :class:`sb3_mun.experiment.seed_sweep.SeedSweep` over this command's other options."""
+    from sb3_mun.common.run_folder import run_name
+    from sb3_mun.experiment.seed_sweep import PER_RUN_OPTIONS, SeedSweep, parse_seeds, strip_options
 
     seeds = parse_seeds(args.seeds)
     if args.optimize:
@@ -265,9 +266,9 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
 
 
 def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
-    """``--setting general``: :func:`sb3_mun.general.train_general`."""
-    from sb3_mun.general import train_general
-    from sb3_mun.imitation import ImitationConfig
+    """``--setting general``: :func:`sb3_mun.experiment.general.train_general`."""
+    from sb3_mun.experiment.general import train_general
+    from sb3_mun.imitation.dagger import ImitationConfig
 
     if args.resume is not None:
         raise ValueError("--resume: a general-policy run is trained in one go (--max-minutes)")

@@ -34,6 +34,7 @@ from typing import Any, NamedTuple, Optional
 import numba as nb
 import numpy as np
 
+from sb3_mun.common.numba_cache import flush_if_dependencies_changed
 from sb3_mun.config import MUNConfig
 from sb3_mun.core import association as _association
 from sb3_mun.core import channel as _channel
@@ -44,9 +45,8 @@ from sb3_mun.core.association import AssociationParams, associate_kernel, rb_see
 from sb3_mun.core.channel import PathLossChannel, link
 from sb3_mun.core.geometry import coverage_stencil
 from sb3_mun.core.observation import observation_map, position_channels
-from sb3_mun.core.reward import PaperReward, reward_parts
 from sb3_mun.core.records import merge, pack
-from sb3_mun.numba_cache import flush_if_dependencies_changed
+from sb3_mun.core.reward import PaperReward, reward_parts
 
 
 class StepResult(NamedTuple):

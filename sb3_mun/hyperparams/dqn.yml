@@ -37,8 +37,8 @@ default:
   train_uds_per_setting: 75     # training UDs per setting; the paper: 75 (its first 75 are
                                 # always the paper's pool, so trS columns stay comparable)
   symmetry_augment: true        # replay samples seen under a random one of the square's
-                                # 8 rotations/reflections (sb3_mun.symmetry); false: SB3's buffer
-  replay_obs_dtype: float16     # replay observations stored as float16 (sb3_mun.buffers): half
+                                # 8 rotations/reflections (sb3_mun.policies.symmetry); false: SB3's buffer
+  replay_obs_dtype: float16     # replay observations stored as float16 (sb3_mun.dqn.buffers): half
                                 # the memory and checkpoint size; float32: SB3's storage
   policy_kwargs: {}
 setting3:

@@ -4,7 +4,7 @@ The MUN is symmetric under every rotation and reflection of the square area: tra
 users, the UAV positions and each UAV's move by the same symmetry and the next state is the
 transformed next state, with the same rewards (coverage, path loss, SINR, association and the
 heatmap depend only on distances; the pixel and intersection grids are symmetric about the
-centre). :class:`SymmetricNStepReplayBuffer` uses this to augment DQN's replay: every sampled
+centre). :class:`sb3_mun.dqn.buffers.SymmetricNStepReplayBuffer` uses this to augment DQN's replay: every sampled
 transition is seen under a random one of the eight symmetries, so one stored transition
 teaches the Q-network eight equivalent ones (``tests/test_symmetry.py`` checks the
 equivariance on the env itself).
@@ -23,10 +23,7 @@ from typing import List, Tuple
 
 import numpy as np
 import torch
-from stable_baselines3.common.type_aliases import ReplayBufferSamples
-from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_mun.buffers import CompactNStepReplayBuffer
 from sb3_mun.core.geometry import MOVES
 
 #: the eight elements ``(transpose, flip_x, flip_y)``; index 0 is the identity
@@ -139,45 +136,6 @@ def transform_observations(obs: torch.Tensor, gather: torch.Tensor, elements: to
     return torch.gather(obs.reshape(n, c, m * m), 2, index).reshape(n, c, m, m)
 
 
-class SymmetricNStepReplayBuffer(CompactNStepReplayBuffer):
-    """SB3's :class:`~stable_baselines3.common.buffers.NStepReplayBuffer` whose samples are
-    each seen under a random symmetry of the square area.
-
-    Transitions are stored once, as collected (observations as ``obs_dtype``, see
-    :class:`~sb3_mun.buffers.CompactNStepReplayBuffer`); at sampling time every
-    transition of the batch draws one of the eight elements of D4 (uniformly, from numpy's
-    global generator like SB3's own sampling) and its observation, next observation and action
-    are transformed by it. Rewards, dones and discounts are invariant. With ``n_steps=1`` it
-    is a one-step replay buffer. Observations must be channel-first squares ``(C, M, M)``
-    whose every channel is a map over the grid (as ``mun_v0``'s are) and actions
-    ``Discrete(5)`` in ``mun_v0``'s order.
-
-    :param args: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
-    :param obs_dtype: storage of the observations, ``"float32"`` (SB3's) or ``"float16"``
-        (half the memory; ``train.py`` runs use it, ``replay_obs_dtype`` in the hyperparameters)
-    :param kwargs: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
-        (``n_steps``, ``gamma``, ...)
-    """
-
-    def __init__(self, *args, obs_dtype: str = "float32", **kwargs) -> None:
-        super().__init__(*args, obs_dtype=obs_dtype, **kwargs)
-        check_spaces(self.obs_shape, self.action_space, type(self).__name__)
-        self._gather, self._action_perm = symmetry_tables(self.obs_shape[1], self.device)
-
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
-        samples = super()._get_samples(batch_inds, env)
-        elements = torch.as_tensor(np.random.randint(0, len(ELEMENTS), size=len(batch_inds)),
-                                   device=self.device)
-        return samples._replace(
-            observations=transform_observations(samples.observations, self._gather, elements),
-            next_observations=transform_observations(samples.next_observations, self._gather, elements),
-            actions=self._transform_actions(samples.actions, elements))
-
-    def _transform_actions(self, actions: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
-        flat = actions.reshape(-1).long()
-        return self._action_perm[elements, flat].reshape(actions.shape).to(actions.dtype)
-
-
 class SymmetrizedPolicy:
     """Greedy actions of a DQN's Q-network averaged over the eight symmetries (execution mode).
 
@@ -186,7 +144,7 @@ class SymmetrizedPolicy:
     takes the argmax of the mean. The decision stays per UAV and uses only that UAV's state
     (eight forward passes instead of one); ``Q_sym`` is exactly equivariant, so the noise of
     a Q-network that is only approximately so averages out. Wraps a trained model for
-    :func:`sb3_mun.rollout.rollout_many` and the ``+ sym`` rows of ``evaluate.py``; it does
+    :func:`sb3_mun.evaluation.rollout.rollout_many` and the ``+ sym`` rows of ``evaluate.py``; it does
     not train.
 
     :param model: an SB3 DQN whose ``q_net`` maps ``(n, C, M, M)`` to ``(n, 5)`` Q-values over

@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
-from sb3_mun.io_utils import PathLike, atomic_write_text
+from sb3_mun.common.files import PathLike, atomic_write_text
 
 
 def _fmt_mean_ci(stats: Optional[Dict[str, Any]]) -> str:

@@ -7,7 +7,7 @@ seed, each an ordinary ``sb3-mun-train`` process with ``--seed <s>`` and ``--run
 file), rewritten atomically after every change. Running the same command again continues the
 sweep: finished runs are kept, interrupted DQN runs resume from their last checkpoint, the
 others start again. ``sb3-mun-evaluate --model <sweep folder>`` scores every seed's model and
-reports the mean over seeds with a 95 % interval across seeds (:mod:`sb3_mun.seeds`).
+reports the mean over seeds with a 95 % interval across seeds (:mod:`sb3_mun.evaluation.seed_stats`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
-from sb3_mun.io_utils import PathLike, atomic_write_text
+from sb3_mun.common.files import PathLike, atomic_write_text
 
 #: name of a sweep's manifest inside its folder
 SWEEP_FILE = "sweep.json"

@@ -26,7 +26,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_mun.io_utils import PathLike, atomic_write_text
+from sb3_mun.common.files import PathLike, atomic_write_text
 
 #: search spaces: name -> parameter -> (kind, arguments); kinds ``log`` / ``float`` / ``int``
 #: (low, high) and ``cat`` (choices). ``dqn`` keys are hyperparameters (``--params``), the
@@ -167,7 +167,7 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
 
 # --------------------------------------------------------------------------- trials
 class TrialEvalCallback(BaseCallback):
-    """After each evaluation (as :class:`~sb3_mun.callbacks.EvalConnectivityCallback`'s
+    """After each evaluation (as :class:`~sb3_mun.experiment.callbacks.EvalConnectivityCallback`'s
     ``callback_after_eval``): report its mean final served users to the trial and stop the
     run when the pruner says so.
 
@@ -210,7 +210,7 @@ class StudySpec:
     :param study_name: the study's name in the storage
     :param study_dir: folder of the trials' run folders and the report
     :param storage: storage URL or journal path (:func:`make_storage`)
-    :param train_kwargs: :class:`sb3_mun.train.TrainConfig` fields of every trial (no
+    :param train_kwargs: :class:`sb3_mun.experiment.manager.TrainConfig` fields of every trial (no
         ``run_dir``, ``overrides``, ``mun_overrides``)
     :param overrides: fixed hyperparameter overrides (``--params``) under the sampled ones
     :param mun_overrides: fixed MUNConfig overrides (``--mun``) under the sampled ones
@@ -292,7 +292,7 @@ class StudySpec:
         """Train one trial's run; its value is the best evaluation's mean final served users."""
         import optuna
 
-        from sb3_mun.train import TrainConfig, train
+        from sb3_mun.experiment.manager import TrainConfig, train
 
         if max_total_trials is not None:
             earlier = _counted(trial.study, before=trial.number)
@@ -395,7 +395,7 @@ def best_hyperparams_yaml(params: Dict[str, Any], base: Optional[PathLike] = Non
     :param params: the best trial's parameters (:func:`split_params` picks the DQN ones)
     :param base: the file the study started from (default: the package's ``dqn.yml``)
     """
-    from sb3_mun.train import DEFAULT_HYPERPARAMS
+    from sb3_mun.experiment.manager import DEFAULT_HYPERPARAMS
 
     hp, _ = split_params(params)
     data = yaml.safe_load(Path(base or DEFAULT_HYPERPARAMS).read_text()) or {}
@@ -501,7 +501,7 @@ def _plots(study: Any, folder: Path, with_importances: bool) -> List[Path]:
     import matplotlib.pyplot as plt
     from optuna import visualization
 
-    from sb3_mun.io_utils import atomic_write_with
+    from sb3_mun.common.files import atomic_write_with
 
     plots: List[Tuple[str, Callable[..., Any]]] = [
         ("optimization_history", visualization.matplotlib.plot_optimization_history),

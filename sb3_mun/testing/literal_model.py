@@ -1,6 +1,6 @@
-"""A literal, per-user, pure-Python reference of the MUN model, for benchmarks.
+"""The literal, per-user, pure-Python MUN model: an independent oracle for tests and benchmarks.
 
-Everything here is written the way the issue states the model, one user / UAV / pixel at a
+Everything here follows the model as ``docs/model.md`` states it, one user / UAV / pixel at a
 time with the ``math`` module and Python lists, no numpy in any hot loop. It exists to
 (1) check the vectorised / compiled package against an independent implementation and
 (2) give the "literal per-user pure-Python implementation" the speed targets are measured
@@ -8,21 +8,22 @@ against (``bench/bench_env.py``, ``bench/bench_heatmap.py``).
 
 Contents
 
-* :func:`ref_associate` -- coverage, path loss, SINR, RBs needed and the two-stage
+* :func:`literal_associate` -- coverage, path loss, SINR, RBs needed and the two-stage
   association, both ``rb_model="full_load"`` and ``"random"``. The random mode consumes the
   same Mersenne-Twister stream as the package's numba kernel (``np.random.seed(rb_seed)``
   there; here Python's ``random.Random`` put into the identical ``init_genrand`` state), so
   given the same ``rb_seed`` both draw identical RB orders.
-* :func:`ref_heatmap` -- Algorithm 1: ``H0`` by looping every pixel and every user, then
+* :func:`literal_heatmap` -- Algorithm 1: ``H0`` by looping every pixel and every user, then
   ``iterations`` Jacobi passes of the clipped box mean by explicit loops.
-* :func:`ref_downsample` / :func:`ref_density_map` / :func:`ref_user_counts` -- the
+* :func:`literal_downsample` / :func:`literal_density_map` / :func:`literal_user_counts` -- the
   package's documented pooling onto the ``M x M`` intersections, written as loops.
-* :class:`ReferenceMUN` -- the environment: ``reset(users, positions, density_map)`` and
+* :class:`LiteralMUN` -- the environment: ``reset(users, positions, density_map)`` and
   ``step(actions)`` do what ``sb3_mun.envs.MUNParallelEnv.step`` does (moves with C4,
   association, the four-part reward, 3-channel ``M x M`` observations as nested lists).
 
-Not a script: imported by the ``bench/`` scripts (which check the package against it before
-timing) and by ``tests/test_physics.py``. Run e.g. ``python bench/bench_env.py``.
+Importable like ``pettingzoo.test``: ``from sb3_mun.testing.literal_model import LiteralMUN``.
+The ``bench/`` scripts check the package against it before timing, ``tests/test_physics.py``
+checks the association against it; it imports neither numpy nor the package.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ def mt_random(seed: int) -> random.Random:
 
 
 # ---------------------------------------------------------------------------- physics
-def ref_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float]], cfg):
+def literal_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float]], cfg):
     """Per user and UAV: coverage, gain, full-load SINR and RBs needed, as nested lists.
 
     1. covered iff horizontal distance <= r (inclusive);
@@ -104,7 +105,7 @@ def ref_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float]], 
     return covers, gain, sinr, need
 
 
-def ref_associate(users, uavs, cfg, rb_seed: int = 0) -> Tuple[List[int], List[int]]:
+def literal_associate(users, uavs, cfg, rb_seed: int = 0) -> Tuple[List[int], List[int]]:
     """The paper's two-stage association, literally; returns ``(serving, rbs)`` lists.
 
     Each user ranks its covering UAVs by SINR, descending (ties: lower UAV index). Round
@@ -118,7 +119,7 @@ def ref_associate(users, uavs, cfg, rb_seed: int = 0) -> Tuple[List[int], List[i
     :param rb_seed: seed of the random RB order (``rb_model="random"`` only)
     """
     n_users, n_uavs = len(users), len(uavs)
-    covers, gain, sinr, need = ref_link(users, uavs, cfg)
+    covers, gain, sinr, need = literal_link(users, uavs, cfg)
     p = 10.0 ** (cfg.tx_psd_dbm_hz / 10.0)
     n0 = 10.0 ** (cfg.noise_psd_dbm_hz / 10.0)
     n_rb = cfg.n_rb
@@ -174,7 +175,7 @@ def ref_associate(users, uavs, cfg, rb_seed: int = 0) -> Tuple[List[int], List[i
 
 
 # ---------------------------------------------------------------------------- heatmap
-def ref_heatmap(users, side_m: float, n: int, coh_r_m: float, broad_r: int,
+def literal_heatmap(users, side_m: float, n: int, coh_r_m: float, broad_r: int,
                 iterations: int) -> List[List[float]]:
     """Algorithm 1 with literal loops; ``[i][j]`` is the pixel at ``(i, j) * side_m / (n - 1)``."""
     h = [[0.0] * n for _ in range(n)]
@@ -202,7 +203,7 @@ def ref_heatmap(users, side_m: float, n: int, coh_r_m: float, broad_r: int,
     return h
 
 
-def ref_downsample(h: List[List[float]], grid_cells: int) -> List[List[float]]:
+def literal_downsample(h: List[List[float]], grid_cells: int) -> List[List[float]]:
     """Mean of each intersection's (clipped) Voronoi cell of pixels; half-way pixels split."""
     n = len(h)
     s = (n - 1) // grid_cells
@@ -231,17 +232,17 @@ def ref_downsample(h: List[List[float]], grid_cells: int) -> List[List[float]]:
     return out
 
 
-def ref_density_map(users, cfg) -> List[List[float]]:
+def literal_density_map(users, cfg) -> List[List[float]]:
     """``H2``: Algorithm 1, downsampled, scaled to sum to the number of users."""
-    h = ref_heatmap(users, cfg.side_m, cfg.heatmap_n, cfg.coh_r_m, cfg.broad_r, cfg.heatmap_iters)
-    h2 = ref_downsample(h, cfg.grid_cells)
+    h = literal_heatmap(users, cfg.side_m, cfg.heatmap_n, cfg.coh_r_m, cfg.broad_r, cfg.heatmap_iters)
+    h2 = literal_downsample(h, cfg.grid_cells)
     total = sum(sum(row) for row in h2)
     if total > 0:
         h2 = [[v * len(users) / total for v in row] for row in h2]
     return h2
 
 
-def ref_user_counts(users, cfg) -> List[List[float]]:
+def literal_user_counts(users, cfg) -> List[List[float]]:
     """Users per intersection (nearest intersection, round-half-even like ``np.rint``)."""
     m = cfg.grid_m
     out = [[0.0] * m for _ in range(m)]
@@ -251,7 +252,7 @@ def ref_user_counts(users, cfg) -> List[List[float]]:
 
 
 # ---------------------------------------------------------------------------- environment
-class ReferenceMUN:
+class LiteralMUN:
     """Pure-Python counterpart of ``MUNParallelEnv`` (one UD per :meth:`reset`).
 
     :param cfg: the scenario (``MUNConfig``)
@@ -318,7 +319,7 @@ class ReferenceMUN:
     def _evaluate(self) -> None:
         cfg = self.cfg
         uavs = [(p[0] * cfg.cell_m, p[1] * cfg.cell_m) for p in self.pos]
-        self.serving, self.rbs = ref_associate(self.users, uavs, cfg, self._rb_seed())
+        self.serving, self.rbs = literal_associate(self.users, uavs, cfg, self._rb_seed())
         served = [0] * self.n
         for s in self.serving:
             if s >= 0:

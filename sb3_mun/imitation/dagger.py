@@ -1,15 +1,15 @@
 """Teacher-guided training of the general policy: DAgger on the shared Q-network.
 
 One SB3 DQN Q-network (:class:`~sb3_mun.policies.ResNetExtractor` body), shared by every UAV,
-learns to pick the teacher's moves (:mod:`sb3_mun.teacher`) from each UAV's own 3-channel
+learns to pick the teacher's moves (:mod:`sb3_mun.placements.teacher`) from each UAV's own 3-channel
 state; execution stays distributed and greedy (``argmax`` of the Q-values, as any MA-CDQL
-model), and the result is an ordinary model zip that :func:`sb3_mun.model_io.load_model`
+model), and the result is an ordinary model zip that :func:`sb3_mun.evaluation.loading.load_model`
 and ``evaluate.py`` take.
 
 The loop, within a wall-time budget:
 
 1. **Roll-in** (round 0): fresh UDs of the broad stream
-   (:func:`sb3_mun.core.distributions.sample_stream_ud`), each flown by a random UAV count
+   (:func:`sb3_mun.uds.families.sample_stream_ud`), each flown by a random UAV count
    (2-6) from distinct random starts along the teacher's moves, with random moves mixed in
    (``epsilon_rollin``), so that states off the teacher's paths are seen too.
 2. **DAgger rounds**: fresh UDs flown by the current policy (greedy, ``epsilon_rollout``
@@ -36,13 +36,13 @@ from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tupl
 import numpy as np
 import torch
 
+from sb3_mun.common.files import atomic_write_text, atomic_write_with
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import sample_stream_ud, stream_rng
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.observation import observation_map
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with
-from sb3_mun.symmetry import ELEMENTS, symmetry_tables, transform_observations
-from sb3_mun.teacher import BEST_KNOWN_RESTARTS, follow_labels, move_labels, teacher_positions_many
+from sb3_mun.placements.teacher import BEST_KNOWN_RESTARTS, follow_labels, move_labels, teacher_positions_many
+from sb3_mun.policies.symmetry import ELEMENTS, symmetry_tables, transform_observations
+from sb3_mun.uds.families import sample_stream_ud, stream_rng
 
 #: the most UAVs a sample of the data set holds (positions are padded to it)
 MAX_UAVS = 8
@@ -191,7 +191,7 @@ class LabelledStates:
 # ----------------------------------------------------------------------------- episodes
 class EpsilonGreedy:
     """A model's greedy actions with probability ``1 - epsilon``, else a random move
-    (``predict`` as SB3's, for :func:`sb3_mun.rollout.rollout_many`).
+    (``predict`` as SB3's, for :func:`sb3_mun.evaluation.rollout.rollout_many`).
 
     :param model: an SB3 model
     :param epsilon: probability of a random move
@@ -239,7 +239,7 @@ def rollouts_by_uav_count(policy, cfg: MUNConfig, uds: Sequence[np.ndarray], cou
                           starts: Sequence[np.ndarray], **kwargs: Any
                           ) -> Iterator[Tuple[List[int], List[Any]]]:
     """Episodes of UDs flown by different UAV counts: one batched
-    :func:`sb3_mun.rollout.rollout_many` per count, in ascending count order.
+    :func:`sb3_mun.evaluation.rollout.rollout_many` per count, in ascending count order.
 
     :param policy: an SB3 model (or a wrapper with ``predict``)
     :param cfg: the model's scenario; ``n_uavs`` is set per count
@@ -249,7 +249,7 @@ def rollouts_by_uav_count(policy, cfg: MUNConfig, uds: Sequence[np.ndarray], cou
     :param kwargs: further arguments of ``rollout_many``
     :return: per count, ``(indices of its UDs, their episodes)``
     """
-    from sb3_mun.rollout import rollout_many
+    from sb3_mun.evaluation.rollout import rollout_many
 
     for k in sorted(set(counts)):
         idx = [j for j, c in enumerate(counts) if c == k]
@@ -382,7 +382,7 @@ def make_general_model(cfg: MUNConfig, extractor_kwargs: Dict[str, Any], seed: i
     :param env: the training env (default: a one-copy vec env of ``cfg``, for the spaces)
     """
 
-    from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
+    from sb3_mun.dqn.dqn import MUNDQN, intended_dqn_warnings
     from sb3_mun.envs.vec_env import make_vec_env
     from sb3_mun.policies import ResNetExtractor
 

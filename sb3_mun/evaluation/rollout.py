@@ -4,7 +4,7 @@ Many UDs are played in lockstep so the policy sees one batch of ``n_uds * I`` ob
 per step (BatchNorm runs in eval mode in ``predict``, so batching does not change actions).
 For these batches the policy's convolutions run in channels-last layout: the same episodes
 (checked by the tests and ``bench/bench_rollout.py``), 1.25-1.4x faster on a CPU for the
-large batches of :class:`sb3_mun.symmetry.SymmetrizedPolicy`, about even for plain ones; the
+large batches of :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`, about even for plain ones; the
 model is given back in its own layout.
 
 A deterministic policy on a deterministic env (``rb_model="full_load"``) is a function of the
@@ -73,7 +73,7 @@ def channels_last(model) -> Iterator[None]:
 
     Only the layout of the 4-D weights changes, not their values. A policy whose weights are
     not all in the default contiguous layout, or a model without a torch ``policy`` (also
-    looked up as ``model.model.policy``, e.g. :class:`sb3_mun.symmetry.SymmetrizedPolicy`),
+    looked up as ``model.model.policy``, e.g. :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`),
     is left alone.
 
     :param model: an SB3 model or a wrapper of one

@@ -1,7 +1,7 @@
 """The cells of an evaluation: a column (``teS1``, ``ring/4``, ...) is a scenario and its UDs.
 
 A Table II cell is one (setting, pool): the first ``n_uds`` UDs of the preset's pool
-(:func:`sb3_mun.core.distributions.make_pool`, the pools the models were trained on), or of a
+(:func:`sb3_mun.uds.families.make_pool`, the pools the models were trained on), or of a
 generalisation family ``--ud FAMILY``, flown by the preset's (or ``--n-uavs``) UAVs.
 """
 
@@ -14,7 +14,7 @@ from typing import Any, Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.core.distributions import PAPER_POOL_SIZE, make_pool
+from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
 
 SETTINGS = ("setting1", "setting2", "setting3")
 #: the pools of the paper's Table II (the default columns)

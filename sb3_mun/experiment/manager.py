@@ -32,18 +32,22 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
-from sb3_mun.buffers import OBS_DTYPES, CompactNStepReplayBuffer
-from sb3_mun.callbacks import (AtomicCheckpointCallback, ConnectivityCallback,
-                               EvalConnectivityCallback, KMeansScores, StopOnWallTime,
-                               latest_checkpoint)
-from sb3_mun.config import MUNConfig, run_eval_pool
-from sb3_mun.core.distributions import PAPER_POOL_SIZE, paper_pool
+from sb3_mun.common.files import atomic_write_text, atomic_write_with
+from sb3_mun.common.run_folder import choose_run_dir, latest_checkpoint, run_name
+from sb3_mun.config import MUNConfig, build_config, run_eval_pool
+from sb3_mun.dqn.buffers import OBS_DTYPES, CompactNStepReplayBuffer, SymmetricNStepReplayBuffer
+from sb3_mun.dqn.dqn import MUNDQN, intended_dqn_warnings
 from sb3_mun.envs.vec_env import make_mixed_vec_env
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with, next_free_path
-from sb3_mun.model_io import load_dqn
+from sb3_mun.evaluation.loading import load_dqn
+from sb3_mun.experiment.callbacks import (
+    AtomicCheckpointCallback,
+    ConnectivityCallback,
+    EvalConnectivityCallback,
+    KMeansScores,
+    StopOnWallTime,
+)
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.symmetry import SymmetricNStepReplayBuffer
+from sb3_mun.uds.families import PAPER_POOL_SIZE, paper_pool
 
 #: the default hyperparameters, package data (``sb3_mun/hyperparams/dqn.yml``)
 DEFAULT_HYPERPARAMS = resources.files("sb3_mun") / "hyperparams" / "dqn.yml"
@@ -137,9 +141,9 @@ def dqn_arguments(hp: Dict[str, Any]) -> Dict[str, Any]:
     """The DQN constructor arguments of a run's hyperparameters (``policy_kwargs`` aside).
 
     Turns ``learning_rate`` into a number or schedule (:func:`learning_rate_schedule`),
-    ``symmetry_augment: true`` into :class:`~sb3_mun.symmetry.SymmetricNStepReplayBuffer`
+    ``symmetry_augment: true`` into :class:`~sb3_mun.dqn.buffers.SymmetricNStepReplayBuffer`
     and ``replay_obs_dtype: float16`` (without augmentation) into
-    :class:`~sb3_mun.buffers.CompactNStepReplayBuffer`, each with the run's ``n_steps``,
+    :class:`~sb3_mun.dqn.buffers.CompactNStepReplayBuffer`, each with the run's ``n_steps``,
     ``gamma`` and ``replay_obs_dtype`` (absent: ``float32``, SB3's storage).
 
     :param hp: hyperparameters (:func:`load_hyperparams`)
@@ -190,30 +194,6 @@ def resolve_device(device: str) -> str:
             raise ValueError(f"device={device!r}: CUDA is not available on this machine (use cpu or auto)")
         return device
     raise ValueError(f"device={device!r}: expected auto, cpu or cuda")
-
-
-def run_name(settings: Sequence[str], reward_mode: str, seed: int) -> str:
-    """``<settings>_<mode>_<seed>``, e.g. ``setting1-setting2_hm_0``."""
-    mode = "hm" if reward_mode == "heatmap" else "non_hm"
-    return f"{'-'.join(settings)}_{mode}_{seed}"
-
-
-def build_config(settings: Sequence[str], reward_mode: str = "heatmap",
-                 rb_model: str = "full_load") -> MUNConfig:
-    """The MUNConfig of a (possibly mixed) run: physics of the first setting.
-
-    :param settings: preset names; all must have the same UAV count and user count
-    :param reward_mode: ``heatmap`` or ``non_hm``
-    :param rb_model: ``full_load`` or ``random``
-    """
-    if not settings:
-        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3")
-    cfgs = [MUNConfig.preset(s, reward_mode=reward_mode, rb_model=rb_model) for s in settings]
-    n_uavs = {c.n_uavs for c in cfgs}
-    if len(n_uavs) != 1:
-        raise ValueError(f"settings={list(settings)} mix UAV counts {sorted(n_uavs)}; a scenario has one "
-                         "UAV count (group_settings splits a run over several counts into scenarios)")
-    return cfgs[0]
 
 
 def apply_mun_overrides(cfg: MUNConfig, overrides: Optional[Dict[str, Any]]) -> MUNConfig:
@@ -327,7 +307,7 @@ class ExperimentManager:
 
     :param config: the run
     :param callback_after_eval: run after each evaluation
-        (:class:`~sb3_mun.callbacks.EvalConnectivityCallback`'s); ``False`` from it stops the run
+        (:class:`~sb3_mun.experiment.callbacks.EvalConnectivityCallback`'s); ``False`` from it stops the run
         (then the run evaluates and saves as usual)
     """
 
@@ -576,35 +556,6 @@ def run_logger(run_dir: Path, resume: bool = False) -> Logger:
     csv_path = run_dir / "progress.csv"
     csv_out = AppendingCSVOutputFormat(csv_path) if resume else CSVOutputFormat(str(csv_path))
     return Logger(folder=str(run_dir), output_formats=[make_output_format("tensorboard", str(run_dir)), csv_out])
-
-
-def _holds_run(path: Path) -> bool:
-    return (path / "config.yaml").exists()
-
-
-def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = False,
-                   overwrite: bool = False, resumable: bool = True) -> Path:
-    """The folder of a run.
-
-    A named ``run_dir`` is used as it is; one that holds a run (``config.yaml``) is refused for
-    a new run unless ``overwrite``. Without one, a new run takes ``default``, or when that
-    holds a run the first free ``default_1``, ``default_2``, ... (``overwrite``: ``default``).
-
-    :param run_dir: the folder asked for (``--run-dir``, or the resumed run's)
-    :param default: ``<tensorboard_log>/<run_name>``
-    :param resuming: a resumed run (its folder holds the run by design)
-    :param overwrite: start afresh in a folder that holds a run
-    :param resumable: the run type can be resumed (the refusal suggests ``--resume``)
-    :raises FileExistsError: a named folder that holds a run, for a new run without ``overwrite``
-    """
-    if run_dir is not None:
-        run_dir = Path(run_dir)
-        if not resuming and not overwrite and _holds_run(run_dir):
-            resume = f"--resume {run_dir} to continue it, " if resumable else ""
-            raise FileExistsError(f"{run_dir} already holds a run: pass {resume}--overwrite to start again, "
-                                  "or another --run-dir (or none: a new numbered folder)")
-        return run_dir
-    return Path(default) if overwrite else next_free_path(default, _holds_run)
 
 
 def _recorded_smoke(run_dir: Path) -> Optional[int]:

@@ -1,11 +1,11 @@
 """Training of the general policy: one shared Q-network for 2-6 UAVs and any UD.
 
 ``python train.py --setting general`` (library: :func:`train_general`). Both methods train on
-the broad UD stream (:func:`sb3_mun.core.distributions.sample_stream_ud`, a fresh UD every
+the broad UD stream (:func:`sb3_mun.uds.families.sample_stream_ud`, a fresh UD every
 episode) and are judged on the same fixed validation UDs of the stream, as served users over
 the best known, against wall time:
 
-- ``method="teacher"`` (default): DAgger on the teacher's moves (:mod:`sb3_mun.imitation`);
+- ``method="teacher"`` (default): DAgger on the teacher's moves (:mod:`sb3_mun.imitation.dagger`);
 - ``method="dqn"``: plain MA-CDQL, SB3's DQN on the four-part reward over a mixed vec env of
   every UAV count (hyperparameters of ``hyperparams/dqn.yml``).
 
@@ -30,12 +30,11 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 
+from sb3_mun.common.files import atomic_write_text, atomic_write_with
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import sample_stream_ud
-from sb3_mun.imitation import (ImitationConfig, ValidationLog, ValidationSet, make_general_model,
-                               train_imitation)
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with
+from sb3_mun.imitation.dagger import ImitationConfig, ValidationLog, ValidationSet, make_general_model, train_imitation
 from sb3_mun.policies import arch_kwargs
+from sb3_mun.uds.families import sample_stream_ud
 
 METHODS = ("teacher", "dqn")
 GENERAL_ARCH = "general"
@@ -104,11 +103,11 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     :param tensorboard_log: base folder of runs
     :param n_jobs: processes for the teacher's placements
     :param overwrite: allow a run folder that already holds a run
-    :param imitation: :class:`~sb3_mun.imitation.ImitationConfig` fields replacing the defaults
+    :param imitation: :class:`~sb3_mun.imitation.dagger.ImitationConfig` fields replacing the defaults
     :param dqn_overrides: DQN hyperparameters replacing ``hyperparams/dqn.yml``'s
     :param n_uavs: UAV counts trained on
     :param device: ``auto``, ``cpu``, ``cuda`` or ``cuda:N`` (checked and resolved as
-        :func:`sb3_mun.train.resolve_device` does for every run)
+        :func:`sb3_mun.experiment.manager.resolve_device` does for every run)
     :param progress_bar: SB3's progress bar (``method="dqn"``)
     :param verbose: 1: a line per validation and a summary
     :return: ``{"run_dir", "best_model", "final_model", "evaluations", "wall_s", ...}``
@@ -117,7 +116,8 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
         raise ValueError(f"method={method!r}: expected one of {METHODS}")
     if not max_minutes > 0:
         raise ValueError(f"max_minutes={max_minutes!r}: must be > 0")
-    from sb3_mun.train import choose_run_dir, resolve_device, run_name
+    from sb3_mun.common.run_folder import choose_run_dir, run_name
+    from sb3_mun.experiment.manager import resolve_device
 
     device = resolve_device(device)
     t0 = time.time()
@@ -129,7 +129,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
                              overwrite=overwrite, resumable=False)
     run_dir.mkdir(parents=True, exist_ok=True)
     extractor = arch_kwargs(arch)
-    from sb3_mun.baseline_cache import BaselineCache
+    from sb3_mun.placements.cache import BaselineCache
 
     cache = BaselineCache()
     logger = configure(str(run_dir), ["tensorboard", "csv"])
@@ -137,15 +137,15 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     content: Dict[str, Any] = {"settings": ["general"], "method": method, "seed": seed, "arch": arch,
                                "extractor": extractor, "n_uavs": list(icfg.n_uavs),
                                "max_minutes": float(max_minutes), "eval_pool": "stream-val",
-                               "ud_stream": "sb3_mun.core.distributions.sample_stream_ud",
+                               "ud_stream": "sb3_mun.uds.families.sample_stream_ud",
                                "mun": cfg.to_dict()}
     if method == "teacher":
         model = make_general_model(cfg, extractor, seed, device)
         content["imitation"] = dataclasses.asdict(icfg)
     else:
-        from sb3_mun.callbacks import StopOnWallTime
         from sb3_mun.envs.vec_env import make_mixed_vec_env
-        from sb3_mun.train import dqn_arguments, load_hyperparams
+        from sb3_mun.experiment.callbacks import StopOnWallTime
+        from sb3_mun.experiment.manager import dqn_arguments, load_hyperparams
 
         hp = load_hyperparams(["setting1"], overrides=dqn_overrides)
         sampler = functools.partial(_stream_users, side_m=cfg.side_m, min_users=max(icfg.n_uavs))

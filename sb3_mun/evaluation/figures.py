@@ -19,14 +19,13 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from sb3_mun.common.files import PathLike, atomic_write_with
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.heatmap import ud_heatmap
 from sb3_mun.core.association import associate
 from sb3_mun.core.geometry import grid_to_xy
+from sb3_mun.core.heatmap import ud_heatmap
 from sb3_mun.envs.rendering import draw_deployment
-from sb3_mun.io_utils import PathLike, atomic_write_with
-from sb3_mun.rollout import Episode
-
+from sb3_mun.evaluation.rollout import Episode
 
 #: TensorBoard tag of the training curve, and of the held-out evaluations
 TRAIN_TAG = "connectivity/served_final"
@@ -125,7 +124,7 @@ def episode_gif(cfg: MUNConfig, episode: Episode, path: PathLike, title: Optiona
     serving UAV, the coverage circles and the paths so far (written atomically).
 
     :param cfg: the scenario
-    :param episode: a :class:`sb3_mun.rollout.Episode`
+    :param episode: a :class:`sb3_mun.evaluation.rollout.Episode`
     :param path: destination ``.gif``
     :param title: title above each frame's step counter
     :param fps: frames per second (> 0)
@@ -163,7 +162,7 @@ def trajectory_figure(cfg: MUNConfig, episode: Episode, path: PathLike,
     """The UAV paths of one episode (left) and served users per step (right).
 
     :param cfg: the scenario
-    :param episode: a :class:`sb3_mun.rollout.Episode`
+    :param episode: a :class:`sb3_mun.evaluation.rollout.Episode`
     :param path: destination ``.png``
     :param title: figure title
     """
@@ -317,13 +316,13 @@ def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> Lis
       ``trajectory_<column>_<model>_kmeans-start.png`` for its K-means-start row);
     - ``convergence_<model>.png`` per model whose run folder holds TensorBoard events.
 
-    :param run: the :class:`sb3_mun.evaluation.EvalRun` of :func:`sb3_mun.evaluation.evaluate`
-    :param models: the :class:`sb3_mun.model_io.LoadedModel` list evaluated
+    :param run: the :class:`sb3_mun.evaluation.loop.EvalRun` of :func:`sb3_mun.evaluation.loop.evaluate`
+    :param models: the :class:`sb3_mun.evaluation.loading.LoadedModel` list evaluated
     :param out_dir: destination folder
     :param ud_index: the UD shown
     :return: the written paths
     """
-    from sb3_mun.cells import model_cell_cfg
+    from sb3_mun.evaluation.cells import model_cell_cfg
 
     out = Path(out_dir)
     written: List[Path] = []
@@ -359,12 +358,12 @@ def evaluation_gif(run, models, out_dir: PathLike, ud_index: int = 0) -> Path:
     """``episode_<column>_<model>.gif`` in ``out_dir``: the first model's episode on UD
     ``ud_index`` of the first column (:func:`episode_gif`).
 
-    :param run: the :class:`sb3_mun.evaluation.EvalRun` of :func:`sb3_mun.evaluation.evaluate`
-    :param models: the :class:`sb3_mun.model_io.LoadedModel` list evaluated
+    :param run: the :class:`sb3_mun.evaluation.loop.EvalRun` of :func:`sb3_mun.evaluation.loop.evaluate`
+    :param models: the :class:`sb3_mun.evaluation.loading.LoadedModel` list evaluated
     :param out_dir: destination folder
     :param ud_index: the UD shown
     """
-    from sb3_mun.cells import model_cell_cfg
+    from sb3_mun.evaluation.cells import model_cell_cfg
 
     if not models or not run.cells:
         raise ValueError("an evaluation GIF needs at least one model and one column")

@@ -1,8 +1,8 @@
 """The UD benchmark: every benchmark family x UAV counts 2-6, held-out families marked.
 
-A cell is one family's fixed test pool (:func:`sb3_mun.core.distributions.benchmark_pool`,
+A cell is one family's fixed test pool (:func:`sb3_mun.uds.families.benchmark_pool`,
 75 UDs by default, 50-200 users each) flown by ``k`` UAVs under the paper's physics (Table I);
-its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.evaluate`
+its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.loop.evaluate`
 like Table II's, so every row has a mean with its 95 % interval, % of best known, W/T/L and
 the paired difference to K-means on the same UDs. :func:`benchmark_summary` condenses a
 results dict into the targets' terms (per row: % of best known averaged over the families,
@@ -15,11 +15,16 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from sb3_mun.common.statistics import paired_difference
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import (PAPER_POOL_SIZE, BENCHMARK_FAMILIES, BENCHMARK_N_UAVS, HELD_OUT_FAMILIES,
-                                        benchmark_pool)
-from sb3_mun.cells import Cell
-from sb3_mun.statistics import paired_difference
+from sb3_mun.evaluation.cells import Cell
+from sb3_mun.uds.families import (
+    BENCHMARK_FAMILIES,
+    BENCHMARK_N_UAVS,
+    HELD_OUT_FAMILIES,
+    PAPER_POOL_SIZE,
+    benchmark_pool,
+)
 
 #: benchmark UDs per family (the pool is prefix-stable: fewer UDs are its first ones)
 BENCHMARK_N_UDS = PAPER_POOL_SIZE
@@ -35,7 +40,7 @@ def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
                     split: str = "test", rb_model: str = "full_load") -> List[Cell]:
     """The benchmark's cells, families outer, UAV counts inner.
 
-    :param families: names of :data:`~sb3_mun.core.distributions.BENCHMARK_FAMILIES`
+    :param families: names of :data:`~sb3_mun.uds.families.BENCHMARK_FAMILIES`
     :param n_uavs: UAV counts
     :param n_uds: UDs per family (the same UDs for every UAV count)
     :param split: ``"test"`` (the benchmark) or ``"val"``
@@ -68,7 +73,7 @@ def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dic
     same per family (``families_beating_kmeans`` of ``weak_kmeans_families``): each family's
     UDs of all its UAV counts pooled, the paired difference to K-means and its interval.
 
-    :param results: :func:`sb3_mun.evaluation.evaluate`'s results on :func:`benchmark_cells`
+    :param results: :func:`sb3_mun.evaluation.loop.evaluate`'s results on :func:`benchmark_cells`
     :param margin_users: K-means' gap to best known (users) that makes a cell count
     """
     columns = results["columns"]

@@ -25,11 +25,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image
 from threadpoolctl import threadpool_limits
 
-from sb3_mun.baselines import kmeans_positions, placement_served
+from sb3_mun.common.files import atomic_write_text, atomic_write_with, read_jsonl
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import grid_to_xy
-from sb3_mun.io_utils import atomic_write_text, atomic_write_with, read_jsonl
-from sb3_mun.rollout import rollout_many
+from sb3_mun.evaluation.rollout import rollout_many
+from sb3_mun.placements.baselines import kmeans_positions, placement_served
 
 
 class KMeansScores:
@@ -302,22 +302,6 @@ class AtomicCheckpointCallback(BaseCallback):
         for old in steps[:-self.keep]:
             if old != current:
                 (self.dir / f"model_{old}.zip").unlink(missing_ok=True)
-
-
-def latest_checkpoint(run_dir: Path) -> Optional[Dict[str, object]]:
-    """The last complete checkpoint of a run (``checkpoints/latest.json``), or ``None``.
-
-    :param run_dir: the run folder
-    """
-    path = Path(run_dir) / "checkpoints" / "latest.json"
-    if not path.exists():
-        return None
-    entry = json.loads(path.read_text())
-    entry["model"] = path.parent / entry["model"]
-    if entry.get("replay_buffer"):
-        entry["replay_buffer"] = path.parent / entry["replay_buffer"]
-    return entry
-
 
 
 class StopOnWallTime(BaseCallback):

@@ -27,15 +27,15 @@ import numba as nb
 import numpy as np
 from sklearn.cluster import KMeans
 
+from sb3_mun.common.numba_cache import flush_if_dependencies_changed
 from sb3_mun.config import MUNConfig
 from sb3_mun.core import association as _association_module
 from sb3_mun.core import channel as _channel_module
 from sb3_mun.core.association import AssociationParams, associate_positions, rb_seed_from, served_count
 from sb3_mun.core.channel import ChannelParams
-from sb3_mun.core.distributions import validate_users
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.core.records import pack
-from sb3_mun.numba_cache import flush_if_dependencies_changed
+from sb3_mun.uds.families import validate_users
 
 #: placements up to which ``best_known_positions(method="auto")`` enumerates all of them
 #: (3 UAVs on 11 x 11 = 287,980; 4 UAVs = 8.5 M go to the local search)
@@ -599,6 +599,6 @@ def best_known_positions(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float =
 
 
 # numba caches these kernels on disk but not the channel and association kernels they inline:
-# recompile them when those modules change (see sb3_mun.numba_cache)
+# recompile them when those modules change (see sb3_mun.common.numba_cache)
 flush_if_dependencies_changed((_score, _score_set, _exhaustive_kernel, _hill_climb, _greedy_kernel),
                               (_channel_module, _association_module), "baselines")

@@ -12,10 +12,10 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import yaml
 
-from sb3_mun.algorithm import MUNDQN, intended_dqn_warnings
-from sb3_mun.callbacks import latest_checkpoint
+from sb3_mun.common.files import PathLike
+from sb3_mun.common.run_folder import latest_checkpoint
 from sb3_mun.config import MUNConfig
-from sb3_mun.io_utils import PathLike
+from sb3_mun.dqn.dqn import MUNDQN, intended_dqn_warnings
 
 
 def check_model_file(path: PathLike) -> Path:

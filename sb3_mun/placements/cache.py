@@ -17,9 +17,15 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from sb3_mun.baselines import best_known_search, greedy_positions, kmeans_positions, placement_served, random_positions
+from sb3_mun.common.files import PathLike, atomic_write_text
 from sb3_mun.config import MUNConfig
-from sb3_mun.io_utils import PathLike, atomic_write_text
+from sb3_mun.placements.baselines import (
+    best_known_search,
+    greedy_positions,
+    kmeans_positions,
+    placement_served,
+    random_positions,
+)
 
 #: baseline rows, in the table's order (K-means first, then the models, then these)
 BASELINES = ("K-means", "greedy", "best known", "random")

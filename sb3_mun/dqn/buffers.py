@@ -1,4 +1,5 @@
-"""A replay buffer that stores observations as float16: half the memory and checkpoint size.
+"""Replay buffers of the DQN runs: observations stored as float16 (half the memory and checkpoint
+size), and samples seen under a random symmetry of the square area.
 
 ``mun_v0``'s observations are a map in ``[0, 1]`` and small integers (a one-hot, UAV counts),
 so float16 keeps the integers exactly and the map to a relative error of at most ``2**-11``.
@@ -13,9 +14,12 @@ from __future__ import annotations
 from typing import Any, Dict, List
 
 import numpy as np
+import torch
 from stable_baselines3.common.buffers import NStepReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_mun.policies.symmetry import ELEMENTS, check_spaces, symmetry_tables, transform_observations
 
 #: storage dtypes of :class:`CompactNStepReplayBuffer`
 OBS_DTYPES = ("float16", "float32")
@@ -67,3 +71,42 @@ class CompactNStepReplayBuffer(NStepReplayBuffer):
             samples = samples._replace(observations=samples.observations.float(),
                                        next_observations=samples.next_observations.float())
         return samples
+
+
+class SymmetricNStepReplayBuffer(CompactNStepReplayBuffer):
+    """SB3's :class:`~stable_baselines3.common.buffers.NStepReplayBuffer` whose samples are
+    each seen under a random symmetry of the square area.
+
+    Transitions are stored once, as collected (observations as ``obs_dtype``, see
+    :class:`~sb3_mun.dqn.buffers.CompactNStepReplayBuffer`); at sampling time every
+    transition of the batch draws one of the eight elements of D4 (uniformly, from numpy's
+    global generator like SB3's own sampling) and its observation, next observation and action
+    are transformed by it. Rewards, dones and discounts are invariant. With ``n_steps=1`` it
+    is a one-step replay buffer. Observations must be channel-first squares ``(C, M, M)``
+    whose every channel is a map over the grid (as ``mun_v0``'s are) and actions
+    ``Discrete(5)`` in ``mun_v0``'s order.
+
+    :param args: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
+    :param obs_dtype: storage of the observations, ``"float32"`` (SB3's) or ``"float16"``
+        (half the memory; ``train.py`` runs use it, ``replay_obs_dtype`` in the hyperparameters)
+    :param kwargs: as :class:`~stable_baselines3.common.buffers.NStepReplayBuffer`
+        (``n_steps``, ``gamma``, ...)
+    """
+
+    def __init__(self, *args, obs_dtype: str = "float32", **kwargs) -> None:
+        super().__init__(*args, obs_dtype=obs_dtype, **kwargs)
+        check_spaces(self.obs_shape, self.action_space, type(self).__name__)
+        self._gather, self._action_perm = symmetry_tables(self.obs_shape[1], self.device)
+
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> ReplayBufferSamples:
+        samples = super()._get_samples(batch_inds, env)
+        elements = torch.as_tensor(np.random.randint(0, len(ELEMENTS), size=len(batch_inds)),
+                                   device=self.device)
+        return samples._replace(
+            observations=transform_observations(samples.observations, self._gather, elements),
+            next_observations=transform_observations(samples.next_observations, self._gather, elements),
+            actions=self._transform_actions(samples.actions, elements))
+
+    def _transform_actions(self, actions: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
+        flat = actions.reshape(-1).long()
+        return self._action_perm[elements, flat].reshape(actions.shape).to(actions.dtype)

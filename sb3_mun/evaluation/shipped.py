@@ -1,7 +1,7 @@
-"""Reference records of shipped models: what ``tests/test_shipped_models.py`` reproduces.
+"""Expected episodes of shipped models: what ``tests/test_shipped_models.py`` reproduces.
 
-A record holds a model's final served users (plain and ``+ sym``) and K-means' on fixed UDs,
-from the seeded distinct random starts of :func:`sb3_mun.rollout.start_positions_for`; the
+The expected episodes hold a model's final served users (plain and ``+ sym``) and K-means' on fixed UDs,
+from the seeded distinct random starts of :func:`sb3_mun.evaluation.rollout.start_positions_for`; the
 episodes are deterministic, so a test compares them exactly.
 """
 
@@ -14,30 +14,29 @@ from typing import Any, Dict, Iterator, List, Tuple
 import numpy as np
 import yaml
 
-from sb3_mun.baselines import kmeans_positions, placement_served
-from sb3_mun.config import MUNConfig
-from sb3_mun.core.distributions import PAPER_POOL_SIZE, benchmark_pool, paper_pool
-from sb3_mun.model_io import load_model
-from sb3_mun.rollout import rollout_many
-from sb3_mun.symmetry import SymmetrizedPolicy
-from sb3_mun.train import build_config
+from sb3_mun.config import MUNConfig, build_config
+from sb3_mun.evaluation.loading import load_model
+from sb3_mun.evaluation.rollout import rollout_many
+from sb3_mun.placements.baselines import kmeans_positions, placement_served
+from sb3_mun.policies.symmetry import SymmetrizedPolicy
+from sb3_mun.uds.families import PAPER_POOL_SIZE, benchmark_pool, paper_pool
 
-#: benchmark families of a general model's record (one of them held out from training)
-GENERAL_RECORD_FAMILIES = ("hotspots", "uniform", "spiral")
+#: benchmark families of a general model's expected episodes (one of them held out from training)
+GENERAL_CHECK_FAMILIES = ("hotspots", "uniform", "spiral")
 
 
-def record_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
+def expected_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
                      ) -> Iterator[Tuple[str, MUNConfig, List[np.ndarray]]]:
-    """``(name, scenario, UDs)`` of a model's reference record: the first ``n_uds`` test UDs of
+    """``(name, scenario, UDs)`` of a model's expected episodes: the first ``n_uds`` test UDs of
     each setting it was trained on; for the general policy (``settings: [general]``), the first
-    ``n_uds`` benchmark UDs of :data:`GENERAL_RECORD_FAMILIES` with each of its UAV counts.
+    ``n_uds`` benchmark UDs of :data:`GENERAL_CHECK_FAMILIES` with each of its UAV counts.
 
     :param conf: the model's ``config.yaml`` content
     :param cfg: its training scenario
     :param n_uds: UDs per entry
     """
     if conf["settings"] == ["general"]:
-        for family in GENERAL_RECORD_FAMILIES:
+        for family in GENERAL_CHECK_FAMILIES:
             uds = benchmark_pool(family, n_uds)
             for k in conf["n_uavs"]:
                 yield f"{family}/{k}", dataclasses.replace(cfg, n_uavs=int(k)), uds
@@ -46,7 +45,7 @@ def record_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
         yield s, build_config([s], cfg.reward_mode, cfg.rb_model), list(paper_pool([s], "test", PAPER_POOL_SIZE, seed=0)[:n_uds])
 
 
-def reference_record(model_path: Path, n_uds: int) -> Dict[str, Any]:
+def expected_episodes(model_path: Path, n_uds: int) -> Dict[str, Any]:
     """Final served users of the model and of K-means on fixed test UDs, per setting (per
     benchmark cell for the general policy).
 
@@ -56,7 +55,7 @@ def reference_record(model_path: Path, n_uds: int) -> Dict[str, Any]:
     model, cfg = load_model(model_path)
     conf = yaml.safe_load((model_path.parent / "config.yaml").read_text())
     out = {"n_uds": n_uds, "seed": 0, "settings": {}}
-    for s, scfg, uds in record_scenarios(conf, cfg, n_uds):
+    for s, scfg, uds in expected_scenarios(conf, cfg, n_uds):
         episodes = rollout_many(model, scfg, list(uds), seed=0)
         sym_episodes = rollout_many(SymmetrizedPolicy(model), scfg, list(uds), seed=0)
         km = [placement_served(u, kmeans_positions(u, scfg), scfg)

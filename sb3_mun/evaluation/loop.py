@@ -8,18 +8,18 @@ Protocol (the paper's Table II, with statistics):
   the validation pool, columns ``vaS1 vaS2 vaS3``), or of the generalisation family
   ``--ud FAMILY`` (``MUNConfig(ud_family=...)``);
 - models: one deterministic episode per UD (``episode_steps`` moves) from seeded random start
-  intersections (:func:`sb3_mun.rollout.start_positions_for` with ``seed``), or, in the
+  intersections (:func:`sb3_mun.evaluation.rollout.start_positions_for` with ``seed``), or, in the
   K-means-start mode, from the K-means placement (its own row ``"K-means + <model>"``); the
   score is the served users after the last step (``final``), the episode mean is reported too;
-- baselines: K-means, greedy, best known, random (:mod:`sb3_mun.baselines`), placed once per UD;
+- baselines: K-means, greedy, best known, random (:mod:`sb3_mun.placements.baselines`), placed once per UD;
 - statistics per cell: mean over UDs with a 95 % confidence interval from the t-distribution
   (``t_{0.975, n-1} * s / sqrt(n)``, ``s`` the sample standard deviation; UDs are i.i.d.
   draws of the generator), "% of best known" = ``100 * mean(row) / mean(best known)`` (ratio
   of the means), and the per-UD win / tie / loss count against K-means on the same UD.
 
-The cells are :mod:`sb3_mun.cells`, the baselines :mod:`sb3_mun.baseline_cache`, the models
-:mod:`sb3_mun.model_io`, the statistics :mod:`sb3_mun.statistics` and the outputs
-:mod:`sb3_mun.reports`; this module is the loop that puts them together.
+The cells are :mod:`sb3_mun.evaluation.cells`, the baselines :mod:`sb3_mun.placements.cache`, the models
+:mod:`sb3_mun.evaluation.loading`, the statistics :mod:`sb3_mun.common.statistics` and the outputs
+:mod:`sb3_mun.evaluation.reports`; this module is the loop that puts them together.
 """
 
 from __future__ import annotations
@@ -30,13 +30,13 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from sb3_mun.baseline_cache import BASELINES, BaselineCache, baseline_placements
-from sb3_mun.cells import Cell, model_cell_cfg
+from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
-from sb3_mun.model_io import LoadedModel
-from sb3_mun.rollout import Episode, rollout_many
-from sb3_mun.statistics import summarize
-from sb3_mun.symmetry import SymmetrizedPolicy
+from sb3_mun.evaluation.cells import Cell, model_cell_cfg
+from sb3_mun.evaluation.loading import LoadedModel
+from sb3_mun.evaluation.rollout import Episode, rollout_many
+from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_placements
+from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 #: ``results.json``'s schema
 SCHEMA = "sb3_mun.evaluation/1"
@@ -73,7 +73,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         ``"<model> + sym"``)
     :param symmetrize: (or the names of the models to do so for) also roll out each model
         with symmetry-averaged Q-values
-        (:class:`sb3_mun.symmetry.SymmetrizedPolicy`), as its own row ``"<model> + sym"``
+        (:class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`), as its own row ``"<model> + sym"``
         (and ``"K-means + <model> + sym"`` with ``kmeans_start``)
     :param cache: baseline cache (``None``: compute everything)
     :param budget_s: wall-time cap of the best-known local search per UD (s)

@@ -1,7 +1,7 @@
 """Results over training seeds: the mean over seeds with a 95 % interval across seeds.
 
 A *seed group* is one training configuration trained once per seed (a seed sweep,
-:mod:`sb3_mun.sweep`), each seed's model a row of the same evaluation. Per cell the group
+:mod:`sb3_mun.experiment.seed_sweep`), each seed's model a row of the same evaluation. Per cell the group
 reports:
 
 - ``mean``: the mean over seeds of the seeds' mean served users;
@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from sb3_mun.statistics import summarize, t_interval
+from sb3_mun.common.statistics import summarize, t_interval
 
 #: row-name templates of a model's variants in an evaluation (``{m}``: the model's row)
 VARIANT_TEMPLATES = ("{m}", "{m} + sym", "K-means + {m}", "K-means + {m} + sym")
@@ -51,7 +51,7 @@ def group_rows(row_names: Sequence[str], groups: Mapping[str, Sequence[str]]) ->
 def seed_group_stats(results: Dict[str, Any], groups: Mapping[str, Sequence[str]]) -> Dict[str, Any]:
     """Each seed group's cells: mean over seeds with its across-seed and over-UD intervals.
 
-    :param results: :func:`sb3_mun.evaluation.evaluate`'s results (with ``per_ud`` values)
+    :param results: :func:`sb3_mun.evaluation.loop.evaluate`'s results (with ``per_ud`` values)
     :param groups: group name -> its members' row names (:func:`group_rows` adds the variants)
     :return: group name -> ``{"members": [...], "n_seeds": n, "cells": column -> stats}``
     """
@@ -82,7 +82,7 @@ def benchmark_seed_stats(summary: Dict[str, Any], groups: Mapping[str, Sequence[
     """Each seed group's UD-benchmark summary: per seed, then the mean and its across-seed
     interval.
 
-    :param summary: :func:`sb3_mun.benchmark.benchmark_summary`'s output
+    :param summary: :func:`sb3_mun.evaluation.ud_benchmark.benchmark_summary`'s output
     :param groups: group name -> its members' row names (variants added by :func:`group_rows`)
     :return: group name -> ``pct_best_known`` / ``worst_family_pct`` / ``held_out_pct``, each
         ``{"mean", "ci95_seeds", "per_seed"}``, ``pct_best_known_per_family`` (mean over

@@ -1,6 +1,6 @@
 """The teacher of teacher-guided training: near-exact placements and the moves toward them.
 
-The teacher of a UD is :func:`sb3_mun.baselines.best_known_positions` (exhaustive for 2-3
+The teacher of a UD is :func:`sb3_mun.placements.baselines.best_known_positions` (exhaustive for 2-3
 UAVs, a local search for more). Its labels for a state (the UAV positions of one step):
 
 1. each UAV is matched to one of the teacher's intersections by a minimum-cost matching on
@@ -14,7 +14,7 @@ UAVs, a local search for more). Its labels for a state (the UAV positions of one
    (a detour: sideways or back), and when there are none either, hovering.
 
 Teacher placements are computed in parallel over processes (joblib) and cached on disk in
-the baseline cache (:class:`sb3_mun.baseline_cache.BaselineCache`), keyed by the UD and the
+the baseline cache (:class:`sb3_mun.placements.cache.BaselineCache`), keyed by the UD and the
 scenario's physics.
 """
 
@@ -52,8 +52,8 @@ def teacher_positions(users_xy: np.ndarray, cfg: MUNConfig, max_restarts: int = 
 
 def teacher_search(users_xy: np.ndarray, cfg: MUNConfig, max_restarts: int = TEACHER_RESTARTS,
                    seed: int = 0):
-    """:func:`teacher_positions` with its served users (a :class:`sb3_mun.baselines.BestKnown`)."""
-    from sb3_mun.baselines import best_known_search
+    """:func:`teacher_positions` with its served users (a :class:`sb3_mun.placements.baselines.BestKnown`)."""
+    from sb3_mun.placements.baselines import best_known_search
 
     # a large time budget: the restart count alone decides, so the result is reproducible
     return best_known_search(users_xy, cfg, budget_s=1e6, seed=seed, max_restarts=max_restarts)
@@ -77,7 +77,7 @@ def teacher_positions_many(uds: Sequence[np.ndarray], n_uavs: Sequence[int], cfg
     :param n_uavs: UAV count of each UD
     :param cfg: the scenario (physics, grid); its ``n_uavs`` is replaced per UD
     :param n_jobs: worker processes (joblib); 1 computes here
-    :param cache: a :class:`sb3_mun.baseline_cache.BaselineCache` (``None``: no caching)
+    :param cache: a :class:`sb3_mun.placements.cache.BaselineCache` (``None``: no caching)
     :param max_restarts: local-search descents
     :param served: if given, a list that receives each UD's served users at the placement
     :return: per UD ``(I_k, 2)`` grid indices

@@ -1,0 +1,73 @@
+"""The run folder: its name, where a new run goes, and its last checkpoint.
+
+Layout (``runs/<name>/``)::
+
+    config.yaml            the run's scenario, method, hyperparameters and versions
+    final_model.zip        model at the end of training (or where it was stopped)
+    best_model.zip         best evaluation so far
+    evaluations.jsonl      one line per evaluation
+    progress.csv           SB3's logged values (continued by a resumed run)
+    checkpoints/           what ``--resume`` continues from, and ``latest.json`` naming it
+    events.out.tfevents.*  TensorBoard (``tensorboard --logdir runs/``)
+
+A new run whose default folder already holds a run goes to the first free ``<name>_1``,
+``<name>_2``, ... (SB3's numbering); a folder named with ``run_dir`` is refused instead.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Dict, Optional, Sequence
+
+from sb3_mun.common.files import next_free_path
+
+
+def run_name(settings: Sequence[str], reward_mode: str, seed: int) -> str:
+    """``<settings>_<mode>_<seed>``, e.g. ``setting1-setting2_hm_0``."""
+    mode = "hm" if reward_mode == "heatmap" else "non_hm"
+    return f"{'-'.join(settings)}_{mode}_{seed}"
+
+
+def holds_run(path: Path) -> bool:
+    return (path / "config.yaml").exists()
+
+
+def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = False,
+                   overwrite: bool = False, resumable: bool = True) -> Path:
+    """The folder of a run.
+
+    A named ``run_dir`` is used as it is; one that holds a run (``config.yaml``) is refused for
+    a new run unless ``overwrite``. Without one, a new run takes ``default``, or when that
+    holds a run the first free ``default_1``, ``default_2``, ... (``overwrite``: ``default``).
+
+    :param run_dir: the folder asked for (``--run-dir``, or the resumed run's)
+    :param default: ``<tensorboard_log>/<run_name>``
+    :param resuming: a resumed run (its folder holds the run by design)
+    :param overwrite: start afresh in a folder that holds a run
+    :param resumable: the run type can be resumed (the refusal suggests ``--resume``)
+    :raises FileExistsError: a named folder that holds a run, for a new run without ``overwrite``
+    """
+    if run_dir is not None:
+        run_dir = Path(run_dir)
+        if not resuming and not overwrite and holds_run(run_dir):
+            resume = f"--resume {run_dir} to continue it, " if resumable else ""
+            raise FileExistsError(f"{run_dir} already holds a run: pass {resume}--overwrite to start again, "
+                                  "or another --run-dir (or none: a new numbered folder)")
+        return run_dir
+    return Path(default) if overwrite else next_free_path(default, holds_run)
+
+
+def latest_checkpoint(run_dir: Path) -> Optional[Dict[str, object]]:
+    """The last complete checkpoint of a run (``checkpoints/latest.json``), or ``None``.
+
+    :param run_dir: the run folder
+    """
+    path = Path(run_dir) / "checkpoints" / "latest.json"
+    if not path.exists():
+        return None
+    entry = json.loads(path.read_text())
+    entry["model"] = path.parent / entry["model"]
+    if entry.get("replay_buffer"):
+        entry["replay_buffer"] = path.parent / entry["replay_buffer"]
+    return entry

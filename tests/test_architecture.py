@@ -1,0 +1,133 @@
+"""The package's layers as folders: every module in one layer, imports only downward (or
+within a layer, without circles), the model layers free of RL libraries."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+from typing import Dict, Set
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "sb3_mun"
+
+#: the layers, lowest first; a module may import from its own layer and the layers below
+LAYERS = (
+    ("config", "common", "core", "uds", "testing"),
+    ("placements",),
+    ("envs", "policies"),
+    ("dqn", "imitation", "evaluation"),
+    ("experiment", "cli"),
+)
+LAYER_OF = {room: i for i, rooms in enumerate(LAYERS) for room in rooms}
+#: the numerical model: numpy, numba, scipy, scikit-learn and PyYAML only
+MODEL_ROOMS = ("config", "common", "core", "uds", "placements", "testing")
+RL_LIBRARIES = ("pettingzoo", "supersuit", "stable_baselines3", "torch", "gymnasium", "optuna", "matplotlib")
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def room(module: str) -> str:
+    """``sb3_mun.<room>...`` -> ``<room>`` (``__init__`` of the package: ``""``)."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def imports_of(path: Path) -> Set[str]:
+    """The ``sb3_mun`` modules a file imports, at module level or inside functions."""
+    found: Set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names if a.name.startswith("sb3_mun")}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_mun"):
+            found.add(node.module)
+            found |= {f"{node.module}.{a.name}" for a in node.names
+                      if (PACKAGE.parent / f"{node.module}.{a.name}".replace(".", "/")).with_suffix(".py").is_file()}
+    return found
+
+
+MODULES: Dict[str, Path] = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+GRAPH = {m: {i for i in imports_of(p) if i in MODULES and i != m} for m, p in MODULES.items()}
+
+
+def test_at_most_two_modules_at_the_top():
+    top = sorted(p.name for p in PACKAGE.glob("*.py"))
+    assert top == ["__init__.py", "config.py"]
+
+
+def test_every_module_lies_in_one_layer():
+    rooms = {room(m) for m in MODULES} - {""}
+    assert rooms == set(LAYER_OF), f"rooms without a layer: {sorted(rooms - set(LAYER_OF))}"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_go_down_or_sideways(module):
+    if module == "sb3_mun":
+        assert GRAPH[module] <= {"sb3_mun.config"}
+        return
+    up = sorted(i for i in GRAPH[module] if room(i) and LAYER_OF[room(i)] > LAYER_OF[room(module)])
+    assert not up, f"{module} imports from a higher layer: {up}"
+
+
+def test_rooms_import_each_other_without_circles():
+    edges = {r: set() for r in LAYER_OF}
+    for m, targets in GRAPH.items():
+        for t in targets:
+            if room(m) and room(t) and room(t) != room(m):
+                edges[room(m)].add(room(t))
+    state: Dict[str, int] = {}
+
+    def visit(node: str, path: tuple) -> None:
+        state[node] = 1
+        for nxt in sorted(edges[node]):
+            assert state.get(nxt) != 1, f"import circle: {' -> '.join(path + (node, nxt))}"
+            if nxt not in state:
+                visit(nxt, path + (node,))
+        state[node] = 2
+
+    for r in sorted(edges):
+        if r not in state:
+            visit(r, ())
+
+
+def test_modules_import_each_other_without_circles():
+    """Module-level imports only (a function may import lazily from a module that imports it)."""
+    def top_level(path: Path) -> Set[str]:
+        out: Set[str] = set()
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_mun"):
+                out.add(node.module)
+            elif isinstance(node, ast.Import):
+                out |= {a.name for a in node.names if a.name.startswith("sb3_mun")}
+        return {m for m in out if m in MODULES}
+
+    graph = {m: top_level(p) - {m} for m, p in MODULES.items()}
+    state: Dict[str, int] = {}
+
+    def visit(node: str, path: tuple) -> None:
+        state[node] = 1
+        for nxt in sorted(graph[node]):
+            # a package's __init__ re-exporting its own modules is not a circle
+            if nxt.startswith(node + ".") or node.startswith(nxt + "."):
+                continue
+            assert state.get(nxt) != 1, f"import circle: {' -> '.join(path + (node, nxt))}"
+            if nxt not in state:
+                visit(nxt, path + (node,))
+        state[node] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, ())
+
+
+def test_the_model_layers_load_no_rl_library():
+    modules = sorted(m for m in MODULES if room(m) in MODEL_ROOMS)
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in modules)
+            + f"print([m for m in {RL_LIBRARIES!r} if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
