@@ -46,7 +46,7 @@ from sb3_mun.config import MUNConfig  # noqa: E402
 from sb3_mun.core.heatmap import density_map  # noqa: E402
 from sb3_mun.envs import MUNParallelEnv  # noqa: E402
 from sb3_mun.testing.literal_model import LiteralMUN  # noqa: E402
-from sb3_mun.uds.families import make_pool  # noqa: E402
+from sb3_mun.uds import make_pool  # noqa: E402
 
 TARGET_RATIO = 20.0
 TARGET_STEPS_S = 5000.0

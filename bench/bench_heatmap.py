@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 from sb3_mun.config import MUNConfig  # noqa: E402
 from sb3_mun.core.heatmap import cohesion_counts, density_map, ud_heatmap  # noqa: E402
 from sb3_mun.testing.literal_model import literal_density_map, literal_heatmap  # noqa: E402
-from sb3_mun.uds.families import make_pool  # noqa: E402
+from sb3_mun.uds import make_pool  # noqa: E402
 
 TARGET_RATIO = 100.0
 

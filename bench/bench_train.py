@@ -30,7 +30,7 @@ from sb3_mun.dqn.dqn import MUNDQN
 from sb3_mun.envs.vec_env import make_vec_env
 from sb3_mun.experiment.manager import dqn_arguments, load_hyperparams
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.uds.families import PAPER_POOL_SIZE, paper_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool
 
 
 def build(arch: str, amp: str, seed: int = 0) -> MUNDQN:

@@ -19,7 +19,6 @@ from sb3_mun.common.files import PathLike, atomic_write_text
 
 RB_MODELS = ("full_load", "random")
 REWARD_MODES = ("heatmap", "non_hm")
-UD_FAMILIES = ("hotspots", "uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
 def run_eval_pool(run_config: Dict[str, Any]) -> str:
     """The pool a training run's evaluations used (and picked ``best_model.zip`` on).
 
@@ -60,9 +59,9 @@ class MUNConfig:
     :param hotspot_std_m: standard deviation of a hot spot's Gaussian (m)
     :param hotspot_min_sep_m: minimum distance between hot-spot centres (m)
     :param hotspot_margin_m: minimum distance of a hot-spot centre from the border (m)
-    :param ud_family: user-distribution generator: ``"hotspots"`` (the paper's) or a
-        generalisation family ``"uniform"``, ``"ring"``, ``"line"``, ``"many_hotspots"``,
-        ``"oversize_hotspot"`` (all with ``n_users`` users)
+    :param ud_family: the UD family of the scenario's pools, a name of
+        :data:`sb3_mun.uds.registry.FAMILIES`: ``"paper_hotspots"`` (the paper's, shaped by the
+        ``hotspot_*`` fields) or any other family, drawn with ``n_users`` users
     :param heatmap_n: heatmap pixels per side ``N``; ``N - 1`` must be a multiple of
         ``grid_cells`` so it can be downsampled onto the intersections
     :param coh_r_m: cohesion radius of Algorithm 1 (m): a pixel counts the users within it
@@ -99,7 +98,7 @@ class MUNConfig:
     hotspot_std_m: float = 320.0
     hotspot_min_sep_m: float = 250.0
     hotspot_margin_m: float = 150.0
-    ud_family: str = "hotspots"
+    ud_family: str = "paper_hotspots"
     # heatmap (Algorithm 1)
     heatmap_n: int = 101
     coh_r_m: float = 100.0
@@ -183,8 +182,11 @@ class MUNConfig:
             bad("rb_model", f"must be one of {RB_MODELS}")
         if self.reward_mode not in REWARD_MODES:
             bad("reward_mode", f"must be one of {REWARD_MODES}")
-        if self.ud_family not in UD_FAMILIES:
-            bad("ud_family", f"must be one of {UD_FAMILIES}")
+        # the registry imports this module's type only, so this import is not a circle
+        from sb3_mun.uds.registry import FAMILIES
+
+        if self.ud_family not in FAMILIES:
+            bad("ud_family", f"must be one of {tuple(FAMILIES)}")
 
     # ------------------------------------------------------------------ derived
     @property

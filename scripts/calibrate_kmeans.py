@@ -41,7 +41,7 @@ from sb3_mun.config import MUNConfig  # noqa: E402
 from sb3_mun.core.association import served_count  # noqa: E402
 from sb3_mun.core.geometry import grid_to_xy  # noqa: E402
 from sb3_mun.placements.baselines import kmeans_positions  # noqa: E402
-from sb3_mun.uds.families import make_pool  # noqa: E402
+from sb3_mun.uds import make_pool  # noqa: E402
 
 PAPER_KMEANS = {"setting1": 48.53, "setting2": 48.80, "setting3": 86.49}
 TOLERANCE = 3.0

@@ -1,7 +1,7 @@
 """Generalisation table: shipped policies on UD families and UAV counts they never saw.
 
 Rows are scenarios: setting 1's test UDs (100 users) with each generalisation family of
-``sb3_mun.uds.families`` (3 UAVs), then setting 1's hot spots with 2, 4 and 6 UAVs
+:data:`sb3_mun.uds.registry.FAMILIES` (3 UAVs), then setting 1's hot spots with 2, 4 and 6 UAVs
 (and setting 3's with 3 and 4, the 5-UAV scenario with fewer UAVs). Columns are K-means,
 every shipped model (same random-start protocol as Table II), greedy and best known: final
 served users, mean ± 95 % t-interval over the UDs, and % of best known. Nothing is selected:
@@ -24,11 +24,11 @@ from sb3_mun.evaluation.cells import make_cells
 from sb3_mun.evaluation.loading import load_models, shipped_models
 from sb3_mun.evaluation.loop import evaluate
 from sb3_mun.placements.cache import BaselineCache
-from sb3_mun.uds.families import PAPER_POOL_SIZE
+from sb3_mun.uds import PAPER_POOL_SIZE
 
 ROOT = Path(__file__).resolve().parent.parent
 
-FAMILIES = ("uniform", "ring", "line", "many_hotspots", "oversize_hotspot")
+FAMILIES = ("uniform", "centred_ring", "line", "many_hotspots", "oversize_hotspot")
 # (setting, ud_family, n_uavs): None keeps the preset's
 SCENARIOS: List[Tuple[str, Optional[str], Optional[int]]] = (
     [("setting1", None, None)] + [("setting1", f, None) for f in FAMILIES]

@@ -34,7 +34,7 @@ from sb3_mun.core.heatmap import density_map, user_counts
 from sb3_mun.core.reward import covered_density
 from sb3_mun.placements.baselines import placement_served
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
-from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, make_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -32,7 +32,7 @@ from sb3_mun.evaluation.cells import make_cells
 from sb3_mun.evaluation.loading import load_models
 from sb3_mun.evaluation.loop import evaluate
 from sb3_mun.placements.cache import BaselineCache
-from sb3_mun.uds.families import PAPER_POOL_SIZE
+from sb3_mun.uds import PAPER_POOL_SIZE
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -23,14 +23,14 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from sb3_mun.common.files import atomic_write_with, read_jsonl  # noqa: E402
-from sb3_mun.uds.families import PAPER_POOL_SIZE
+from sb3_mun.uds import PAPER_POOL_SIZE
 
 
 def best_known_mean(run_dir: Path, n_eval_uds: int) -> float | None:
     """Mean served users of the best-known placement on the run's evaluation UDs."""
     from sb3_mun.config import build_config, run_eval_pool
     from sb3_mun.placements.baselines import best_known_positions, placement_served
-    from sb3_mun.uds.families import paper_pool
+    from sb3_mun.uds import paper_pool
 
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())
     settings = conf["settings"]

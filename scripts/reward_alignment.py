@@ -27,7 +27,7 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
-from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, make_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 

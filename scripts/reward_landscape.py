@@ -38,7 +38,7 @@ from sb3_mun.core.geometry import apply_moves
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.evaluation.rollout import start_positions_for
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
-from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, make_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 

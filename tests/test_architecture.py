@@ -74,9 +74,25 @@ def test_imports_go_down_or_sideways(module):
     assert not up, f"{module} imports from a higher layer: {up}"
 
 
+def top_level_imports(path: Path) -> Set[str]:
+    """The ``sb3_mun`` modules a file imports at module level (what runs when it is loaded)."""
+    out: Set[str] = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_mun"):
+            out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("sb3_mun")}
+    return {m for m in out if m in MODULES}
+
+
+TOP_GRAPH = {m: top_level_imports(p) - {m} for m, p in MODULES.items()}
+
+
 def test_rooms_import_each_other_without_circles():
+    """Between rooms, at module level: a function may import sideways lazily (``MUNConfig``
+    checks its ``ud_family`` against :mod:`sb3_mun.uds.registry` that way)."""
     edges = {r: set() for r in LAYER_OF}
-    for m, targets in GRAPH.items():
+    for m, targets in TOP_GRAPH.items():
         for t in targets:
             if room(m) and room(t) and room(t) != room(m):
                 edges[room(m)].add(room(t))
@@ -97,16 +113,7 @@ def test_rooms_import_each_other_without_circles():
 
 def test_modules_import_each_other_without_circles():
     """Module-level imports only (a function may import lazily from a module that imports it)."""
-    def top_level(path: Path) -> Set[str]:
-        out: Set[str] = set()
-        for node in ast.parse(path.read_text()).body:
-            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_mun"):
-                out.add(node.module)
-            elif isinstance(node, ast.Import):
-                out |= {a.name for a in node.names if a.name.startswith("sb3_mun")}
-        return {m for m in out if m in MODULES}
-
-    graph = {m: top_level(p) - {m} for m, p in MODULES.items()}
+    graph = TOP_GRAPH
     state: Dict[str, int] = {}
 
     def visit(node: str, path: tuple) -> None:

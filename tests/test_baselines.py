@@ -21,7 +21,7 @@ from sb3_mun.placements.baselines import (
     placement_served,
     random_positions,
 )
-from sb3_mun.uds.families import make_pool
+from sb3_mun.uds import make_pool
 
 
 def tiny_cfg(grid_cells: int = 4, n_uavs: int = 3, cell_m: float = 100.0, n_rb: int = 4,

@@ -9,7 +9,7 @@ from sklearn.cluster import KMeans
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.placements.baselines import kmeans_centroids, kmeans_positions
-from sb3_mun.uds.families import make_pool
+from sb3_mun.uds import make_pool
 
 
 @pytest.mark.parametrize("name", ["setting1", "setting2", "setting3"])

@@ -13,7 +13,7 @@ from sb3_mun.envs import ConcatVecEnv, make_mixed_vec_env, make_vec_env
 from sb3_mun.experiment.callbacks import ConnectivityCallback
 from sb3_mun.experiment.manager import TrainConfig, group_settings, train
 from sb3_mun.policies import ResNetExtractor
-from sb3_mun.uds.families import make_pool
+from sb3_mun.uds import make_pool
 
 S1, S3 = MUNConfig.preset("setting1"), MUNConfig.preset("setting3")
 TINY = dict(features_extractor_class=ResNetExtractor, normalize_images=False,

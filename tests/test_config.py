@@ -134,7 +134,7 @@ def _assert_names(excinfo, field, value):
     (dict(altitude_m=-1.0), "altitude_m", "-1"),
     (dict(episode_steps=0), "episode_steps", "0"),
     (dict(n_scattered=-1), "n_scattered", "-1"),
-    (dict(ud_family="spiral"), "ud_family", "spiral"),
+    (dict(ud_family="moon"), "ud_family", "moon"),
     (dict(n_uavs=2.5), "n_uavs", "2.5"),
 ])
 def test_bad_values_raise_naming_field_and_value(kwargs, field, value):

@@ -20,7 +20,7 @@ from sb3_mun.core.channel import RB_INFEASIBLE
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.core.records import pack, record_dtype
 from sb3_mun.core.reward import RewardParams
-from sb3_mun.uds.families import paper_pool
+from sb3_mun.uds import paper_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 CFG = MUNConfig()
@@ -29,7 +29,7 @@ HEAVY = ("pettingzoo", "supersuit", "stable_baselines3", "torch", "gymnasium")
 
 def test_core_heatmap_distributions_and_baselines_import_no_rl_library():
     code = ("import sys\n"
-            "import sb3_mun.core, sb3_mun.core.heatmap, sb3_mun.uds.families, sb3_mun.placements.baselines\n"
+            "import sb3_mun.core, sb3_mun.core.heatmap, sb3_mun.uds, sb3_mun.placements.baselines\n"
             "import sb3_mun.placements.teacher, sb3_mun.common.statistics, sb3_mun.placements.cache, sb3_mun.evaluation.cells\n"
             f"print([m for m in {HEAVY!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

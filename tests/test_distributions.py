@@ -10,15 +10,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.uds import families as D
-from sb3_mun.uds.families import GENERATORS, make_pool, paper_pool, sample_ud, validate_users
+from sb3_mun.config import MUNConfig
+from sb3_mun.uds import FAMILIES, make_pool, paper_pool, sample_ud, shapes, validate_users
 
 PRESETS = ("setting1", "setting2", "setting3")
 
 
-def test_generators_cover_every_family():
-    assert set(GENERATORS) == set(UD_FAMILIES)
+def test_every_family_is_a_valid_ud_family_of_the_config():
+    for name in FAMILIES:
+        assert MUNConfig(ud_family=name).ud_family == name
+    assert MUNConfig().ud_family == "paper_hotspots"
 
 
 @pytest.mark.parametrize("name", PRESETS)
@@ -36,7 +37,7 @@ def test_pool_deterministic_and_shaped(name):
         assert not np.array_equal(a[i], a[j])
 
 
-@pytest.mark.parametrize("family", sorted(GENERATORS))
+@pytest.mark.parametrize("family", sorted(FAMILIES))
 @pytest.mark.parametrize("name", PRESETS)
 def test_every_family_every_preset(family, name):
     cfg = MUNConfig.preset(name, ud_family=family)
@@ -68,7 +69,7 @@ def test_train_val_and_test_pools_disjoint(name):
 
 
 def test_families_give_different_pools():
-    pools = {f: make_pool(MUNConfig(ud_family=f), 2, seed=0) for f in GENERATORS}
+    pools = {f: make_pool(MUNConfig(ud_family=f), 2, seed=0) for f in FAMILIES}
     for a, b in itertools.combinations(pools, 2):
         assert not np.array_equal(pools[a], pools[b])
 
@@ -119,7 +120,7 @@ def test_hotspot_layout_setting3():
 def test_centres_respect_separation_and_margin(k, min_sep, margin, seed):
     rng = np.random.default_rng(seed)
     try:
-        c = D._centres(k, margin, min_sep, 1000.0, rng, max_tries=20)
+        c = shapes._centres(k, margin, min_sep, 1000.0, rng, max_tries=20)
     except ValueError:
         # allowed only when it is genuinely hard: many wide-apart centres in a small square
         assert k >= 3 and min_sep > 0.35 * (1000.0 - 2 * margin)
@@ -131,18 +132,18 @@ def test_centres_respect_separation_and_margin(k, min_sep, margin, seed):
 
 
 def test_centres_zero():
-    assert D._centres(0, 100.0, 100.0, 1000.0, np.random.default_rng(0)).shape == (0, 2)
+    assert shapes._centres(0, 100.0, 100.0, 1000.0, np.random.default_rng(0)).shape == (0, 2)
 
 
 def test_impossible_separation_raises():
     rng = np.random.default_rng(0)
     # 3 centres pairwise 2 km apart in a 700 m square: impossible
     with pytest.raises(ValueError, match="hot spots"):
-        D._centres(3, 150.0, 2000.0, 1000.0, rng, max_tries=3)
+        shapes._centres(3, 150.0, 2000.0, 1000.0, rng, max_tries=3)
     # through the public generator: all centres forced onto the middle (margin = side / 2)
     cfg = MUNConfig(hotspot_sizes=(50, 40), hotspot_margin_m=500.0, hotspot_min_sep_m=10.0)
     with pytest.raises(ValueError):
-        D.hotspot_ud(cfg, rng)
+        shapes.paper_hotspots(cfg, cfg.n_users, rng)
 
 
 def test_oversize_hotspot_exceeds_one_uav():

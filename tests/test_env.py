@@ -16,7 +16,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import associate
 from sb3_mun.core.heatmap import density_map, user_counts
 from sb3_mun.envs import MUNParallelEnv, mun_v0
-from sb3_mun.uds.families import make_pool
+from sb3_mun.uds import make_pool
 
 API_CFGS = {
     "setting1": MUNConfig.preset("setting1"),

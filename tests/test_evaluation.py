@@ -32,7 +32,7 @@ from sb3_mun.evaluation.figures import (
     trajectory_figure,
 )
 from sb3_mun.placements.baselines import kmeans_positions, placement_served
-from sb3_mun.uds.families import make_pool, paper_pool
+from sb3_mun.uds import make_pool, paper_pool
 
 ROOT = Path(__file__).resolve().parent.parent
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -375,7 +375,7 @@ def test_make_cells_options_and_errors():
     with pytest.raises(ValueError, match="pool='dev'"):
         ce.column_name("setting1", "dev")
     for kwargs, field in [(dict(settings=["setting9"]), "setting"), (dict(pools=["dev"]), "pool"),
-                          (dict(n_uds=0), "n_uds"), (dict(ud_family="spiral"), "ud_family")]:
+                          (dict(n_uds=0), "n_uds"), (dict(ud_family="moon"), "ud_family")]:
         with pytest.raises(ValueError, match=field):
             ce.make_cells(**kwargs)
 

@@ -19,7 +19,7 @@ from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.evaluation.rollout import start_positions_for
 from sb3_mun.evaluation.ud_benchmark import benchmark_cells, benchmark_summary, format_benchmark
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.uds.families import HELD_OUT_FAMILIES, sample_stream_ud
+from sb3_mun.uds import HELD_OUT_FAMILIES, sample_stream_ud
 
 
 def test_start_intersections_are_distinct():

@@ -15,7 +15,7 @@ from sb3_mun.evaluation.rollout import rollout_many
 from sb3_mun.evaluation.shipped import expected_scenarios
 from sb3_mun.placements.baselines import kmeans_positions, placement_served
 from sb3_mun.policies.symmetry import SymmetrizedPolicy
-from sb3_mun.uds.families import paper_pool
+from sb3_mun.uds import paper_pool
 
 MODELS = sorted(p for p in (Path(__file__).resolve().parent.parent / "models").glob("*")
                 if (p / "best_model.zip").exists())

@@ -21,7 +21,7 @@ from sb3_mun.policies.symmetry import (
     transform_grid_points,
     transform_points,
 )
-from sb3_mun.uds.families import paper_pool
+from sb3_mun.uds import paper_pool
 
 M = 11
 

@@ -26,7 +26,7 @@ from sb3_mun.placements.teacher import (
     teacher_positions_many,
 )
 from sb3_mun.policies.symmetry import ELEMENTS, action_permutation, transform_grid_points
-from sb3_mun.uds.families import benchmark_pool
+from sb3_mun.uds import benchmark_pool
 
 M = 11
 

@@ -67,7 +67,7 @@ def test_run_layout(tiny_run):
 def test_evaluations_use_the_validation_pool(tiny_run):
     """best_model.zip is picked on the validation pool, not on the test pool of Table II."""
     from sb3_mun.experiment.callbacks import KMeansScores
-    from sb3_mun.uds.families import paper_pool
+    from sb3_mun.uds import paper_pool
 
     run_dir, _ = tiny_run
     assert yaml.safe_load((run_dir / "config.yaml").read_text())["eval_pool"] == "val"
@@ -222,7 +222,7 @@ def test_hyperparams_file_defaults_are_table_one():
 def test_resumed_evaluations_keep_counting_wall_time(tmp_path):
     """evaluations.jsonl's wall_s is the run's training time, across a resume."""
     from sb3_mun.experiment.callbacks import EvalConnectivityCallback
-    from sb3_mun.uds.families import make_pool
+    from sb3_mun.uds import make_pool
 
     (tmp_path / "evaluations.jsonl").write_text(
         json.dumps({"timesteps": 900, "wall_s": 1000.0, "served_final": 40.0, "served_mean": 38.0,

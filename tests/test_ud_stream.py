@@ -7,28 +7,54 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sb3_mun.uds import families as D
-from sb3_mun.uds.families import (
+from sb3_mun.config import MUNConfig
+from sb3_mun.uds import (
     BENCHMARK_FAMILIES,
+    FAMILIES,
     HELD_OUT_FAMILIES,
-    IN_STREAM_FAMILIES,
-    STREAM_GENERATORS,
     STREAM_KINDS,
     STREAM_USERS,
+    UDFamily,
     benchmark_pool,
+    family,
+    register,
     sample_stream_ud,
+    shapes,
     stream_rng,
 )
+from sb3_mun.uds.registry import IN_STREAM_FAMILIES
 
 
 def test_held_out_families_are_not_stream_kinds():
     assert len(HELD_OUT_FAMILIES) >= 3
     assert not set(HELD_OUT_FAMILIES) & set(STREAM_KINDS)
-    assert not set(HELD_OUT_FAMILIES) & set(STREAM_GENERATORS)
+    assert all(FAMILIES[f].benchmark and not FAMILIES[f].stream for f in HELD_OUT_FAMILIES)
     assert set(BENCHMARK_FAMILIES) == set(IN_STREAM_FAMILIES) | set(HELD_OUT_FAMILIES)
+    assert BENCHMARK_FAMILIES[-len(HELD_OUT_FAMILIES):] == HELD_OUT_FAMILIES
     # the held-out generators are none of the stream's functions
-    held = {D.BENCHMARK_GENERATORS[f] for f in HELD_OUT_FAMILIES}
-    assert not held & set(STREAM_GENERATORS.values())
+    held = {FAMILIES[f].generate for f in HELD_OUT_FAMILIES}
+    assert not held & {FAMILIES[k].generate for k in STREAM_KINDS}
+
+
+def test_every_family_is_defined_once_under_one_name():
+    generators = [f.generate for f in FAMILIES.values()]
+    assert len(set(generators)) == len(generators)
+    assert all(name == f.name for name, f in FAMILIES.items())
+    with pytest.raises(ValueError, match="already registered"):
+        register(UDFamily("ring", FAMILIES["ring"].generate))
+    with pytest.raises(ValueError, match="held-out"):
+        UDFamily("x", FAMILIES["ring"].generate, stream=True, benchmark=True, held_out=True)
+    with pytest.raises(ValueError, match=r"ud_family='moon'"):
+        family("moon")
+
+
+@pytest.mark.parametrize("name", sorted(FAMILIES))
+def test_every_family_draws_any_user_count_in_any_area(name):
+    cfg = MUNConfig(cell_m=200.0)  # a 2 km square
+    rng = np.random.default_rng(0)
+    n = cfg.n_users if name == "paper_hotspots" else 37
+    users = FAMILIES[name].generate(cfg, n, rng)
+    assert users.shape == (n, 2) and np.all((users >= 0) & (users <= cfg.side_m))
 
 
 def test_stream_never_draws_a_held_out_family_and_draws_every_kind():
@@ -40,7 +66,7 @@ def test_stream_never_draws_a_held_out_family_and_draws_every_kind():
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), side=st.sampled_from([500.0, 1000.0, 2000.0]))
 def test_stream_uds_lie_inside_the_area_with_enough_users(seed, side):
-    users, kind = sample_stream_ud(np.random.default_rng(seed), side)
+    users, kind = sample_stream_ud(np.random.default_rng(seed), MUNConfig(cell_m=side / 10))
     assert kind in STREAM_KINDS
     lo, hi = STREAM_USERS
     assert lo <= len(users) <= hi
@@ -105,4 +131,4 @@ def test_benchmark_pool_refuses_train_split_and_unknown_family():
 
 def test_inside_raises_when_the_shape_lies_outside():
     with pytest.raises(ValueError, match="could not draw"):
-        D._inside(lambda m: np.full((m, 2), -5.0), 3, 100.0)
+        shapes._inside(lambda m: np.full((m, 2), -5.0), 3, 100.0)

@@ -15,7 +15,7 @@ from stable_baselines3 import DQN
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs import MUNParallelEnv, make_vec_env
 from sb3_mun.policies import ResNetExtractor
-from sb3_mun.uds.families import make_pool
+from sb3_mun.uds import make_pool
 
 TINY = dict(features_extractor_class=ResNetExtractor, normalize_images=False,
             features_extractor_kwargs=dict(channels=4, layers=1, blocks=1, features_dim=16))

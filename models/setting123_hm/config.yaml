@@ -59,7 +59,7 @@ mun:
   hotspot_std_m: 320.0
   hotspot_min_sep_m: 250.0
   hotspot_margin_m: 150.0
-  ud_family: hotspots
+  ud_family: paper_hotspots
   heatmap_n: 101
   coh_r_m: 100.0
   broad_r: 5
@@ -104,7 +104,7 @@ parts:
     hotspot_std_m: 320.0
     hotspot_min_sep_m: 250.0
     hotspot_margin_m: 150.0
-    ud_family: hotspots
+    ud_family: paper_hotspots
     heatmap_n: 101
     coh_r_m: 100.0
     broad_r: 5
@@ -142,7 +142,7 @@ parts:
     hotspot_std_m: 35.0
     hotspot_min_sep_m: 250.0
     hotspot_margin_m: 150.0
-    ud_family: hotspots
+    ud_family: paper_hotspots
     heatmap_n: 101
     coh_r_m: 100.0
     broad_r: 5

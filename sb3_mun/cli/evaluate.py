@@ -38,8 +38,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
 
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
-    from sb3_mun.config import UD_FAMILIES
-    from sb3_mun.uds.families import PAPER_POOL_SIZE
+    from sb3_mun.uds import FAMILIES, PAPER_POOL_SIZE
 
     p = argparse.ArgumentParser(prog=prog, description="Evaluate MA-CDQL models against placement "
                                                        "baselines (the paper's Table II).",
@@ -55,8 +54,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--pool", default="train,test",
                    help="pools, comma separated: train, test, val (the validation pool that "
                         "training uses to pick best_model.zip)")
-    p.add_argument("--ud", default=None, choices=[f for f in UD_FAMILIES],
-                   help="user-distribution family instead of the presets' hot spots")
+    p.add_argument("--ud", default=None, choices=list(FAMILIES),
+                   help="UD family of the cells instead of the presets' paper_hotspots (any family of "
+                        "sb3_mun.uds.registry, drawn with the preset's user count)")
     p.add_argument("--n-uavs", type=int, default=None,
                    help="UAV count instead of the presets' (the shared policy takes any count)")
     p.add_argument("--kmeans-start", action="store_true",
@@ -95,7 +95,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--benchmark-n-uds", type=int, default=PAPER_POOL_SIZE, help="UDs per benchmark family")
     p.add_argument("--benchmark-families", default=None,
                    help="benchmark families, comma separated (default: all; see "
-                        "sb3_mun.uds.families.BENCHMARK_FAMILIES)")
+                        "sb3_mun.uds.registry.BENCHMARK_FAMILIES)")
     p.add_argument("--benchmark-n-uavs", default="2,3,4,5,6", help="UAV counts of the benchmark")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
@@ -112,7 +112,7 @@ def _fail(prog: str, message: str) -> int:
 def _benchmark_cells(args: argparse.Namespace, rb_model: str):
     """The benchmark's cells from the ``--benchmark-*`` options."""
     from sb3_mun.evaluation.ud_benchmark import benchmark_cells
-    from sb3_mun.uds.families import BENCHMARK_FAMILIES
+    from sb3_mun.uds import BENCHMARK_FAMILIES
 
     if args.benchmark_n_uds < 1:
         raise ValueError(f"--benchmark-n-uds={args.benchmark_n_uds}: must be >= 1")

@@ -7,8 +7,6 @@
 - :mod:`~sb3_mun.core.heatmap`: the UD heatmap of the paper's Algorithm 1;
 - :mod:`~sb3_mun.core.reward`: the four-part reward;
 - :mod:`~sb3_mun.core.observation`: the UAVs' 3-channel states;
-- :mod:`~sb3_mun.uds.families`: user distributions (the paper's pools, UD families,
-  the broad stream, the benchmark);
 - :mod:`~sb3_mun.core.model`: :class:`~sb3_mun.core.model.MUNModel`, one step as one call.
 
 ``import sb3_mun.core`` loads none of PettingZoo, SuperSuit, Stable-Baselines3 or torch.

@@ -19,7 +19,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.model import MUNModel
-from sb3_mun.uds.families import sample_ud, validate_users
+from sb3_mun.uds import sample_ud, validate_users
 
 
 class MUNParallelEnv(ParallelEnv):
@@ -39,7 +39,7 @@ class MUNParallelEnv(ParallelEnv):
         paper trains 150 episodes per UD; 1 draws a new UD every episode)
     :param ud_sampler: optional ``rng -> (U, 2)`` UD generator used at reset instead of the
         pool and of ``cfg.ud_family`` (e.g. the broad stream,
-        :func:`sb3_mun.uds.families.sample_stream_ud`); ``U`` may vary between UDs
+        :func:`sb3_mun.uds.stream.sample_stream_ud`); ``U`` may vary between UDs
     :param model: the numerical model (default ``MUNModel(cfg)``; pass one with another
         channel, association or reward component to train on it)
     """

@@ -1,7 +1,7 @@
 """The cells of an evaluation: a column (``teS1``, ``ring/4``, ...) is a scenario and its UDs.
 
 A Table II cell is one (setting, pool): the first ``n_uds`` UDs of the preset's pool
-(:func:`sb3_mun.uds.families.make_pool`, the pools the models were trained on), or of a
+(:func:`sb3_mun.uds.pools.make_pool`, the pools the models were trained on), or of a
 generalisation family ``--ud FAMILY``, flown by the preset's (or ``--n-uavs``) UAVs.
 """
 
@@ -13,8 +13,8 @@ from typing import Any, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from sb3_mun.config import UD_FAMILIES, MUNConfig
-from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
+from sb3_mun.config import MUNConfig
+from sb3_mun.uds import PAPER_POOL_SIZE, family, make_pool
 
 SETTINGS = ("setting1", "setting2", "setting3")
 #: the pools of the paper's Table II (the default columns)
@@ -84,8 +84,8 @@ def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS,
         raise ValueError("settings and pools must each name at least one entry")
     if not (isinstance(n_uds, (int, np.integer)) and n_uds >= 1):
         raise ValueError(f"n_uds={n_uds!r}: must be an int >= 1")
-    if ud_family is not None and ud_family not in UD_FAMILIES:
-        raise ValueError(f"ud_family={ud_family!r}: expected one of {UD_FAMILIES}")
+    if ud_family is not None:
+        family(ud_family)  # a clear error for an unknown name
     cells = []
     for pool in pools:
         for s in settings:

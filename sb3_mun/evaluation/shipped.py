@@ -19,7 +19,7 @@ from sb3_mun.evaluation.loading import load_model
 from sb3_mun.evaluation.rollout import rollout_many
 from sb3_mun.placements.baselines import kmeans_positions, placement_served
 from sb3_mun.policies.symmetry import SymmetrizedPolicy
-from sb3_mun.uds.families import PAPER_POOL_SIZE, benchmark_pool, paper_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, benchmark_pool, paper_pool
 
 #: benchmark families of a general model's expected episodes (one of them held out from training)
 GENERAL_CHECK_FAMILIES = ("hotspots", "uniform", "spiral")

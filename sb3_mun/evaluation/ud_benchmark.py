@@ -1,6 +1,6 @@
 """The UD benchmark: every benchmark family x UAV counts 2-6, held-out families marked.
 
-A cell is one family's fixed test pool (:func:`sb3_mun.uds.families.benchmark_pool`,
+A cell is one family's fixed test pool (:func:`sb3_mun.uds.pools.benchmark_pool`,
 75 UDs by default, 50-200 users each) flown by ``k`` UAVs under the paper's physics (Table I);
 its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.loop.evaluate`
 like Table II's, so every row has a mean with its 95 % interval, % of best known, W/T/L and
@@ -18,7 +18,7 @@ import numpy as np
 from sb3_mun.common.statistics import paired_difference
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell
-from sb3_mun.uds.families import (
+from sb3_mun.uds import (
     BENCHMARK_FAMILIES,
     BENCHMARK_N_UAVS,
     HELD_OUT_FAMILIES,
@@ -40,7 +40,7 @@ def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
                     split: str = "test", rb_model: str = "full_load") -> List[Cell]:
     """The benchmark's cells, families outer, UAV counts inner.
 
-    :param families: names of :data:`~sb3_mun.uds.families.BENCHMARK_FAMILIES`
+    :param families: names of :data:`~sb3_mun.uds.registry.BENCHMARK_FAMILIES`
     :param n_uavs: UAV counts
     :param n_uds: UDs per family (the same UDs for every UAV count)
     :param split: ``"test"`` (the benchmark) or ``"val"``

@@ -1,7 +1,7 @@
 """Training of the general policy: one shared Q-network for 2-6 UAVs and any UD.
 
 ``python train.py --setting general`` (library: :func:`train_general`). Both methods train on
-the broad UD stream (:func:`sb3_mun.uds.families.sample_stream_ud`, a fresh UD every
+the broad UD stream (:func:`sb3_mun.uds.stream.sample_stream_ud`, a fresh UD every
 episode) and are judged on the same fixed validation UDs of the stream, as served users over
 the best known, against wall time:
 
@@ -34,7 +34,7 @@ from sb3_mun.common.files import atomic_write_text, atomic_write_with
 from sb3_mun.config import MUNConfig
 from sb3_mun.imitation.dagger import ImitationConfig, ValidationLog, ValidationSet, make_general_model, train_imitation
 from sb3_mun.policies import arch_kwargs
-from sb3_mun.uds.families import sample_stream_ud
+from sb3_mun.uds import sample_stream_ud
 
 METHODS = ("teacher", "dqn")
 GENERAL_ARCH = "general"
@@ -50,8 +50,8 @@ def general_config(reward_mode: str = "heatmap", rb_model: str = "full_load") ->
     return MUNConfig(n_uavs=6, reward_mode=reward_mode, rb_model=rb_model)
 
 
-def _stream_users(rng: np.random.Generator, side_m: float, min_users: int) -> np.ndarray:
-    return sample_stream_ud(rng, side_m, min_users=min_users)[0]
+def _stream_users(rng: np.random.Generator, cfg: MUNConfig, min_users: int) -> np.ndarray:
+    return sample_stream_ud(rng, cfg, min_users=min_users)[0]
 
 
 class WallClockValidation(BaseCallback):
@@ -137,7 +137,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
     content: Dict[str, Any] = {"settings": ["general"], "method": method, "seed": seed, "arch": arch,
                                "extractor": extractor, "n_uavs": list(icfg.n_uavs),
                                "max_minutes": float(max_minutes), "eval_pool": "stream-val",
-                               "ud_stream": "sb3_mun.uds.families.sample_stream_ud",
+                               "ud_stream": "sb3_mun.uds.stream.sample_stream_ud",
                                "mun": cfg.to_dict()}
     if method == "teacher":
         model = make_general_model(cfg, extractor, seed, device)
@@ -148,7 +148,7 @@ def train_general(method: str = "teacher", reward_mode: str = "heatmap", arch: s
         from sb3_mun.experiment.manager import dqn_arguments, load_hyperparams
 
         hp = load_hyperparams(["setting1"], overrides=dqn_overrides)
-        sampler = functools.partial(_stream_users, side_m=cfg.side_m, min_users=max(icfg.n_uavs))
+        sampler = functools.partial(_stream_users, cfg=cfg, min_users=max(icfg.n_uavs))
         parts = [(dataclasses.replace(cfg, n_uavs=k), 1, sampler) for k in sorted(icfg.n_uavs, reverse=True)]
         venv = make_mixed_vec_env(parts, seed=seed, reward_scale=float(hp["reward_scale"]))
         model = make_general_model(cfg, extractor, seed, device, dqn_arguments(hp), env=venv)

@@ -47,7 +47,7 @@ from sb3_mun.experiment.callbacks import (
     StopOnWallTime,
 )
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.uds.families import PAPER_POOL_SIZE, paper_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool
 
 #: the default hyperparameters, package data (``sb3_mun/hyperparams/dqn.yml``)
 DEFAULT_HYPERPARAMS = resources.files("sb3_mun") / "hyperparams" / "dqn.yml"

@@ -9,7 +9,7 @@ and ``evaluate.py`` take.
 The loop, within a wall-time budget:
 
 1. **Roll-in** (round 0): fresh UDs of the broad stream
-   (:func:`sb3_mun.uds.families.sample_stream_ud`), each flown by a random UAV count
+   (:func:`sb3_mun.uds.stream.sample_stream_ud`), each flown by a random UAV count
    (2-6) from distinct random starts along the teacher's moves, with random moves mixed in
    (``epsilon_rollin``), so that states off the teacher's paths are seen too.
 2. **DAgger rounds**: fresh UDs flown by the current policy (greedy, ``epsilon_rollout``
@@ -42,7 +42,7 @@ from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.observation import observation_map
 from sb3_mun.placements.teacher import BEST_KNOWN_RESTARTS, follow_labels, move_labels, teacher_positions_many
 from sb3_mun.policies.symmetry import ELEMENTS, symmetry_tables, transform_observations
-from sb3_mun.uds.families import sample_stream_ud, stream_rng
+from sb3_mun.uds import sample_stream_ud, stream_rng
 
 #: the most UAVs a sample of the data set holds (positions are padded to it)
 MAX_UAVS = 8
@@ -288,7 +288,7 @@ class ValidationSet:
         uds, ns, starts = [], [], []
         for k in range(n_uds):
             rng = stream_rng(seed, "val", k)
-            users, _ = sample_stream_ud(rng, cfg.side_m, min_users=max(counts))
+            users, _ = sample_stream_ud(rng, cfg, min_users=max(counts))
             uds.append(users)
             ns.append(int(counts[k % len(counts)]))
             starts.append(random_start_positions(rng, ns[-1], cfg.grid_m))
@@ -472,7 +472,7 @@ def train_imitation(model, cfg: MUNConfig, icfg: ImitationConfig, run_dir: Path,
         for _ in range(n_new):
             r = stream_rng(seed, "train", ud_counter)
             ud_counter += 1
-            users, _ = sample_stream_ud(r, cfg.side_m, min_users=max(icfg.n_uavs))
+            users, _ = sample_stream_ud(r, cfg, min_users=max(icfg.n_uavs))
             uds.append(users)
             counts.append(int(icfg.n_uavs[int(r.integers(len(icfg.n_uavs)))]))
             starts.append(random_start_positions(r, counts[-1], cfg.grid_m))

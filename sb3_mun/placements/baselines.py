@@ -35,7 +35,7 @@ from sb3_mun.core.association import AssociationParams, associate_positions, rb_
 from sb3_mun.core.channel import ChannelParams
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.core.records import pack
-from sb3_mun.uds.families import validate_users
+from sb3_mun.uds import validate_users
 
 #: placements up to which ``best_known_positions(method="auto")`` enumerates all of them
 #: (3 UAVs on 11 x 11 = 287,980; 4 UAVs = 8.5 M go to the local search)
