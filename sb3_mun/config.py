@@ -31,6 +31,19 @@ def run_eval_pool(run_config: Dict[str, Any]) -> str:
     return run_config["eval_pool"]
 
 
+#: presets whose runs train on the broad UD stream (a fresh UD every episode, UAV counts from
+#: the hyperparameters' ``n_uavs``) instead of the paper's fixed pools
+STREAM_PRESETS = ("general",)
+
+
+def trained_on_stream(run_config: Dict[str, Any]) -> bool:
+    """Whether a run (its ``config.yaml`` content) trained on the broad UD stream.
+
+    :param run_config: the run's ``config.yaml`` content
+    """
+    return list(run_config.get("settings") or []) == list(STREAM_PRESETS)
+
+
 @dataclass(frozen=True)
 class MUNConfig:
     """A MUN scenario: area, UAVs, radio, users, heatmap, episode and reward.
@@ -122,6 +135,9 @@ class MUNConfig:
                          hotspot_std_m=270.0, hotspot_min_sep_m=400.0),
         "setting3": dict(n_uavs=5, hotspot_sizes=(25, 20, 30, 25), n_scattered=0,
                          hotspot_std_m=35.0, hotspot_min_sep_m=250.0),
+        # the general policy's scenario: Table I's physics and grid with 6 UAVs, the bound of
+        # the UAV-count channel (its runs fly 2-6); its UDs come from the broad stream
+        "general": dict(n_uavs=6),
     }
 
     def __post_init__(self) -> None:

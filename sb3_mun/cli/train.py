@@ -1,12 +1,15 @@
-"""``sb3-mun-train`` (and the repository's ``train.py``): train MA-CDQL on the paper's settings.
+"""``sb3-mun-train`` (and the repository's ``train.py``): train a policy on a preset with a method.
 
     sb3-mun-train --setting setting1
     sb3-mun-train --setting setting1,setting2 --total-timesteps 2000000
     sb3-mun-train --setting setting3 --reward-mode non_hm --arch paper --device cuda
     sb3-mun-train --resume runs/setting1_hm_0
-    sb3-mun-train --setting general --max-minutes 65      # one policy for 2-6 UAVs, any UD
+    sb3-mun-train --setting general --max-minutes 60      # one policy for 2-6 UAVs, any UD (teacher)
+    sb3-mun-train --setting general --method dqn          # the same with plain MA-CDQL
 
-See ``sb3-mun-train --help`` and the default hyperparameters, ``sb3_mun/hyperparams/dqn.yml``.
+See ``sb3-mun-train --help`` and the default hyperparameters, ``sb3_mun/hyperparams/dqn.yml``
+and ``teacher.yml``. Exit codes: 0 done, 1 a sweep with failed runs, 2 bad input, 130
+interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -50,28 +53,32 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
 
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
-    p = argparse.ArgumentParser(prog=prog, description="Train MA-CDQL (parameter-shared DQN over all UAVs).",
+    from sb3_mun.policies import ARCH_PRESETS
+
+    p = argparse.ArgumentParser(prog=prog, description="Train one parameter-shared policy over all UAVs "
+                                                       "(MA-CDQL, or teacher-guided).",
                                 formatter_class=HelpFormatter, allow_abbrev=False)
     p.add_argument("--setting", default="setting1",
                    help="preset(s), comma separated: setting1, setting2, setting3; "
                         "setting1,setting2 mixes their training pools (the paper's 3-UAV set); "
                         "setting1,setting3 trains one policy on 3 and 5 UAVs; general: the general "
-                        "policy (2-6 UAVs, the broad UD stream, --method)")
-    p.add_argument("--method", default="teacher", choices=["teacher", "dqn"],
-                   help="with --setting general: teacher-guided (DAgger on the best-known "
-                        "placements) or plain MA-CDQL (DQN on the reward)")
+                        "policy (2-6 UAVs, the broad UD stream)")
+    p.add_argument("--method", default=None, choices=["dqn", "teacher"],
+                   help="dqn: MA-CDQL, SB3's DQN on the reward (default of setting1-3); teacher: "
+                        "DAgger on the best-known placements (default of general, which it needs)")
     p.add_argument("--n-jobs", type=int, default=None,
-                   help="with --setting general: processes for the teacher's placements (default "
-                        "2); with --optimize: worker processes of the study on this machine "
-                        "(default 1)")
+                   help="processes for the best-known placements of a run on the stream (teacher "
+                        "and validation; default 2); with --optimize: worker processes of the "
+                        "study on this machine (default 1)")
     p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
                    help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
-    p.add_argument("--arch", default=None, choices=["cpu", "paper", "general"],
+    p.add_argument("--arch", default=None, choices=list(ARCH_PRESETS),
                    help="network: cpu preset, the paper's 64x3x6 ResNet or the general policy's "
-                        "(default: hyperparams; general with --setting general)")
+                        "(default: the hyperparameters' arch)")
     p.add_argument("--device", default="auto", help="auto, cpu or cuda")
     p.add_argument("--total-timesteps", type=int, default=None,
-                   help="timesteps (transitions over all UAVs); default: hyperparams n_timesteps")
+                   help="timesteps of a DQN run (transitions over all UAVs); default: hyperparams "
+                        "n_timesteps")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-envs", type=int, default=None, help="env copies (default: hyperparams)")
     p.add_argument("--num-cpus", type=int, default=0, help="sampling processes (0: this process)")
@@ -88,9 +95,12 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="pool of the evaluations: val (disjoint from train and test; default of a "
                         "new run) or test (the paper's test pool); a resumed run "
                         "keeps its own")
-    p.add_argument("--resume", default=None, help="run folder or checkpoint .zip to continue")
+    p.add_argument("--resume", default=None,
+                   help="run folder (its last checkpoint: a DQN run's timestep, a teacher-guided "
+                        "run's round) or a DQN checkpoint .zip to continue")
     p.add_argument("--hyperparams", default=None,
-                   help="hyperparameter YAML (default: the package's sb3_mun/hyperparams/dqn.yml)")
+                   help="hyperparameter YAML (default: the method's sb3_mun/hyperparams/dqn.yml or "
+                        "teacher.yml)")
     p.add_argument("--mun", nargs="*", default=None, metavar="KEY=VALUE",
                    help="override MUNConfig fields of the scenario, e.g. --mun d_p=1.0 coh_r_m=200, "
                         "or a YAML file of them (a study's best_mun.yml)")
@@ -101,7 +111,8 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--amp", default="none", choices=["none", "bf16"],
                    help="bfloat16 autocast of the gradient updates")
     p.add_argument("--max-minutes", type=float, default=None,
-                   help="stop after this much wall time, then evaluate and save as usual")
+                   help="stop after this much wall time, then evaluate and save as usual (a "
+                        "teacher-guided run's budget; default: its hyperparameters' max_minutes)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores)")
     p.add_argument("--no-progress-bar", action="store_true", help="no SB3 progress bar (logs, CI)")
@@ -123,7 +134,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     opt.add_argument("--n-trials", type=int, default=20, help="trials of each worker")
     opt.add_argument("--max-total-trials", type=int, default=None,
                      help="trials of the whole study (all workers, all machines)")
-    opt.add_argument("--study-name", default=None, help="default: <setting>_<mode>_<search>")
+    opt.add_argument("--study-name", default=None, help="default: <setting>[_teacher]_<mode>_<search>")
     opt.add_argument("--storage", default=None,
                      help="SQLAlchemy URL (sqlite:///study.db, postgresql://user:pass@host/db, "
                           "mysql://...) or a journal file path ending in .log (safe on a shared "
@@ -135,9 +146,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     opt.add_argument("--n-evaluations", type=int, default=4,
                      help="evaluations per trial, each reported to the pruner (mean final served "
                           "users on the validation pool)")
-    opt.add_argument("--search", default="dqn", choices=["dqn", "reward", "heatmap", "all"],
-                     help="search space: DQN hyperparameters, the reward's alpha1-3 and d_p, the "
-                          "heatmap's coh_r_m, broad_r and heatmap_iters, or all (docs/training.md)")
+    opt.add_argument("--search", default=None, choices=["dqn", "teacher", "reward", "heatmap", "all"],
+                     help="search space: the method's hyperparameters (dqn or teacher, the default), "
+                          "the reward's alpha1-3 and d_p (dqn), the heatmap's coh_r_m, broad_r and "
+                          "heatmap_iters, or all of the method's (docs/training.md)")
     opt.add_argument("--heartbeat-s", type=int, default=60,
                      help="heartbeat of running trials (s); a trial silent for 3x this (a killed "
                           "worker's) is marked failed")
@@ -169,8 +181,6 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
             torch.set_num_threads(args.threads)
         if args.optimize:
             return _optimize(args, settings, overrides)
-        if settings == ["general"]:
-            return _train_general(args, overrides)
         from sb3_mun.experiment.manager import TrainConfig, train
 
         train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
@@ -186,48 +196,53 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
 def train_kwargs(args: argparse.Namespace, settings: List[str]) -> Dict[str, Any]:
     """The :class:`sb3_mun.experiment.manager.TrainConfig` fields of the options that every run of a command
     shares (not the run folder, resume, overrides or progress bar)."""
-    return dict(settings=settings, reward_mode=args.reward_mode, arch=args.arch,
+    return dict(settings=settings, method=args.method, reward_mode=args.reward_mode, arch=args.arch,
                 total_timesteps=args.total_timesteps, seed=args.seed, n_envs=args.n_envs,
                 device=args.device, tensorboard_log=args.tensorboard_log,
                 save_freq=args.save_freq, eval_freq=args.eval_freq, n_eval_uds=args.n_eval_uds,
                 eval_pool=args.eval_pool, hyperparams=args.hyperparams, rb_model=args.rb_model,
                 num_cpus=args.num_cpus, amp=None if args.amp == "none" else args.amp,
-                max_minutes=args.max_minutes)
+                max_minutes=args.max_minutes, n_jobs=2 if args.n_jobs is None else args.n_jobs)
 
 
 def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str, Any]) -> int:
     """``--optimize``: :func:`sb3_mun.experiment.optimize.optimize` over this command's run options."""
     from pathlib import Path
 
+    from sb3_mun.common.hyperparams import load_hyperparams
     from sb3_mun.common.run_folder import run_name
-    from sb3_mun.experiment.manager import load_hyperparams
+    from sb3_mun.experiment.manager import resolve_method
     from sb3_mun.experiment.optimize import StudySpec, optimize
 
-    if settings == ["general"]:
-        raise ValueError("--optimize: studies train MA-CDQL on the paper's settings (DQN); the "
-                         "general policy learns from the teacher, not from these hyperparameters")
+    method = resolve_method(settings, args.method)
     for flag, value in (("--seeds", args.seeds), ("--resume", args.resume)):
         if value is not None:
             raise ValueError(f"{flag}: not with --optimize (a study resumes itself: run the same command again)")
     n_jobs = 1 if args.n_jobs is None else args.n_jobs
-    name = args.study_name or f"{run_name(settings, args.reward_mode, 0).rsplit('_', 1)[0]}_{args.search}"
+    search = args.search or ("teacher" if method == "teacher" else "dqn")
+    stem = run_name(settings, args.reward_mode, 0, method if method == "teacher" else None).rsplit("_", 1)[0]
+    name = args.study_name or f"{stem}_{search}"
     study_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "studies" / name
-    kwargs = train_kwargs(args, settings)
-    if kwargs["total_timesteps"] is None:
-        kwargs["total_timesteps"] = int(load_hyperparams(settings, args.hyperparams, overrides)["n_timesteps"])
+    kwargs = dict(train_kwargs(args, settings), method=method, n_jobs=1)
+    hp = load_hyperparams(settings, args.hyperparams, overrides, method)
+    if method == "dqn" and kwargs["total_timesteps"] is None:
+        kwargs["total_timesteps"] = int(hp["n_timesteps"])
+    if method == "teacher" and kwargs["max_minutes"] is None:
+        kwargs["max_minutes"] = float(hp["max_minutes"])
     spec = StudySpec(study_name=name, study_dir=study_dir,
                      storage=args.storage or str(study_dir / "study.log"), train_kwargs=kwargs,
-                     overrides=overrides, mun_overrides=parse_params(args.mun, "--mun"), search=args.search,
+                     overrides=overrides, mun_overrides=parse_params(args.mun, "--mun"), search=search,
                      n_evaluations=args.n_evaluations, sampler=args.sampler, pruner=args.pruner,
                      n_startup_trials=args.n_startup_trials, heartbeat_s=args.heartbeat_s,
                      threads=args.threads or threads_per_worker(n_jobs))
+    budget = (f"{kwargs['max_minutes']:g} min" if method == "teacher" else f"{kwargs['total_timesteps']} timesteps")
     print(f"study {name}: {spec.storage}, trials in {study_dir}/trial_<n>, {n_jobs} worker(s) here, "
-          f"search {args.search}, {kwargs['total_timesteps']} timesteps per trial", flush=True)
+          f"method {method}, search {search}, {budget} per trial", flush=True)
     summary = optimize(spec, n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=n_jobs)
     states = ", ".join(f"{n} {s.lower()}" for s, n in sorted(summary["n_trials"].items()))
     best = summary["best"]
     print(f"study {name}: {states}"
-          + (f"; best trial {best['number']}: {best['value']:.2f} served users, report {study_dir / 'report.md'}"
+          + (f"; best trial {best['number']}: {best['value']:.4g} {spec.score_name}, report {study_dir / 'report.md'}"
              if best else "; no complete trial yet"))
     return 0
 
@@ -235,6 +250,8 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
 def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
     """``--seeds``: :class:`sb3_mun.experiment.seed_sweep.SeedSweep` over this command's other options."""
     from sb3_mun.common.run_folder import run_name
+    from sb3_mun.config import STREAM_PRESETS
+    from sb3_mun.experiment.manager import resolve_method
     from sb3_mun.experiment.seed_sweep import PER_RUN_OPTIONS, SeedSweep, parse_seeds, strip_options
 
     seeds = parse_seeds(args.seeds)
@@ -252,45 +269,17 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
     if not args.no_progress_bar:
         shared.append("--no-progress-bar")
     # the runs' own default name without the seed (general_<method>_<mode> for the general policy)
-    parts = [f"general_{args.method}"] if settings == ["general"] else settings
-    name = run_name(parts, args.reward_mode, 0).rsplit("_", 1)[0]
+    method = resolve_method(settings, args.method)
+    stream = settings == list(STREAM_PRESETS)
+    name = run_name(settings, args.reward_mode, 0, method if stream else None).rsplit("_", 1)[0]
     from pathlib import Path
 
     sweep_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "sweeps" / name
-    state = SeedSweep(shared, seeds, sweep_dir, n_workers=args.n_workers,
-                      resumable=settings != ["general"]).run()
+    state = SeedSweep(shared, seeds, sweep_dir, n_workers=args.n_workers).run()
     failed = sorted(r["seed"] for r in state["runs"].values() if r["state"] != "done")
     print(f"sweep {sweep_dir}: {len(state['runs']) - len(failed)} of {len(state['runs'])} runs done"
           + (f"; failed: seeds {failed} (see {sweep_dir}/logs)" if failed else ""))
     return 1 if failed else 0
-
-
-def _train_general(args: argparse.Namespace, overrides: Dict[str, Any]) -> int:
-    """``--setting general``: :func:`sb3_mun.experiment.general.train_general`."""
-    from sb3_mun.experiment.general import train_general
-    from sb3_mun.imitation.dagger import ImitationConfig
-
-    if args.resume is not None:
-        raise ValueError("--resume: a general-policy run is trained in one go (--max-minutes)")
-    n_jobs = 2 if args.n_jobs is None else args.n_jobs
-    if n_jobs < 1:
-        raise ValueError(f"--n-jobs={n_jobs}: must be >= 1")
-    known = {f for f in ImitationConfig.__dataclass_fields__}
-    imitation = {k: v for k, v in overrides.items() if k in known} if args.method == "teacher" else {}
-    dqn = {k: v for k, v in overrides.items() if k not in known}
-    if args.method == "teacher" and dqn:
-        raise ValueError(f"--params {sorted(dqn)}: unknown for --method teacher; known keys are {sorted(known)}")
-    if args.total_timesteps is not None:
-        if args.method != "dqn":
-            raise ValueError("--total-timesteps: --method teacher is bounded by --max-minutes")
-        dqn["n_timesteps"] = args.total_timesteps
-    train_general(method=args.method, reward_mode=args.reward_mode, arch=args.arch or "general",
-                  max_minutes=args.max_minutes if args.max_minutes is not None else 65.0,
-                  seed=args.seed, run_dir=args.run_dir, tensorboard_log=args.tensorboard_log,
-                  n_jobs=n_jobs, overwrite=args.overwrite, imitation=imitation,
-                  dqn_overrides=dqn, device=args.device,
-                  progress_bar=not args.no_progress_bar)
-    return 0
 
 
 if __name__ == "__main__":

@@ -23,10 +23,17 @@ from typing import Dict, Optional, Sequence
 from sb3_mun.common.files import next_free_path
 
 
-def run_name(settings: Sequence[str], reward_mode: str, seed: int) -> str:
-    """``<settings>_<mode>_<seed>``, e.g. ``setting1-setting2_hm_0``."""
+def run_name(settings: Sequence[str], reward_mode: str, seed: int, method: Optional[str] = None) -> str:
+    """``<settings>[_<method>]_<mode>_<seed>``, e.g. ``setting1-setting2_hm_0`` or
+    ``general_teacher_hm_0``.
+
+    :param settings: preset names
+    :param reward_mode: ``heatmap`` or ``non_hm``
+    :param seed: seed
+    :param method: the method, when the name should carry it (runs on the stream)
+    """
     mode = "hm" if reward_mode == "heatmap" else "non_hm"
-    return f"{'-'.join(settings)}_{mode}_{seed}"
+    return "-".join(settings) + (f"_{method}" if method else "") + f"_{mode}_{seed}"
 
 
 def holds_run(path: Path) -> bool:
@@ -34,7 +41,7 @@ def holds_run(path: Path) -> bool:
 
 
 def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = False,
-                   overwrite: bool = False, resumable: bool = True) -> Path:
+                   overwrite: bool = False) -> Path:
     """The folder of a run.
 
     A named ``run_dir`` is used as it is; one that holds a run (``config.yaml``) is refused for
@@ -45,14 +52,13 @@ def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = Fals
     :param default: ``<tensorboard_log>/<run_name>``
     :param resuming: a resumed run (its folder holds the run by design)
     :param overwrite: start afresh in a folder that holds a run
-    :param resumable: the run type can be resumed (the refusal suggests ``--resume``)
     :raises FileExistsError: a named folder that holds a run, for a new run without ``overwrite``
     """
     if run_dir is not None:
         run_dir = Path(run_dir)
         if not resuming and not overwrite and holds_run(run_dir):
-            resume = f"--resume {run_dir} to continue it, " if resumable else ""
-            raise FileExistsError(f"{run_dir} already holds a run: pass {resume}--overwrite to start again, "
+            raise FileExistsError(f"{run_dir} already holds a run: pass --resume {run_dir} to continue it, "
+                                  "--overwrite to start again, "
                                   "or another --run-dir (or none: a new numbered folder)")
         return run_dir
     return Path(default) if overwrite else next_free_path(default, holds_run)

@@ -1,14 +1,18 @@
-"""SB3's DQN with an optional bfloat16 autocast of the gradient updates, and the SB3 warnings
-this package's DQN set-up triggers on purpose."""
+"""SB3's DQN with an optional bfloat16 autocast of the gradient updates, a constructor with the
+ResNet Q-network, and the SB3 warnings this package's DQN set-up triggers on purpose."""
 
 from __future__ import annotations
 
 import contextlib
 import warnings
-from typing import Iterator, Optional
+from typing import Any, Dict, Iterator, Optional
 
 import torch
 from stable_baselines3 import DQN
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.envs.vec_env import make_vec_env
+from sb3_mun.policies import ResNetExtractor
 
 AMP_MODES = (None, "bf16")
 
@@ -46,3 +50,24 @@ class MUNDQN(DQN):
             with torch.autocast(device_type=self.device.type, dtype=torch.bfloat16):
                 return super().train(gradient_steps, batch_size)
         return super().train(gradient_steps, batch_size)
+
+
+def build_dqn(cfg: MUNConfig, extractor_kwargs: Dict[str, Any], seed: int, device: str = "cpu",
+              dqn_kwargs: Optional[Dict[str, Any]] = None, env: Any = None) -> MUNDQN:
+    """A new :class:`MUNDQN` with the ResNet Q-network (``CnnPolicy``) for ``cfg``'s observations.
+
+    :param cfg: the model's scenario (its ``n_uavs`` sets the space's bound of channel 2)
+    :param extractor_kwargs: :class:`~sb3_mun.policies.ResNetExtractor` arguments
+    :param seed: seed
+    :param device: torch device
+    :param dqn_kwargs: other DQN arguments
+    :param env: the training env (default: a one-copy vec env of ``cfg``, for the spaces)
+    """
+    env = env if env is not None else make_vec_env(cfg, n_envs=1, seed=seed)
+    kwargs = dict(buffer_size=1, learning_starts=0)
+    kwargs.update(dqn_kwargs or {})
+    policy_kwargs = dict(features_extractor_class=ResNetExtractor,
+                         features_extractor_kwargs=dict(extractor_kwargs), normalize_images=False)
+    with intended_dqn_warnings():
+        return MUNDQN("CnnPolicy", env, seed=seed, device=device, policy_kwargs=policy_kwargs,
+                      verbose=0, **kwargs)

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator, List, Optional, Sequence
+import dataclasses
+from typing import Any, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -188,3 +189,23 @@ def rollout(model, cfg: MUNConfig, users_xy: np.ndarray, start_positions: Option
     """
     starts = None if start_positions is None else [np.asarray(start_positions)]
     return rollout_many(model, cfg, [users_xy], starts, seed=seed)[0]
+
+
+def rollouts_by_uav_count(policy, cfg: MUNConfig, uds: Sequence[np.ndarray], counts: Sequence[int],
+                          starts: Sequence[np.ndarray], **kwargs: Any
+                          ) -> Iterator[Tuple[List[int], List[Any]]]:
+    """Episodes of UDs flown by different UAV counts: one batched
+    :func:`sb3_mun.evaluation.rollout.rollout_many` per count, in ascending count order.
+
+    :param policy: an SB3 model (or a wrapper with ``predict``)
+    :param cfg: the model's scenario; ``n_uavs`` is set per count
+    :param uds: UDs ``(U_k, 2)`` (m)
+    :param counts: UAV count of each UD
+    :param starts: start positions of each UD
+    :param kwargs: further arguments of ``rollout_many``
+    :return: per count, ``(indices of its UDs, their episodes)``
+    """
+    for k in sorted(set(counts)):
+        idx = [j for j, c in enumerate(counts) if c == k]
+        yield idx, rollout_many(policy, dataclasses.replace(cfg, n_uavs=k), [uds[j] for j in idx],
+                                start_positions=[starts[j] for j in idx], **kwargs)

@@ -1,4 +1,5 @@
-"""SB3 callbacks: connectivity logging, evaluation on a held-out pool, atomic checkpoints.
+"""SB3 callbacks: connectivity logging, evaluation on a held-out pool, validation on stream UDs
+in wall time, atomic checkpoints, a wall-time budget.
 
 TensorBoard tags (``tensorboard --logdir runs/``):
 
@@ -18,7 +19,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
@@ -29,6 +30,7 @@ from sb3_mun.common.files import atomic_write_text, atomic_write_with, read_json
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.evaluation.rollout import rollout_many
+from sb3_mun.evaluation.validation import ValidationLog, ValidationSet
 from sb3_mun.placements.baselines import kmeans_positions, placement_served
 
 
@@ -322,3 +324,37 @@ class StopOnWallTime(BaseCallback):
 
     def _on_step(self) -> bool:
         return time.time() - self._t0 < self.max_s
+
+
+class WallClockValidation(BaseCallback):
+    """Validate an SB3 model every ``every_s`` wall seconds (as the teacher-guided loop does).
+
+    :param val: the validation UDs
+    :param cfg: the model's scenario
+    :param log: where validations go (``best_model.zip``, ``evaluations.jsonl``)
+    :param every_s: wall seconds between validations
+    :param on_eval: called with each validation's row; ``False`` from it stops the run
+    """
+
+    def __init__(self, val: ValidationSet, cfg: MUNConfig, log: ValidationLog, every_s: float,
+                 on_eval: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None) -> None:
+        super().__init__(0)
+        self.val, self.cfg, self.log, self.every_s, self.on_eval = val, cfg, log, every_s, on_eval
+        self._t0 = time.time()
+        self._last = time.time()
+
+    def _on_training_start(self) -> None:
+        self._t0 = self._last = time.time()
+
+    def _on_step(self) -> bool:
+        if time.time() - self._last >= self.every_s:
+            row = self.validate()
+            return self.on_eval is None or self.on_eval(row) is not False
+        return True
+
+    def validate(self) -> Dict[str, float]:
+        """Validate now."""
+        self._last = time.time()
+        row = {"timesteps": int(self.num_timesteps), "wall_s": round(time.time() - self._t0, 2),
+               **self.val.score(self.model, self.cfg)}
+        return self.log.record(self.model, row, int(self.num_timesteps))

@@ -1,69 +1,81 @@
-"""Train MA-CDQL: one parameter-shared DQN over every UAV (library entry point of ``train.py``).
+"""One training pipeline for every run (library entry point of ``train.py``).
 
-Run layout (``runs/<settings>_<mode>_<seed>/``)::
+A run is a preset and a method. The presets ``setting1``-``setting3`` train on the paper's
+fixed UD pools; ``general`` trains on the broad UD stream (a fresh UD every episode, 2-6 UAVs).
+The methods:
 
-    config.yaml            MUNConfig + hyperparameters + architecture used
-    final_model.zip        model at the end of training (or where it was interrupted)
-    best_model.zip         best mean final served users on the evaluation pool (validation)
-    evaluations.jsonl      one line per evaluation
-    progress.csv           SB3's logged values (continued by a resumed run)
-    checkpoints/           model_<t>.zip + replay_buffer_<t>.pkl + latest.json (atomic)
-    events.out.tfevents.*  TensorBoard (``tensorboard --logdir runs/``)
+- ``dqn``: MA-CDQL, SB3's DQN on the four-part reward over a parameter-shared vec env
+  (hyperparameters ``sb3_mun/hyperparams/dqn.yml``; the default of the paper's presets);
+- ``teacher``: DAgger on the teacher's moves (:mod:`sb3_mun.imitation.dagger`;
+  hyperparameters ``sb3_mun/hyperparams/teacher.yml``; the default of ``general``).
 
-A new run whose default folder already holds a run goes to the first free ``<name>_1``,
-``<name>_2``, ... (SB3's numbering); a folder named with ``run_dir`` is refused instead.
+:class:`ExperimentManager` runs both in rl-baselines3-zoo's steps, writes one run folder
+(:mod:`sb3_mun.common.run_folder`) with one ``config.yaml`` format
+(:func:`~sb3_mun.experiment.run_files.write_run_config`), resumes both from their last
+checkpoint and returns one :class:`TrainResult`.
 """
 
 from __future__ import annotations
 
-import csv
-import json
-import platform
+import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 import torch
-import yaml
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
-from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
-from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_mun.common.files import atomic_write_text, atomic_write_with
-from sb3_mun.common.run_folder import choose_run_dir, latest_checkpoint, run_name
-from sb3_mun.config import MUNConfig, build_config, run_eval_pool
-from sb3_mun.dqn.buffers import OBS_DTYPES, CompactNStepReplayBuffer, SymmetricNStepReplayBuffer
-from sb3_mun.dqn.dqn import MUNDQN, intended_dqn_warnings
+from sb3_mun.common.files import atomic_write_with
+from sb3_mun.common.hyperparams import load_hyperparams
+from sb3_mun.common.run_folder import choose_run_dir, run_name
+from sb3_mun.config import STREAM_PRESETS, MUNConfig, build_config
+from sb3_mun.dqn.dqn import MUNDQN, build_dqn, intended_dqn_warnings
+from sb3_mun.dqn.hyperparams import SMOKE_FACTOR, dqn_arguments, smoke_learning_starts
 from sb3_mun.envs.vec_env import make_mixed_vec_env
 from sb3_mun.evaluation.loading import load_dqn
+from sb3_mun.evaluation.validation import ValidationLog, ValidationSet
 from sb3_mun.experiment.callbacks import (
     AtomicCheckpointCallback,
     ConnectivityCallback,
     EvalConnectivityCallback,
     KMeansScores,
     StopOnWallTime,
+    WallClockValidation,
 )
+from sb3_mun.experiment.run_files import (
+    check_resumed_scenario,
+    dqn_resume_entry,
+    read_run_config,
+    recorded_smoke,
+    resolve_eval_pool,
+    run_logger,
+    run_method,
+    write_run_config,
+)
+from sb3_mun.imitation.config import ImitationConfig
+from sb3_mun.imitation.dagger import DAgger, teacher_checkpoint
+from sb3_mun.placements.cache import BaselineCache
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
-from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool
+from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool, sample_stream_ud
 
-#: the default hyperparameters, package data (``sb3_mun/hyperparams/dqn.yml``)
-DEFAULT_HYPERPARAMS = resources.files("sb3_mun") / "hyperparams" / "dqn.yml"
-
-#: keys of the YAML that are not DQN constructor arguments
-NON_DQN_KEYS = ("n_timesteps", "arch", "n_envs", "reward_scale", "episodes_per_ud", "policy",
-                "train_uds_per_setting", "symmetry_augment", "replay_obs_dtype")
-
-#: a run of at most this many times ``learning_starts`` is a smoke run (see :func:`smoke_learning_starts`)
-SMOKE_FACTOR = 2
+#: the training methods
+METHODS = ("dqn", "teacher")
+#: the method of a preset when none is named (others: ``dqn``)
+DEFAULT_METHODS = {"general": "teacher"}
 #: MUNConfig fields a run cannot override: its own arguments, or what defines the presets' UD pools
 FIXED_MUN_FIELDS = ("n_uavs", "reward_mode", "rb_model", "grid_cells", "cell_m", "hotspot_sizes",
                     "n_scattered", "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m",
                     "ud_family")
-#: pools the training-time evaluations may use (never the training pool)
-EVAL_POOLS = ("val", "test")
+#: hyperparameters of a teacher-guided run that are not :class:`ImitationConfig` fields
+TEACHER_RUN_KEYS = ("arch",)
+#: hyperparameters of a teacher-guided run that a resumed run may change
+RESUMABLE_TEACHER_KEYS = ("max_minutes", "n_jobs", "eval_every_s")
+#: an evaluation's value each run is judged by: mean final served users on the paper's pools,
+#: served users over the best known on the stream's validation UDs
+SCORES = {"pools": "served_final", "stream": "frac_best_known"}
 
 
 @dataclass
@@ -73,12 +85,17 @@ class TrainResult:
     :param run_dir: the run folder
     :param final_model: path of ``final_model.zip``
     :param best_model: path of ``best_model.zip`` (``None`` if no evaluation ran)
-    :param timesteps: timesteps trained in total
+    :param timesteps: timesteps trained in total (DQN), or minibatch updates (teacher)
     :param wall_s: wall time of this call (s)
-    :param best_served: best mean final served users on the evaluation pool
-    :param kmeans_served: K-means mean served users on the same pool
-    :param eval_pool: the evaluation pool (``"val"`` or ``"test"``)
-    :param smoke: a run too short to learn (:func:`smoke_learning_starts`)
+    :param method: ``"dqn"`` or ``"teacher"``
+    :param score_name: what :attr:`best_score` measures (:data:`SCORES`)
+    :param best_score: the best evaluation's score
+    :param best_served: best mean final served users on the evaluation UDs
+    :param kmeans_served: K-means mean served users on the same UDs (the paper's pools)
+    :param evaluations: one dict per evaluation
+    :param eval_pool: the evaluation pool (``"val"``, ``"test"`` or ``"stream-val"``)
+    :param smoke: a run too short to learn (:func:`~sb3_mun.dqn.hyperparams.smoke_learning_starts`)
+    :param label_s: wall time spent collecting data (teacher: rollouts, teacher placements, labels)
     """
 
     run_dir: Path
@@ -86,98 +103,15 @@ class TrainResult:
     best_model: Optional[Path]
     timesteps: int
     wall_s: float
+    method: str = "dqn"
+    score_name: str = SCORES["pools"]
+    best_score: Optional[float] = None
     best_served: Optional[float] = None
     kmeans_served: Optional[float] = None
     evaluations: List[Dict[str, float]] = field(default_factory=list)
     eval_pool: str = "val"
     smoke: bool = False
-
-
-def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
-                     overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
-    """Hyperparameters for a run: ``default``, then each setting's entry, then ``overrides``.
-
-    :param settings: preset names of the run
-    :param path: the YAML file (default :data:`DEFAULT_HYPERPARAMS`, ``sb3_mun/hyperparams/dqn.yml``)
-    :param overrides: key -> value replacing the file's values
-    """
-    path = Path(path) if path is not None else DEFAULT_HYPERPARAMS
-    if not path.is_file():
-        raise FileNotFoundError(f"hyperparameter file {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
-    if "default" not in data:
-        raise ValueError(f"{path}: needs a 'default' entry")
-    hp = dict(data["default"])
-    for s in settings:
-        hp.update(data.get(s) or {})
-    known = set(hp)
-    for key, value in (overrides or {}).items():
-        if key not in known:
-            raise ValueError(f"hyperparameter {key!r}={value!r}: unknown key; known keys are {sorted(known)}")
-        hp[key] = value
-    return hp
-
-
-def learning_rate_schedule(value: Any) -> Union[float, Callable[[float], float]]:
-    """A learning rate of the YAML: a number, or rl-baselines3-zoo's ``"lin_<initial>"`` (linear
-    decay from ``initial`` to 0 over the run, SB3's ``progress_remaining`` going 1 -> 0).
-
-    :param value: ``3.5e-4`` or ``"lin_3.5e-4"``
-    """
-    if isinstance(value, str) and value.startswith("lin_"):
-        try:
-            initial = float(value[len("lin_"):])
-        except ValueError:
-            initial = float("nan")
-        if not initial > 0:
-            raise ValueError(f"learning_rate={value!r}: expected lin_<positive number>, e.g. lin_3.5e-4")
-        return LinearSchedule(initial, 0.0, 1.0)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-        raise ValueError(f"learning_rate={value!r}: expected a positive number or lin_<number>")
-    return float(value)
-
-
-def dqn_arguments(hp: Dict[str, Any]) -> Dict[str, Any]:
-    """The DQN constructor arguments of a run's hyperparameters (``policy_kwargs`` aside).
-
-    Turns ``learning_rate`` into a number or schedule (:func:`learning_rate_schedule`),
-    ``symmetry_augment: true`` into :class:`~sb3_mun.dqn.buffers.SymmetricNStepReplayBuffer`
-    and ``replay_obs_dtype: float16`` (without augmentation) into
-    :class:`~sb3_mun.dqn.buffers.CompactNStepReplayBuffer`, each with the run's ``n_steps``,
-    ``gamma`` and ``replay_obs_dtype`` (absent: ``float32``, SB3's storage).
-
-    :param hp: hyperparameters (:func:`load_hyperparams`)
-    """
-    kwargs = {k: v for k, v in hp.items() if k not in NON_DQN_KEYS and k != "policy_kwargs"}
-    if "learning_rate" in kwargs:
-        kwargs["learning_rate"] = learning_rate_schedule(kwargs["learning_rate"])
-    augment = hp.get("symmetry_augment", False)
-    if not isinstance(augment, bool):
-        raise ValueError(f"symmetry_augment={augment!r}: expected true or false")
-    obs_dtype = hp.get("replay_obs_dtype", "float32")
-    if obs_dtype not in OBS_DTYPES:
-        raise ValueError(f"replay_obs_dtype={obs_dtype!r}: expected one of {OBS_DTYPES}")
-    if augment or obs_dtype != "float32":
-        kwargs["replay_buffer_class"] = SymmetricNStepReplayBuffer if augment else CompactNStepReplayBuffer
-        kwargs["replay_buffer_kwargs"] = {"n_steps": int(kwargs.get("n_steps", 1)),
-                                          "gamma": float(kwargs.get("gamma", 0.99)),
-                                          "obs_dtype": obs_dtype}
-    return kwargs
-
-
-def smoke_learning_starts(total_timesteps: int, learning_starts: int) -> Optional[int]:
-    """The ``learning_starts`` of a run too short to learn, or ``None`` for a normal run.
-
-    A run of at most :data:`SMOKE_FACTOR` ``* learning_starts`` timesteps would make a handful
-    of gradient steps, or none: it starts learning after ``max(100, total // 10)`` timesteps
-    instead, so that a smoke test exercises the updates.
-
-    :param total_timesteps: timesteps of the run
-    :param learning_starts: the hyperparameters' ``learning_starts``
-    """
-    if total_timesteps > SMOKE_FACTOR * learning_starts:
-        return None
-    return min(int(learning_starts), max(100, total_timesteps // 10))
+    label_s: float = 0.0
 
 
 def resolve_device(device: str) -> str:
@@ -221,45 +155,74 @@ def group_settings(settings: Sequence[str]) -> List[List[str]]:
     :param settings: preset names
     """
     if not settings:
-        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3")
+        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3, general")
     groups: Dict[int, List[str]] = {}
     for s in settings:
         groups.setdefault(MUNConfig.preset(s).n_uavs, []).append(s)
     return list(groups.values())
 
 
+def resolve_method(settings: Sequence[str], method: Optional[str]) -> str:
+    """The method of a run: the one named, or the presets' default (:data:`DEFAULT_METHODS`).
+
+    :param settings: preset names
+    :param method: ``"dqn"``, ``"teacher"`` or ``None``
+    """
+    if method is not None and method not in METHODS:
+        raise ValueError(f"method={method!r}: expected one of {METHODS}")
+    stream = list(settings) == list(STREAM_PRESETS)
+    if not stream and any(s in STREAM_PRESETS for s in settings):
+        raise ValueError(f"settings={list(settings)}: {STREAM_PRESETS[0]} trains on the broad UD stream "
+                         "and mixes with no other preset")
+    method = method or DEFAULT_METHODS.get(settings[0] if settings else "", "dqn")
+    if method == "teacher" and not stream:
+        raise ValueError(f"method='teacher' with settings={list(settings)}: teacher-guided training draws "
+                         f"fresh UDs from the broad stream; use --setting {STREAM_PRESETS[0]}")
+    return method
+
+
+def _stream_users(rng: np.random.Generator, cfg: MUNConfig, min_users: int) -> np.ndarray:
+    return sample_stream_ud(rng, cfg, min_users=min_users)[0]
+
+
 @dataclass
 class TrainConfig:
-    """Everything one MA-CDQL run is made of: the options of ``sb3-mun-train``.
+    """Everything one run is made of: the options of ``sb3-mun-train``.
 
     :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
         is the paper's training set for 3 UAVs); presets of different UAV counts
-        (``("setting1", "setting3")``) train one policy on several UAV counts at once
+        (``("setting1", "setting3")``) train one policy on several UAV counts at once;
+        ``("general",)`` trains on the broad UD stream with the hyperparameters' UAV counts
+    :param method: ``"dqn"`` or ``"teacher"`` (default: the presets', :data:`DEFAULT_METHODS`)
     :param reward_mode: ``heatmap`` (w/ HM) or ``non_hm`` (ablation)
-    :param arch: ``cpu`` or ``paper`` (default: the YAML's ``arch``)
-    :param total_timesteps: total timesteps of the run (default: the YAML's ``n_timesteps``);
+    :param arch: a network preset (default: the hyperparameters' ``arch``)
+    :param total_timesteps: total timesteps of a DQN run (default: the YAML's ``n_timesteps``);
         on resume, training continues up to this total
-    :param seed: seed of SB3, torch and the envs
-    :param n_envs: env copies (default: the YAML's ``n_envs``)
+    :param seed: seed of SB3, torch, the envs and the stream
+    :param n_envs: env copies of a DQN run (default: the YAML's ``n_envs``)
     :param device: ``auto``, ``cpu`` or ``cuda``
     :param tensorboard_log: base folder of runs
     :param run_dir: the run folder (default ``<tensorboard_log>/<run_name>``)
-    :param save_freq: timesteps between checkpoints
-    :param eval_freq: timesteps between evaluations on the evaluation pool
-    :param n_eval_uds: UDs per setting used by the evaluations (the first of the eval pool)
-    :param eval_pool: the pool of the evaluations that pick ``best_model.zip``: ``"val"`` (a
-        validation pool disjoint from the train and test pools, the default of new runs) or
-        ``"test"`` (the first test UDs; a resumed run keeps the pool its ``config.yaml``
-        records, and refuses another)
-    :param resume: a run folder (its last checkpoint) or a checkpoint ``.zip``
-    :param hyperparams: hyperparameter YAML (default :data:`DEFAULT_HYPERPARAMS`)
+    :param save_freq: timesteps between checkpoints of a DQN run (a teacher-guided run saves
+        one after every round)
+    :param eval_freq: timesteps between evaluations of a DQN run on the paper's pools (a run
+        on the stream validates every ``eval_every_s`` seconds of its hyperparameters)
+    :param n_eval_uds: UDs per setting used by those evaluations (the first of the eval pool)
+    :param eval_pool: the pool of the evaluations that pick ``best_model.zip`` on the paper's
+        presets: ``"val"`` (a validation pool disjoint from the train and test pools, the
+        default of new runs) or ``"test"``; a resumed run keeps the pool its ``config.yaml``
+        records, and refuses another
+    :param resume: a run folder (its last checkpoint) or a DQN checkpoint ``.zip``
+    :param hyperparams: hyperparameter YAML (default: the method's, ``sb3_mun/hyperparams/``)
     :param overrides: hyperparameters replacing the YAML's
     :param rb_model: ``full_load`` or ``random``
-    :param num_cpus: sampling processes (0: this process)
-    :param amp: ``None`` or ``"bf16"`` (autocast of the gradient updates)
+    :param num_cpus: sampling processes of a DQN run on the paper's pools (0: this process)
+    :param n_jobs: processes for the teacher's and the validation's best-known placements
+    :param amp: ``None`` or ``"bf16"`` (autocast of the DQN's gradient updates)
     :param progress_bar: SB3's progress bar
     :param overwrite: allow a fresh run into an existing run folder
-    :param max_minutes: stop after this much wall time (then evaluate and save as usual)
+    :param max_minutes: wall-time budget (then evaluate and save as usual); a teacher-guided
+        run's default is its hyperparameters' ``max_minutes``
     :param mun_overrides: MUNConfig fields replacing the presets' in every scenario of the run,
         e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
         :data:`FIXED_MUN_FIELDS`); a resumed run must pass the same ones (checked against its
@@ -268,6 +231,7 @@ class TrainConfig:
     """
 
     settings: Sequence[str] = ("setting1",)
+    method: Optional[str] = None
     reward_mode: str = "heatmap"
     arch: Optional[str] = None
     total_timesteps: Optional[int] = None
@@ -285,6 +249,7 @@ class TrainConfig:
     overrides: Dict[str, Any] = field(default_factory=dict)
     rb_model: str = "full_load"
     num_cpus: int = 0
+    n_jobs: int = 2
     amp: Optional[str] = None
     progress_bar: bool = True
     overwrite: bool = False
@@ -298,47 +263,157 @@ class TrainConfig:
         self.settings = tuple(self.settings)
         self.overrides = dict(self.overrides or {})
         self.mun_overrides = dict(self.mun_overrides or {})
+        if not (isinstance(self.n_jobs, int) and not isinstance(self.n_jobs, bool) and self.n_jobs >= 1):
+            raise ValueError(f"n_jobs={self.n_jobs!r}: must be an int >= 1")
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"max_minutes={self.max_minutes!r}: must be > 0")
+
+
+class _AfterEvaluation(BaseCallback):
+    """:class:`~sb3_mun.experiment.callbacks.EvalConnectivityCallback`'s
+    ``callback_after_eval`` that hands each evaluation's row to a plain function."""
+
+    def __init__(self, on_evaluation: Callable[[Dict[str, float]], Optional[bool]]) -> None:
+        super().__init__(verbose=0)
+        self.on_evaluation = on_evaluation
+
+    def _on_step(self) -> bool:
+        return self.on_evaluation(self.parent.evaluations[-1]) is not False
 
 
 class ExperimentManager:
-    """One training run in rl-baselines3-zoo's steps: :meth:`setup` (hyperparameters,
+    """One training run in rl-baselines3-zoo's steps: :meth:`setup` (method, hyperparameters,
     scenarios, run folder), :meth:`create_envs`, :meth:`create_model`,
     :meth:`create_callbacks`, :meth:`learn`; :meth:`run` does them in order.
 
     :param config: the run
-    :param callback_after_eval: run after each evaluation
-        (:class:`~sb3_mun.experiment.callbacks.EvalConnectivityCallback`'s); ``False`` from it stops the run
-        (then the run evaluates and saves as usual)
+    :param on_evaluation: called with each evaluation's row (its score under
+        :attr:`TrainResult.score_name`); ``False`` from it ends the run (which then saves as usual)
     """
 
-    def __init__(self, config: TrainConfig, callback_after_eval: Optional[BaseCallback] = None) -> None:
+    def __init__(self, config: TrainConfig,
+                 on_evaluation: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None) -> None:
+        if not isinstance(config, TrainConfig):
+            raise ValueError(f"config must be a TrainConfig, got {type(config).__name__}")
         self.config = config
-        self.callback_after_eval = callback_after_eval
+        self.on_evaluation = on_evaluation
         self._t0 = time.time()
 
+    # ------------------------------------------------------------------ setup
     def setup(self) -> None:
-        """Read the hyperparameters, build the scenarios and choose (or resume) the run folder."""
+        """Choose the method, read its hyperparameters, build the scenarios and choose (or
+        resume) the run folder."""
         c = self.config
         self.settings = list(c.settings)
-        self.groups = group_settings(self.settings)
-        self.cfgs = [apply_mun_overrides(build_config(g, c.reward_mode, c.rb_model), c.mun_overrides)
-                     for g in self.groups]
-        self.hp = hp = load_hyperparams(self.settings, c.hyperparams, c.overrides)
-        self.dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
+        self.method = resolve_method(self.settings, c.method)
+        self.stream = self.settings == list(STREAM_PRESETS)
+        self.score_name = SCORES["stream" if self.stream else "pools"]
+        self.resume_entry = self._resume_entry()
+        if self.method == "teacher" and self.resume_entry is not None:
+            self.hp = hp = self._resumed_teacher_hyperparams()
+        else:
+            self.hp = hp = load_hyperparams(self.settings, c.hyperparams, c.overrides, self.method)
         self.arch = c.arch or hp["arch"]
         self.extractor_kwargs = arch_kwargs(self.arch)
+        self.device = resolve_device(c.device)
+        self.groups = [self.settings] if self.stream else group_settings(self.settings)
+        self.cfgs = [apply_mun_overrides(build_config(g, c.reward_mode, c.rb_model), c.mun_overrides)
+                     for g in self.groups]
+        self.n_uavs = self._stream_uav_counts() if self.stream else None
+        self.smoke_from: Optional[int] = None
+        if self.method == "teacher":
+            self._setup_teacher()
+        else:
+            self._setup_dqn()
+        run_dir = c.run_dir if c.run_dir is not None else (self.resume_entry or {}).get("run_dir")
+        name = run_name(self.settings, c.reward_mode, c.seed, self.method if self.stream else None)
+        self.run_dir = choose_run_dir(run_dir, Path(c.tensorboard_log) / name,
+                                      resuming=self.resume_entry is not None, overwrite=c.overwrite)
+        if self.resume_entry is not None:
+            self._check_resumed_run()
+        self.eval_pool = ("stream-val" if self.stream else
+                          resolve_eval_pool(c.eval_pool, self.run_dir if self.resume_entry is not None else None))
+        if self.stream and c.eval_pool is not None:
+            raise ValueError(f"eval_pool={c.eval_pool!r}: a run on the stream validates on its own "
+                             "validation UDs (stream-val)")
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if not self.stream:
+            n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
+            if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
+                raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
+            # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
+            self.train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in self.groups]
+            self.eval_pools = [np.concatenate([paper_pool([s], self.eval_pool, PAPER_POOL_SIZE, seed=0)[:c.n_eval_uds]
+                                               for s in g]) for g in self.groups]
+
+    def _resume_entry(self) -> Optional[Dict[str, Any]]:
+        c = self.config
+        if c.resume is None:
+            return None
+        path = Path(c.resume)
+        if self.method == "teacher":
+            if not path.is_dir():
+                raise FileNotFoundError(f"--resume {path}: a teacher-guided run resumes from its run folder")
+            entry = teacher_checkpoint(path)
+            if entry is None:
+                raise FileNotFoundError(f"--resume {path}: no teacher-guided checkpoint (checkpoints/latest.json) "
+                                        "in this folder")
+            return {**entry, "run_dir": path}
+        return dqn_resume_entry(path)
+
+    def _resumed_teacher_hyperparams(self) -> Dict[str, Any]:
+        """A resumed teacher-guided run's settings: those its ``config.yaml`` records, with
+        only :data:`RESUMABLE_TEACHER_KEYS` changed by ``--params`` (``--max-minutes``,
+        ``--n-jobs`` as for a new run)."""
+        c = self.config
+        recorded = read_run_config(self.resume_entry["run_dir"]).get("hyperparams")
+        if not isinstance(recorded, dict):
+            raise ValueError(f"--resume {self.resume_entry['run_dir']}: its config.yaml records no hyperparams")
+        if c.hyperparams is not None:
+            raise ValueError("--hyperparams: a resumed teacher-guided run keeps the settings its config.yaml "
+                             f"records (change {', '.join(RESUMABLE_TEACHER_KEYS)} with --params)")
+        fixed = sorted(k for k, v in c.overrides.items()
+                       if k not in RESUMABLE_TEACHER_KEYS and _plain(v) != _plain(recorded.get(k)))
+        if fixed:
+            raise ValueError(f"--params {fixed}: a resumed run keeps the settings its config.yaml records "
+                             f"({', '.join(f'{k}={recorded.get(k)!r}' for k in fixed)}); only "
+                             f"{', '.join(RESUMABLE_TEACHER_KEYS)} may change")
+        return {**recorded, **c.overrides}
+
+    def _stream_uav_counts(self) -> tuple:
+        counts = self.hp.get("n_uavs")
+        if not (isinstance(counts, (list, tuple)) and counts
+                and all(isinstance(k, int) and not isinstance(k, bool) for k in counts)):
+            raise ValueError(f"n_uavs={counts!r}: a run on the stream needs a list of UAV counts")
+        bound = self.cfgs[0].n_uavs
+        if min(counts) < 1 or max(counts) > bound:
+            raise ValueError(f"n_uavs={list(counts)}: UAV counts must lie in 1..{bound} (the preset's bound)")
+        return tuple(int(k) for k in counts)
+
+    def _setup_teacher(self) -> None:
+        c, hp = self.config, self.hp
+        fields = {f.name for f in dataclasses.fields(ImitationConfig)}
+        unknown = sorted(set(hp) - fields - set(TEACHER_RUN_KEYS))
+        if unknown:
+            raise ValueError(f"hyperparameters {unknown}: not settings of teacher-guided training; known "
+                             f"keys are {sorted(fields | set(TEACHER_RUN_KEYS))}")
+        if c.total_timesteps is not None:
+            raise ValueError("total_timesteps: a teacher-guided run is bounded by max_minutes")
+        if c.max_minutes is not None:
+            hp["max_minutes"] = float(c.max_minutes)
+        hp["n_jobs"] = c.n_jobs
+        self.icfg = ImitationConfig(**{k: v for k, v in hp.items() if k in fields})
+        self.max_minutes = self.icfg.max_minutes
+        self.total = 0
+
+    def _setup_dqn(self) -> None:
+        c, hp = self.config, self.hp
+        self.dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
         self.n_envs = int(c.n_envs if c.n_envs is not None else hp["n_envs"])
         self.total = int(c.total_timesteps if c.total_timesteps is not None else hp["n_timesteps"])
+        self.max_minutes = c.max_minutes
         if self.total < 1:
             raise ValueError(f"total_timesteps={self.total}: must be >= 1")
-        self.device = resolve_device(c.device)
-        self.resume_entry = _resume_entry(Path(c.resume)) if c.resume is not None else None
-        run_dir = c.run_dir
-        if self.resume_entry is not None and run_dir is None:
-            run_dir = self.resume_entry["run_dir"]
-        self.run_dir = choose_run_dir(run_dir, Path(c.tensorboard_log) / run_name(self.settings, c.reward_mode, c.seed),
-                                      resuming=self.resume_entry is not None, overwrite=c.overwrite)
-        self.smoke_from = None
         if self.resume_entry is None and "learning_starts" in hp:
             adjusted = smoke_learning_starts(self.total, int(hp["learning_starts"]))
             if adjusted is not None and "learning_starts" not in c.overrides:
@@ -347,27 +422,52 @@ class ExperimentManager:
                 if c.verbose:
                     print(f"smoke run: {self.total} timesteps <= {SMOKE_FACTOR} x learning_starts={self.smoke_from}: "
                           f"learning starts after {adjusted} timesteps instead (config.yaml records it)")
-        self.eval_pool = _resolve_eval_pool(c.eval_pool, self.run_dir if self.resume_entry is not None else None)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        if self.resume_entry is not None:
-            _check_resumed_scenario(self.run_dir, self.cfgs)
-        n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
-        if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
-            raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
-        # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
-        self.train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in self.groups]
-        self.eval_pools = [np.concatenate([paper_pool([s], self.eval_pool, PAPER_POOL_SIZE, seed=0)[:c.n_eval_uds]
-                                           for s in g]) for g in self.groups]
 
+    def _check_resumed_run(self) -> None:
+        """A resumed run trains what it was started with: the same method and scenario."""
+        recorded = read_run_config(self.run_dir)
+        if recorded and run_method(recorded) != self.method:
+            raise ValueError(f"--resume {self.run_dir}: the run was trained with --method {run_method(recorded)}, "
+                             f"not {self.method}")
+        check_resumed_scenario(self.run_dir, self.cfgs)
+
+    # ------------------------------------------------------------------ envs and model
     def create_envs(self):
-        """The parameter-shared vec env over every scenario's training pool."""
+        """The parameter-shared vec env of a DQN run (``None`` for a teacher-guided run)."""
+        c, hp = self.config, self.hp
+        if self.method == "teacher":
+            return None
+        if self.stream:
+            cfg = self.cfgs[0]
+            sampler = functools.partial(_stream_users, cfg=cfg, min_users=max(self.n_uavs))
+            parts = [(dataclasses.replace(cfg, n_uavs=k), self.n_envs, sampler) for k in sorted(self.n_uavs, reverse=True)]
+            return make_mixed_vec_env(parts, seed=c.seed, reward_scale=float(hp["reward_scale"]))
         return make_mixed_vec_env([(cfg, self.n_envs, pool) for cfg, pool in zip(self.cfgs, self.train_pools)],
-                                  seed=self.config.seed, num_cpus=self.config.num_cpus,
-                                  episodes_per_ud=int(self.hp["episodes_per_ud"]),
-                                  reward_scale=float(self.hp["reward_scale"]))
+                                  seed=c.seed, num_cpus=c.num_cpus,
+                                  episodes_per_ud=int(hp["episodes_per_ud"]),
+                                  reward_scale=float(hp["reward_scale"]))
 
     def create_model(self, venv) -> MUNDQN:
-        """A new DQN with the ResNet extractor, or the resumed run's model and replay buffer."""
+        """A new model (DQN with the ResNet extractor), or the resumed run's (with its replay
+        buffer); then the logger and ``config.yaml``."""
+        c, hp = self.config, self.hp
+        resuming = self.resume_entry is not None
+        if self.method == "teacher":
+            model = (load_dqn(self.resume_entry["model"], device=self.device) if resuming
+                     else build_dqn(self.cfgs[0], self.extractor_kwargs, c.seed, self.device))
+        else:
+            model = self._create_dqn(venv)
+        model.set_logger(run_logger(self.run_dir, resume=resuming))
+        write_run_config(self.run_dir, method=self.method, settings=self.settings, cfgs=self.cfgs,
+                         groups=self.groups, hp=hp, arch=self.arch, extractor_kwargs=self.extractor_kwargs,
+                         seed=c.seed, eval_pool=self.eval_pool,
+                         total_timesteps=self.total if self.method == "dqn" else None,
+                         n_envs=self.n_envs if self.method == "dqn" else None,
+                         max_minutes=self.max_minutes, n_uavs=self.n_uavs,
+                         amp=c.amp if self.method == "dqn" else None, smoke_from=self.smoke_from)
+        return model
+
+    def _create_dqn(self, venv) -> MUNDQN:
         c, hp = self.config, self.hp
         policy_kwargs = dict(hp.get("policy_kwargs") or {})
         # the named architecture, refined by any features_extractor_kwargs of the hyperparameters
@@ -382,42 +482,62 @@ class ExperimentManager:
             # the model's own, whatever the hyperparameter file says now
             hp["learning_starts"] = int(model.learning_starts)
             hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
-            self.smoke_from = _recorded_smoke(self.run_dir)
+            self.smoke_from = recorded_smoke(self.run_dir)
         else:
             with intended_dqn_warnings():
                 model = MUNDQN(hp["policy"], venv, seed=c.seed, device=self.device, policy_kwargs=policy_kwargs,
                                verbose=0, **self.dqn_kwargs)
         model.amp = c.amp
-        model.set_logger(run_logger(self.run_dir, resume=self.resume_entry is not None))
-        _write_run_config(self.run_dir, self.cfgs, self.groups, self.settings, hp, self.arch, self.extractor_kwargs,
-                          self.n_envs, c.seed, self.total, c.amp, self.eval_pool, self.smoke_from)
         return model
 
+    # ------------------------------------------------------------------ evaluations
+    def validation_set(self) -> ValidationSet:
+        """The fixed validation UDs of a run on the stream, with their best-known placements."""
+        hp = self.hp
+        return ValidationSet.make(self.cfgs[0], int(hp["n_val_uds"]), self.n_uavs, seed=0,
+                                  cache=BaselineCache(), n_jobs=self.config.n_jobs)
+
     def create_callbacks(self) -> List[BaseCallback]:
-        """Connectivity logging, the evaluations (``best_model.zip``), atomic checkpoints and
-        the wall-time budget."""
+        """A DQN run's callbacks: connectivity logging (the paper's pools), the evaluations
+        (``best_model.zip``), atomic checkpoints and the wall-time budget; none for a
+        teacher-guided run (its loop validates and saves)."""
         c = self.config
-        kmeans = [KMeansScores(cfg, pool) for cfg, pool in zip(self.cfgs, self.train_pools)]
-        # one entry per env copy, in sub-env order (part by part)
-        connectivity = ConnectivityCallback([cfg.n_uavs for cfg in self.cfgs for _ in range(self.n_envs)],
-                                            [k for k in kmeans for _ in range(self.n_envs)])
-        self.evaluator = EvalConnectivityCallback(self.cfgs, self.eval_pools, c.eval_freq, self.run_dir, seed=c.seed,
-                                                  callback_after_eval=self.callback_after_eval, verbose=c.verbose)
+        if self.method == "teacher":
+            return []
         self.checkpoints = AtomicCheckpointCallback(c.save_freq, self.run_dir)
-        callbacks: List[BaseCallback] = [connectivity, self.evaluator, self.checkpoints]
+        if self.stream:
+            log = ValidationLog(self.run_dir, None, c.verbose)
+            if self.resume_entry is not None:
+                log.restore()
+            self.evaluator = WallClockValidation(self.validation_set(), self.cfgs[0], log,
+                                                 float(self.hp["eval_every_s"]), on_eval=self.on_evaluation)
+            callbacks: List[BaseCallback] = [self.evaluator, self.checkpoints]
+        else:
+            kmeans = [KMeansScores(cfg, pool) for cfg, pool in zip(self.cfgs, self.train_pools)]
+            # one entry per env copy, in sub-env order (part by part)
+            connectivity = ConnectivityCallback([cfg.n_uavs for cfg in self.cfgs for _ in range(self.n_envs)],
+                                                [k for k in kmeans for _ in range(self.n_envs)])
+            after = _AfterEvaluation(self.on_evaluation) if self.on_evaluation is not None else None
+            self.evaluator = EvalConnectivityCallback(self.cfgs, self.eval_pools, c.eval_freq, self.run_dir,
+                                                      seed=c.seed, callback_after_eval=after, verbose=c.verbose)
+            callbacks = [connectivity, self.evaluator, self.checkpoints]
         if c.max_minutes is not None:
             callbacks.append(StopOnWallTime(c.max_minutes))
         return callbacks
 
+    # ------------------------------------------------------------------ learning
     def learn(self, model: MUNDQN, venv, callbacks: List[BaseCallback]) -> TrainResult:
-        """Train up to the total timesteps, then evaluate once more and save; Ctrl-C saves
-        ``final_model.zip`` and a checkpoint first."""
-        c, run_dir, evaluator = self.config, self.run_dir, self.evaluator
-        remaining = self.total - model.num_timesteps
+        """Train: a DQN up to the total timesteps (or the budget), then evaluate once more and
+        save; a teacher-guided run for its wall-time budget. Ctrl-C (and SIGTERM, turned into
+        an interrupt by the command line) saves ``final_model.zip`` and a checkpoint first."""
+        c = self.config
         if c.verbose:
-            print(banner(run_dir, self.settings, self.cfgs, c.reward_mode, self.device, self.total, model.num_timesteps),
-                  flush=True)
+            print(self.banner(model), flush=True)
+        if self.method == "teacher":
+            return self._learn_teacher(model)
+        run_dir, evaluator = self.run_dir, self.evaluator
         final_path = run_dir / "final_model.zip"
+        remaining = self.total - model.num_timesteps
         try:
             if remaining > 0:
                 model.learn(remaining, callback=CallbackList(callbacks),
@@ -435,22 +555,69 @@ class ExperimentManager:
             raise
         finally:
             venv.close()
-        if not evaluator.evaluations or evaluator.evaluations[-1]["timesteps"] != model.num_timesteps:
-            evaluator.evaluate()  # final evaluation (may also update best_model.zip)
+        if self.stream:
+            rows = evaluator.log.evaluations
+            if not rows or rows[-1]["timesteps"] != model.num_timesteps:
+                evaluator.validate()  # final validation (may also update best_model.zip)
+            rows = evaluator.log.evaluations
+        else:
+            if not evaluator.evaluations or evaluator.evaluations[-1]["timesteps"] != model.num_timesteps:
+                evaluator.evaluate()  # final evaluation (may also update best_model.zip)
+            rows = evaluator.evaluations
         self.checkpoints.save()
         atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
         model.logger.close()
-        best = run_dir / "best_model.zip"
-        result = TrainResult(run_dir=run_dir, final_model=final_path,
-                             best_model=best if best.exists() else None,
-                             timesteps=int(model.num_timesteps), wall_s=time.time() - self._t0,
-                             best_served=float(evaluator.best_served),
-                             kmeans_served=evaluator.evaluations[-1]["kmeans"],
-                             evaluations=evaluator.evaluations, eval_pool=self.eval_pool,
-                             smoke=self.smoke_from is not None)
-        if c.verbose:
+        return self._result(final_path, int(model.num_timesteps), rows)
+
+    def _learn_teacher(self, model: MUNDQN) -> TrainResult:
+        c = self.config
+        loop = DAgger(model, self.cfgs[0], self.icfg, self.run_dir, seed=c.seed, cache=BaselineCache(),
+                      logger=model.logger, val=self.validation_set(), on_eval=self.on_evaluation,
+                      verbose=c.verbose)
+        if self.resume_entry is not None:
+            loop.restore(self.resume_entry)
+        try:
+            res = loop.train()
+        except KeyboardInterrupt:
+            model.logger.close()
+            if c.verbose:
+                print(f"\ninterrupted in round {loop.round_no}: {self.run_dir / 'final_model.zip'} saved; continue "
+                      f"from the last round's checkpoint with --resume {self.run_dir}")
+            raise
+        model.logger.close()
+        return self._result(res.final_model, loop.n_updates, res.evaluations, label_s=res.label_s)
+
+    def _result(self, final_path: Path, timesteps: int, rows: List[Dict[str, float]],
+                label_s: float = 0.0) -> TrainResult:
+        best_path = self.run_dir / "best_model.zip"
+        best = max(rows, key=lambda r: r[self.score_name]) if rows else None
+        result = TrainResult(run_dir=self.run_dir, final_model=final_path,
+                             best_model=best_path if best_path.exists() else None, timesteps=timesteps,
+                             wall_s=time.time() - self._t0, method=self.method, score_name=self.score_name,
+                             best_score=float(best[self.score_name]) if best else None,
+                             best_served=float(best["served_final"]) if best else None,
+                             kmeans_served=rows[-1].get("kmeans") if rows else None,
+                             evaluations=rows, eval_pool=self.eval_pool, smoke=self.smoke_from is not None,
+                             label_s=label_s)
+        if not self.stream and rows:  # the callback's own best (ties keep the earliest model)
+            result.best_served = result.best_score = float(self.evaluator.best_served)
+        if self.config.verbose:
             print(summary(result))
         return result
+
+    def banner(self, model: MUNDQN) -> str:
+        """The line printed when a run starts: where it goes and what it trains."""
+        c = self.config
+        uavs = "/".join(str(k) for k in (self.n_uavs or [cfg.n_uavs for cfg in self.cfgs]))
+        if self.method == "teacher":
+            budget = f"{self.max_minutes:g} min" + (f" (resumed at round {self.resume_entry['round']})"
+                                                     if self.resume_entry is not None else "")
+        else:
+            done = model.num_timesteps
+            budget = f"{self.total} timesteps" + (f" (resumed at {done})" if done else "")
+        return (f"run {self.run_dir}: {','.join(self.settings)} ({uavs} UAVs, {c.reward_mode}), method "
+                f"{self.method}, device {self.device}, {torch.get_num_threads()} torch thread(s), {budget}; "
+                f"TensorBoard logs in {self.run_dir} (tensorboard --logdir {self.run_dir.parent})")
 
     def run(self) -> TrainResult:
         """:meth:`setup`, :meth:`create_envs`, :meth:`create_model`, :meth:`create_callbacks`,
@@ -461,51 +628,43 @@ class ExperimentManager:
             model = self.create_model(venv)
             callbacks = self.create_callbacks()
         except BaseException:
-            venv.close()
+            if venv is not None:
+                venv.close()
             raise
         return self.learn(model, venv, callbacks)
 
 
-def train(config: TrainConfig, callback_after_eval: Optional[BaseCallback] = None) -> TrainResult:
-    """Train (or resume) one MA-CDQL policy: ``ExperimentManager(config).run()``.
+def _plain(value: Any) -> Any:
+    """Lists for tuples, as YAML reads them back."""
+    return [_plain(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
+def train(config: TrainConfig,
+          on_evaluation: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None) -> TrainResult:
+    """Train (or resume) one run: ``ExperimentManager(config, on_evaluation).run()``.
 
     :param config: the run
-    :param callback_after_eval: run after each evaluation; ``False`` from it stops the run
+    :param on_evaluation: called with each evaluation's row; ``False`` from it ends the run
     """
-    if not isinstance(config, TrainConfig):
-        raise ValueError(f"config must be a TrainConfig, got {type(config).__name__}")
-    return ExperimentManager(config, callback_after_eval).run()
-
-
-def banner(run_dir: Path, settings: Sequence[str], cfgs: Sequence[MUNConfig], reward_mode: str,
-           device: str, total: int, done: int) -> str:
-    """The line printed when a run starts: where it goes and what it trains.
-
-    :param run_dir: the run folder
-    :param settings: preset names
-    :param cfgs: the scenario of each UAV-count group
-    :param reward_mode: ``heatmap`` or ``non_hm``
-    :param device: the resolved torch device
-    :param total: timesteps of the whole run
-    :param done: timesteps already trained (a resumed run)
-    """
-    uavs = "/".join(str(c.n_uavs) for c in cfgs)
-    budget = f"{total} timesteps" + (f" (resumed at {done})" if done else "")
-    return (f"run {run_dir}: {','.join(settings)} ({uavs} UAVs, {reward_mode}), device {device}, "
-            f"{torch.get_num_threads()} torch thread(s), {budget}; TensorBoard logs in {run_dir} "
-            f"(tensorboard --logdir {run_dir.parent})")
+    return ExperimentManager(config, on_evaluation).run()
 
 
 def summary(result: TrainResult) -> str:
     """The end-of-run summary printed by ``train.py``."""
+    steps = "minibatch updates" if result.method == "teacher" else "timesteps"
     lines = [
         "",
         f"run folder      {result.run_dir}",
         f"final model     {result.final_model}",
         f"best model      {result.best_model}",
-        f"timesteps       {result.timesteps}  ({result.wall_s / 60:.1f} min this call)",
+        f"{steps:<15} {result.timesteps}  ({result.wall_s / 60:.1f} min this call)",
     ]
-    if result.best_served is not None and result.kmeans_served:
+    if result.score_name == SCORES["stream"] and result.best_score is not None:
+        lines.append(f"best {result.eval_pool} {100 * result.best_score:.1f} % of best known "
+                     f"({result.best_served:.2f} served users)"
+                     + (f"; {result.label_s / 60:.1f} min collecting data (rollouts, teacher placements, "
+                        "labels)" if result.method == "teacher" else ""))
+    elif result.best_served is not None and result.kmeans_served:
         ratio = result.best_served / result.kmeans_served
         if result.smoke:
             lines.append(f"smoke run: too short to learn; served {result.best_served:.2f} users on the "
@@ -515,150 +674,3 @@ def summary(result: TrainResult) -> str:
                          f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
     lines.append(f"TensorBoard     tensorboard --logdir {result.run_dir.parent}")
     return "\n".join(lines)
-
-
-class AppendingCSVOutputFormat(CSVOutputFormat):
-    """SB3's ``progress.csv`` writer continuing an existing file (a resumed run).
-
-    SB3's :class:`~stable_baselines3.common.logger.CSVOutputFormat` opens with ``"w+"`` and
-    starts the file afresh; this one opens it ``"r+"`` at its end and takes its header as the
-    known keys, so a new key rewrites the header (and pads the old rows) as SB3 does within a
-    run. A last row cut short (a killed run) is dropped.
-
-    :param filename: the CSV file (created when missing)
-    """
-
-    def __init__(self, filename: Union[str, Path]) -> None:
-        path = Path(filename)
-        if not path.is_file() or path.stat().st_size == 0:
-            super().__init__(str(path))
-            return
-        text = path.read_text()
-        if not text.endswith("\n"):
-            text = text[:text.rfind("\n") + 1]
-            atomic_write_text(path, text)
-        first = text.split("\n", 1)[0]
-        self.keys = next(csv.reader([first])) if first else []
-        self.separator = ","
-        self.quotechar = '"'
-        self.file = open(path, "r+")
-        self.file.seek(0, 2)
-
-
-def run_logger(run_dir: Path, resume: bool = False) -> Logger:
-    """The SB3 logger of a run: TensorBoard events and ``progress.csv`` in ``run_dir``.
-
-    :param run_dir: the run folder
-    :param resume: continue ``progress.csv`` (:class:`AppendingCSVOutputFormat`) instead of
-        starting it afresh
-    """
-    run_dir.mkdir(parents=True, exist_ok=True)
-    csv_path = run_dir / "progress.csv"
-    csv_out = AppendingCSVOutputFormat(csv_path) if resume else CSVOutputFormat(str(csv_path))
-    return Logger(folder=str(run_dir), output_formats=[make_output_format("tensorboard", str(run_dir)), csv_out])
-
-
-def _recorded_smoke(run_dir: Path) -> Optional[int]:
-    """The hyperparameters' ``learning_starts`` that a smoke run replaced (its ``config.yaml``)."""
-    path = run_dir / "config.yaml"
-    if not path.is_file():
-        return None
-    value = (yaml.safe_load(path.read_text()) or {}).get("smoke_run", {})
-    return value.get("learning_starts_from") if isinstance(value, dict) else None
-
-
-def _check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
-    """A resumed run must train on the scenarios it was started with (same settings, reward
-    mode, RB model and ``--mun`` overrides): compare with its ``config.yaml`` (the ``parts``
-    entry of a run over several UAV counts, else ``mun``)."""
-    path = run_dir / "config.yaml"
-    if not path.is_file():
-        return  # a bare checkpoint zip: nothing recorded to compare with
-    content = yaml.safe_load(path.read_text()) or {}
-    if isinstance(content.get("parts"), list):
-        recorded = [part.get("mun") for part in content["parts"]]
-    else:
-        recorded = [content.get("mun")]
-    if not all(isinstance(r, dict) for r in recorded):
-        return
-    if len(recorded) != len(cfgs):
-        raise ValueError(f"--resume {run_dir}: the run trained {len(recorded)} UAV-count group(s), "
-                         f"these settings make {len(cfgs)}; resume with the run's --setting")
-    for rec, cfg in zip(recorded, cfgs):
-        now = json.loads(json.dumps(cfg.to_dict()))
-        differ = sorted(k for k in set(now) | set(rec) if now.get(k) != rec.get(k))
-        if differ:
-            detail = ", ".join(f"{k}: run {rec.get(k)!r}, now {now.get(k)!r}" for k in differ)
-            raise ValueError(f"--resume {run_dir}: the scenario differs from the run's config.yaml "
-                             f"({detail}); resume with the run's --setting, --reward-mode, "
-                             "--rb-model and --mun")
-
-
-def _resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) -> str:
-    """The evaluation pool of a run: the asked one (default ``"val"``), or for a resumed run
-    the one its ``config.yaml`` records; a resumed run asked for another pool is refused,
-    since ``best_model.zip`` and ``evaluations.jsonl`` would then mix two pools."""
-    if eval_pool is not None and eval_pool not in EVAL_POOLS:
-        raise ValueError(f"eval_pool={eval_pool!r}: expected one of {EVAL_POOLS}")
-    if resumed_run is None:
-        return eval_pool or "val"
-    path = resumed_run / "config.yaml"
-    if not path.is_file():  # a bare checkpoint zip: nothing recorded
-        return eval_pool or "val"
-    recorded = run_eval_pool(yaml.safe_load(path.read_text()) or {})
-    if eval_pool is not None and eval_pool != recorded:
-        raise ValueError(f"eval_pool={eval_pool!r}: the resumed run {resumed_run} evaluates on "
-                         f"the {recorded!r} pool; resume without --eval-pool")
-    return recorded
-
-
-def _resume_entry(path: Path) -> Dict[str, Any]:
-    """Model (and replay buffer) to resume from: a run folder's last checkpoint or a zip."""
-    if path.is_dir():
-        entry = latest_checkpoint(path)
-        if entry is None:
-            final = path / "final_model.zip"
-            if not final.exists():
-                raise FileNotFoundError(f"--resume {path}: no checkpoint (checkpoints/latest.json) "
-                                        "or final_model.zip in this folder")
-            entry = {"model": final, "replay_buffer": None}
-        entry["run_dir"] = path
-        return entry
-    if not path.exists():
-        raise FileNotFoundError(f"--resume {path}: no such file or folder")
-    run_dir = path.parent.parent if path.parent.name == "checkpoints" else path.parent
-    buffer = path.with_name(path.stem.replace("model_", "replay_buffer_") + ".pkl")
-    return {"model": path, "replay_buffer": buffer if buffer.exists() else None, "run_dir": run_dir}
-
-
-def _write_run_config(run_dir: Path, cfgs: List[MUNConfig], groups: List[List[str]],
-                      settings: List[str], hp: Dict[str, Any], arch: str,
-                      extractor_kwargs: Dict[str, Any], n_envs: int, seed: int, total: int,
-                      amp: Optional[str], eval_pool: str, smoke_from: Optional[int] = None) -> None:
-    import stable_baselines3
-    import supersuit
-
-    content = {
-        "settings": settings,
-        "seed": seed,
-        "total_timesteps": total,
-        "arch": arch,
-        "extractor": extractor_kwargs,
-        "amp": amp,
-        "eval_pool": eval_pool,
-        "hyperparams": {**hp, "n_envs": n_envs, "arch": arch},
-        # a run too short to learn starts learning early (smoke_learning_starts)
-        **({"smoke_run": {"learning_starts_from": smoke_from, "learning_starts": hp["learning_starts"]}}
-           if smoke_from is not None else {}),
-        # the first group's scenario; its observation fields (reward_mode, heatmap) are the
-        # model's, whatever scenario it is evaluated on
-        "mun": cfgs[0].to_dict(),
-        "versions": {"python": platform.python_version(), "torch": torch.__version__,
-                     "stable_baselines3": stable_baselines3.__version__,
-                     "supersuit": getattr(supersuit, "__version__", "unknown"),
-                     "numpy": np.__version__},
-    }
-    if len(cfgs) > 1:  # several UAV counts: every part's scenario
-        content["parts"] = [{"settings": g, "n_uavs": c.n_uavs, "n_envs": n_envs, "mun": c.to_dict()}
-                            for g, c in zip(groups, cfgs)]
-    atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(json.loads(json.dumps(content)), sort_keys=False))

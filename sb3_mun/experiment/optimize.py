@@ -4,8 +4,9 @@ A study lives in a storage that every worker opens by the same URL: a journal fi
 (``<study folder>/study.log`` by default, or any path ending in ``.log``; safe on a shared file
 system) or any SQLAlchemy URL (``sqlite:///study.db`` on one machine, PostgreSQL or MySQL for
 many). Each trial is an ordinary run folder ``<study folder>/trial_<number>/`` (its
-``config.yaml``, TensorBoard events, ``evaluations.jsonl``); its value is the best
-evaluation's mean final served users on the validation pool (what picks ``best_model.zip``),
+``config.yaml``, TensorBoard events, ``evaluations.jsonl``) of either method; its value is
+the best evaluation's score (what picks ``best_model.zip``: mean final served users on the
+validation pool, or served users over the best known on the stream's validation UDs),
 reported after every evaluation to the pruner. A worker that dies leaves its trial RUNNING
 until its heartbeat is older than the grace period; the next trial any worker starts then
 marks it FAIL, so a killed worker never blocks or corrupts the study, and the same command
@@ -24,13 +25,12 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_mun.common.files import PathLike, atomic_write_text
 
 #: search spaces: name -> parameter -> (kind, arguments); kinds ``log`` / ``float`` / ``int``
-#: (low, high) and ``cat`` (choices). ``dqn`` keys are hyperparameters (``--params``), the
-#: others MUNConfig fields (``--mun``)
+#: (low, high) and ``cat`` (choices). ``dqn`` and ``teacher`` keys are the method's
+#: hyperparameters (``--params``), the others MUNConfig fields (``--mun``)
 SEARCH_SPACES: Dict[str, Dict[str, Tuple[str, Any]]] = {
     "dqn": {
         "learning_rate": ("log", (3e-5, 1e-3)),  # initial rate of the linear decay (lin_<value>)
@@ -41,6 +41,15 @@ SEARCH_SPACES: Dict[str, Dict[str, Tuple[str, Any]]] = {
         "exploration_final_eps": ("float", (0.01, 0.2)),
         "n_steps": ("cat", (1, 2, 3, 5)),
         "train_freq": ("cat", (1, 2, 4)),
+    },
+    "teacher": {
+        "learning_rate": ("log", (2e-4, 3e-3)),  # Adam's initial rate of the wall-time decay
+        "final_lr_fraction": ("log", (0.01, 0.3)),
+        "batch_size": ("cat", (128, 256, 512)),
+        "gradient_steps": ("cat", (200, 400, 600, 1000)),
+        "uds_per_round": ("cat", (100, 200, 400, 800)),
+        "epsilon_rollin": ("float", (0.1, 0.5)),
+        "epsilon_rollout": ("float", (0.0, 0.3)),
     },
     "reward": {
         "alpha1": ("float", (0.0, 2.0)),
@@ -55,31 +64,43 @@ SEARCH_SPACES: Dict[str, Dict[str, Tuple[str, Any]]] = {
     },
 }
 #: ``--search`` choices
-SEARCHES = ("dqn", "reward", "heatmap", "all")
+SEARCHES = ("dqn", "teacher", "reward", "heatmap", "all")
+#: the spaces each training method can search (``all``: every one of them)
+METHOD_SEARCHES = {"dqn": ("dqn", "reward", "heatmap"), "teacher": ("teacher", "heatmap")}
+#: what a trial's value is, by the score its runs are judged by
+VALUE_TEXT = {"served_final": "best evaluation's mean final served users on the validation pool",
+              "frac_best_known": "best validation's served users over the best known on the stream's validation UDs"}
 #: Optuna's name of the journal-file heartbeat attribute of a running trial
 HEARTBEAT_ATTR = "sb3_mun:heartbeat"
 
 
-def search_keys(search: str) -> Dict[str, Tuple[str, Any]]:
+def search_keys(search: str, method: str = "dqn") -> Dict[str, Tuple[str, Any]]:
     """The parameters of a ``--search`` choice.
 
-    :param search: ``dqn``, ``reward``, ``heatmap`` or ``all``
+    :param search: ``dqn``, ``teacher``, ``reward``, ``heatmap`` or ``all`` (the method's spaces)
+    :param method: the training method, ``dqn`` or ``teacher`` (:data:`METHOD_SEARCHES`)
     """
     if search not in SEARCHES:
         raise ValueError(f"--search={search!r}: expected one of {SEARCHES}")
-    names = ["dqn", "reward", "heatmap"] if search == "all" else [search]
+    if method not in METHOD_SEARCHES:
+        raise ValueError(f"method={method!r}: expected one of {tuple(METHOD_SEARCHES)}")
+    if search not in ("all",) + METHOD_SEARCHES[method]:
+        raise ValueError(f"--search={search!r}: not a space of --method {method} "
+                         f"(its spaces: {', '.join(METHOD_SEARCHES[method])}, all)")
+    names = list(METHOD_SEARCHES[method]) if search == "all" else [search]
     return {k: v for n in names for k, v in SEARCH_SPACES[n].items()}
 
 
-def sample_params(trial: Any, search: str) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+def sample_params(trial: Any, search: str, method: str = "dqn") -> Tuple[Dict[str, Any], Dict[str, Any]]:
     """Sample one trial's parameters.
 
     :param trial: an ``optuna.Trial``
     :param search: the search space (:data:`SEARCHES`)
+    :param method: the training method
     :return: ``(hyperparameter overrides, MUNConfig overrides)``
     """
     params: Dict[str, Any] = {}
-    for name, (kind, args) in search_keys(search).items():
+    for name, (kind, args) in search_keys(search, method).items():
         if kind == "log":
             params[name] = trial.suggest_float(name, *args, log=True)
         elif kind == "float":
@@ -88,14 +109,20 @@ def sample_params(trial: Any, search: str) -> Tuple[Dict[str, Any], Dict[str, An
             params[name] = trial.suggest_int(name, *args)
         else:
             params[name] = trial.suggest_categorical(name, list(args))
-    return split_params(params)
+    return split_params(params, method)
 
 
-def split_params(params: Dict[str, Any]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
-    """A trial's ``params`` -> ``(hyperparameters, MUNConfig fields)`` as the run used them."""
-    hp = {k: v for k, v in params.items() if k in SEARCH_SPACES["dqn"]}
-    mun = {k: v for k, v in params.items() if k not in SEARCH_SPACES["dqn"]}
-    if "learning_rate" in hp:
+def split_params(params: Dict[str, Any], method: str = "dqn") -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """A trial's ``params`` -> ``(hyperparameters, MUNConfig fields)`` as the run used them (a
+    DQN's learning rate as ``lin_<value>``, the decay of ``dqn.yml``).
+
+    :param params: the trial's parameters
+    :param method: the training method (whose space holds the hyperparameters)
+    """
+    space = SEARCH_SPACES[method]
+    hp = {k: v for k, v in params.items() if k in space}
+    mun = {k: v for k, v in params.items() if k not in space}
+    if method == "dqn" and "learning_rate" in hp:
         hp["learning_rate"] = f"lin_{hp['learning_rate']:.6g}"
     return hp, mun
 
@@ -166,30 +193,6 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
 
 
 # --------------------------------------------------------------------------- trials
-class TrialEvalCallback(BaseCallback):
-    """After each evaluation (as :class:`~sb3_mun.experiment.callbacks.EvalConnectivityCallback`'s
-    ``callback_after_eval``): report its mean final served users to the trial and stop the
-    run when the pruner says so.
-
-    :param trial: the ``optuna.Trial``
-    """
-
-    def __init__(self, trial: Any) -> None:
-        super().__init__(verbose=0)
-        self.trial = trial
-        self.n_reported = 0
-        self.is_pruned = False
-
-    def _on_step(self) -> bool:
-        row = self.parent.evaluations[-1]
-        self.n_reported += 1
-        self.trial.report(float(row["served_final"]), self.n_reported)
-        if self.trial.should_prune():
-            self.is_pruned = True
-            return False
-        return True
-
-
 class StudyFull(Exception):
     """The study already has ``--max-total-trials`` trials (a race of two workers)."""
 
@@ -238,7 +241,7 @@ class StudySpec:
     threads: int = 1
 
     def __post_init__(self) -> None:
-        search_keys(self.search)
+        search_keys(self.search, self.method)
         if self.sampler not in ("tpe", "random"):
             raise ValueError(f"--sampler={self.sampler!r}: expected tpe or random")
         if self.pruner not in ("median", "none"):
@@ -248,11 +251,27 @@ class StudySpec:
             if not (isinstance(value, int) and value >= (0 if name == "n_startup_trials" else 1)):
                 raise ValueError(f"--{name.replace('_', '-')}={value!r}: must be an int >= "
                                  f"{0 if name == 'n_startup_trials' else 1}")
-        clash = sorted(set(self.overrides) & set(search_keys(self.search))
-                       | set(self.mun_overrides) & set(search_keys(self.search)))
+        keys = set(search_keys(self.search, self.method))
+        clash = sorted(set(self.overrides) & keys | set(self.mun_overrides) & keys)
         if clash:
             raise ValueError(f"{clash}: fixed by --params/--mun and searched by --search {self.search}; "
                              "drop them from one of the two")
+
+    @property
+    def method(self) -> str:
+        """The trials' training method."""
+        from sb3_mun.experiment.manager import resolve_method
+
+        return resolve_method(self.train_kwargs.get("settings") or ("setting1",), self.train_kwargs.get("method"))
+
+    @property
+    def score_name(self) -> str:
+        """The evaluation value a trial is judged by (:data:`sb3_mun.experiment.manager.SCORES`)."""
+        from sb3_mun.config import STREAM_PRESETS
+        from sb3_mun.experiment.manager import SCORES
+
+        stream = list(self.train_kwargs.get("settings") or ()) == list(STREAM_PRESETS)
+        return SCORES["stream" if stream else "pools"]
 
     def recorded_config(self) -> Dict[str, Any]:
         """What every trial of the study shares, as the study records it (machine-specific
@@ -289,7 +308,9 @@ class StudySpec:
         return study
 
     def objective(self, trial: Any, max_total_trials: Optional[int] = None) -> float:
-        """Train one trial's run; its value is the best evaluation's mean final served users."""
+        """Train one trial's run; its value is its best evaluation's :attr:`score_name` (mean
+        final served users on the paper's validation pool, or served users over the best known
+        on the stream's validation UDs), each evaluation reported to the pruner."""
         import optuna
 
         from sb3_mun.experiment.manager import TrainConfig, train
@@ -299,21 +320,34 @@ class StudySpec:
             if earlier >= max_total_trials:
                 trial.study.stop()
                 raise StudyFull(f"the study has {earlier} trials (--max-total-trials {max_total_trials})")
-        hp, mun = sample_params(trial, self.search)
-        total = int(self.train_kwargs["total_timesteps"])
+        hp, mun = sample_params(trial, self.search, self.method)
         run_dir = self.study_dir / f"trial_{trial.number}"
         trial.set_user_attr("run_dir", str(run_dir))
-        pruning = TrialEvalCallback(trial)
-        config = TrainConfig(**dict(self.train_kwargs, eval_freq=max(1, total // self.n_evaluations),
-                                    run_dir=run_dir, overwrite=True, overrides={**self.overrides, **hp},
-                                    mun_overrides={**self.mun_overrides, **mun}, progress_bar=False, verbose=0))
-        result = train(config, callback_after_eval=pruning)
-        trial.set_user_attr("kmeans_served", float(result.kmeans_served))
+        kwargs = dict(self.train_kwargs, run_dir=run_dir, overwrite=True, overrides={**self.overrides, **hp},
+                      mun_overrides={**self.mun_overrides, **mun}, progress_bar=False, verbose=0)
+        if self.score_name == "served_final":  # evaluations every total / n_evaluations timesteps
+            kwargs["eval_freq"] = max(1, int(self.train_kwargs["total_timesteps"]) // self.n_evaluations)
+        elif kwargs.get("max_minutes") and "eval_every_s" not in self.overrides:  # in wall time
+            kwargs["overrides"]["eval_every_s"] = 60.0 * float(kwargs["max_minutes"]) / self.n_evaluations
+        reported: List[float] = []
+        pruned: List[int] = []
+
+        def on_evaluation(row: Dict[str, float]) -> bool:
+            reported.append(float(row[self.score_name]))
+            trial.report(reported[-1], len(reported))
+            if trial.should_prune():
+                pruned.append(len(reported))
+                return False
+            return True
+
+        result = train(TrainConfig(**kwargs), on_evaluation=on_evaluation)
+        if result.kmeans_served is not None:
+            trial.set_user_attr("kmeans_served", float(result.kmeans_served))
         trial.set_user_attr("timesteps", int(result.timesteps))
         trial.set_user_attr("wall_s", round(float(result.wall_s), 1))
-        if pruning.is_pruned:
-            raise optuna.TrialPruned(f"pruned after {pruning.n_reported} evaluations")
-        return float(result.best_served)
+        if pruned:
+            raise optuna.TrialPruned(f"pruned after {pruned[0]} evaluations")
+        return float(result.best_score)
 
 
 def run_worker(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optional[int],
@@ -342,7 +376,7 @@ def run_worker(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optio
             finished = [t for t in study.get_trials(deepcopy=False) if t.state.name != "RUNNING"]
             best = study.best_value if any(t.state.name == "COMPLETE" for t in finished) else None
             print(f"[worker {worker}] {done} trial(s) here; study: {len(finished)} finished"
-                  + (f", best {best:.2f} served users" if best is not None else ""), flush=True)
+                  + (f", best {best:.4g} {spec.score_name}" if best is not None else ""), flush=True)
     return done
 
 
@@ -388,23 +422,24 @@ def optimize(spec: StudySpec, n_trials: Optional[int] = 20, max_total_trials: Op
 
 
 # --------------------------------------------------------------------------- report
-def best_hyperparams_yaml(params: Dict[str, Any], base: Optional[PathLike] = None) -> str:
-    """A hyperparameter file (``--hyperparams``) with the best trial's DQN parameters: the base
-    file with them in ``default`` and in every setting entry that sets them itself.
+def best_hyperparams_yaml(params: Dict[str, Any], base: Optional[PathLike] = None, method: str = "dqn") -> str:
+    """A hyperparameter file (``--hyperparams``) with the best trial's parameters of the method:
+    the base file with them in ``default`` and in every setting entry that sets them itself.
 
-    :param params: the best trial's parameters (:func:`split_params` picks the DQN ones)
-    :param base: the file the study started from (default: the package's ``dqn.yml``)
+    :param params: the best trial's parameters (:func:`split_params` picks the method's)
+    :param base: the file the study started from (default: the package's file of the method)
+    :param method: the training method
     """
-    from sb3_mun.experiment.manager import DEFAULT_HYPERPARAMS
+    from sb3_mun.common.hyperparams import HYPERPARAMS
 
-    hp, _ = split_params(params)
-    data = yaml.safe_load(Path(base or DEFAULT_HYPERPARAMS).read_text()) or {}
+    hp, _ = split_params(params, method)
+    data = yaml.safe_load(Path(str(base or HYPERPARAMS[method])).read_text()) or {}
     for name, entry in data.items():
         if isinstance(entry, dict):
             for key, value in hp.items():
                 if name == "default" or key in entry:
                     entry[key] = value
-    head = "# the best trial's DQN hyperparameters (sb3-mun-train --optimize); use with --hyperparams\n"
+    head = f"# the best trial's {method} hyperparameters (sb3-mun-train --optimize); use with --hyperparams\n"
     return head + yaml.safe_dump(data, sort_keys=False)
 
 
@@ -448,13 +483,14 @@ def write_report(spec: StudySpec) -> Dict[str, Any]:
         atomic_write_text(out_dir / "report.json", json.dumps(summary, indent=2) + "\n")
         return summary
     best = max(complete, key=lambda t: t.value)
-    hp, mun = split_params(best.params)
+    hp, mun = split_params(best.params, spec.method)
     summary["best"] = {"number": best.number, "value": best.value, "params": best.params,
                        "run_dir": best.user_attrs.get("run_dir"),
                        "kmeans_served": best.user_attrs.get("kmeans_served")}
     files = [out_dir / "best_hyperparams.yml", out_dir / "best_mun.yml", out_dir / "report.md",
              out_dir / "report.json"]
-    atomic_write_text(files[0], best_hyperparams_yaml(best.params, spec.train_kwargs.get("hyperparams")))
+    atomic_write_text(files[0], best_hyperparams_yaml(best.params, spec.train_kwargs.get("hyperparams"),
+                                                      spec.method))
     atomic_write_text(files[1], "# the best trial's MUNConfig fields; use with --mun " + str(files[1]) + "\n"
                       + yaml.safe_dump({**spec.mun_overrides, **mun}, sort_keys=False))
     importances: Dict[str, float] = {}
@@ -466,14 +502,15 @@ def write_report(spec: StudySpec) -> Dict[str, Any]:
     summary["importances"] = importances
     top = sorted(complete, key=lambda t: t.value, reverse=True)[:5]
     lines = [f"# Study `{spec.study_name}`", "",
-             f"Storage `{spec.storage}`; search `{spec.search}`; value: best evaluation's mean final "
-             "served users on the validation pool.", "",
+             f"Storage `{spec.storage}`; method `{spec.method}`; search `{spec.search}`; value: "
+             + VALUE_TEXT[spec.score_name] + ".", "",
              "Trials: " + ", ".join(f"{n} {s.lower()}" for s, n in sorted(states.items()))
              + (f"; {summary['throughput']['trials_per_hour']:.1f} finished trials per hour over "
                 f"{summary['throughput']['span_h'] * 60:.0f} min, {summary['throughput']['mean_trial_min']:.1f} min "
                 "per trial" if summary["throughput"] else ""), "",
-             f"Best: trial {best.number}, {best.value:.2f} served users (K-means "
-             f"{best.user_attrs.get('kmeans_served', float('nan')):.2f}), run `{best.user_attrs.get('run_dir')}`", "",
+             f"Best: trial {best.number}, {best.value:.4g}"
+             + (f" (K-means {best.user_attrs['kmeans_served']:.2f})" if "kmeans_served" in best.user_attrs else "")
+             + f", run `{best.user_attrs.get('run_dir')}`", "",
              "| param | value | importance |", "|---|---|---|"]
     for k, v in best.params.items():
         imp = f"{importances[k]:.3f}" if k in importances else "-"

@@ -110,14 +110,12 @@ class SeedSweep:
     :param seeds: the seeds, one run each
     :param sweep_dir: the sweep folder (runs in ``seed_<s>/``, logs in ``logs/``)
     :param n_workers: runs at the same time (one process each)
-    :param resumable: whether an interrupted run continues from its checkpoint (DQN runs) or
-        starts again (general-policy runs, which train in one go)
     :param python: the interpreter that runs ``sb3_mun.cli.train``
     :param verbose: 0 silent, 1 a line per started and finished run
     """
 
     def __init__(self, train_args: Sequence[str], seeds: Sequence[int], sweep_dir: PathLike,
-                 n_workers: int = 1, resumable: bool = True, python: str = sys.executable,
+                 n_workers: int = 1, python: str = sys.executable,
                  verbose: int = 1) -> None:
         if not (isinstance(n_workers, int) and n_workers >= 1):
             raise ValueError(f"--n-workers={n_workers!r}: must be an int >= 1")
@@ -128,7 +126,6 @@ class SeedSweep:
         self.seeds = list(seeds)
         self.sweep_dir = Path(sweep_dir)
         self.n_workers = n_workers
-        self.resumable = resumable
         self.python = python
         self.verbose = verbose
         self.state = self._load_or_create()
@@ -156,10 +153,11 @@ class SeedSweep:
         atomic_write_text(self.sweep_dir / SWEEP_FILE, json.dumps(self.state, indent=2) + "\n")
 
     def command(self, seed: int) -> List[str]:
-        """The ``sb3-mun-train`` command of one seed's run (resuming an interrupted one)."""
+        """The ``sb3-mun-train`` command of one seed's run (resuming an interrupted one from its
+        last checkpoint, whatever its method)."""
         run_dir = seed_run_dir(self.sweep_dir, seed)
         cmd = [self.python, "-m", "sb3_mun.cli.train", *self.train_args]
-        if self.resumable and (run_dir / "checkpoints" / "latest.json").is_file():
+        if (run_dir / "checkpoints" / "latest.json").is_file():
             return cmd + ["--resume", str(run_dir), "--seed", str(seed)]
         overwrite = ["--overwrite"] if (run_dir / "config.yaml").exists() else []
         return cmd + ["--seed", str(seed), "--run-dir", str(run_dir), *overwrite]
