@@ -3,10 +3,11 @@ against wall time, one line per run, in one figure (the ablation of teacher-guid
 against plain MA-CDQL, and of the heatmap state against raw user counts).
 
 Reads each run folder's ``evaluations.jsonl`` (``wall_s``, ``frac_best_known``) and
-``config.yaml`` (method, state) and writes the figure and a CSV of the points.
+``config.yaml`` (method, state) and writes the figure (``docs/general_curves.png``) and a CSV
+of the points (``results/general_curves.csv``, the data of the docs' table).
 
-Run: ``python scripts/general_curves.py models/general docs/general_runs/general_dqn_hm_0
-docs/general_runs/general_teacher_non_hm_0 --out docs/general_curves``
+Run: ``python scripts/general_curves.py models/general results/general_runs/general_dqn_hm_0
+results/general_runs/general_teacher_non_hm_0``
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import yaml  # noqa: E402
 
 from sb3_mun.common.files import atomic_write_csv, atomic_write_with, read_jsonl  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def run_label(run_dir: Path) -> str:
@@ -40,8 +43,8 @@ def read_curve(run_dir: Path) -> List[Dict[str, float]]:
 def main(argv: List[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run folders (evaluations.jsonl, config.yaml)")
-    parser.add_argument("--out", type=Path, default=Path("docs/general_curves"),
-                        help="output path without suffix (.png and .csv are written)")
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "general_curves.csv", help="the CSV")
+    parser.add_argument("--figure", type=Path, default=ROOT / "docs" / "general_curves.png", help="the figure")
     args = parser.parse_args(argv)
     rows = []
     fig, ax = plt.subplots(figsize=(7, 4.2))
@@ -59,10 +62,9 @@ def main(argv: List[str] | None = None) -> int:
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    png = args.out.with_suffix(".png")
-    atomic_write_with(png, lambda p: fig.savefig(p, dpi=110), suffix=".png")
-    atomic_write_csv(args.out.with_suffix(".csv"), rows)
-    print(f"wrote {png} and {args.out.with_suffix('.csv')}")
+    atomic_write_with(args.figure, lambda p: fig.savefig(p, dpi=110), suffix=".png")
+    atomic_write_csv(args.out, rows)
+    print(f"wrote {args.figure} and {args.out}")
     return 0
 
 

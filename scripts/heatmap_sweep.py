@@ -11,8 +11,8 @@ is. The row ``counts`` uses the non-HM ablation's raw user counts instead of a h
 This measures the state/reward signal, not a trained policy; ``heatmap_sweep_trained.py``
 trains one small-budget policy per point.
 
-    python scripts/heatmap_sweep.py                # writes docs/heatmap_sweep.{csv,png}
-    python scripts/heatmap_sweep.py --n-uds 20 --out /tmp/sweep
+    python scripts/heatmap_sweep.py                # results/heatmap_sweep.csv, docs/heatmap_sweep.png
+    python scripts/heatmap_sweep.py --n-uds 20 --out /tmp/sweep --figures /tmp/sweep
 """
 
 from __future__ import annotations
@@ -119,7 +119,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--setting", default="setting1,setting2,setting3")
     p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE, help="test UDs per setting")
-    p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--out", type=Path, default=ROOT / "results", help="folder of the CSV")
+    p.add_argument("--figures", type=Path, default=ROOT / "docs", help="folder of the figure")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
         p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
@@ -130,7 +131,8 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_csv(args.out / "heatmap_sweep.csv",
                      [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
-    plot(rows, args.out / "heatmap_sweep.png")
+    args.figures.mkdir(parents=True, exist_ok=True)
+    plot(rows, args.figures / "heatmap_sweep.png")
     for s in sorted({r["setting"] for r in rows}):
         mine = sorted((r for r in rows if r["setting"] == s), key=lambda r: -r["served_mean"])
         paper = next(r for r in mine if r["map"] == "heatmap" and r["coh_r_m"] == 100 and r["broad_r"] == 5
@@ -141,7 +143,7 @@ def main(argv=None) -> int:
               f"raw counts {counts['served_mean']:.2f}, on the default heatmap (100 m, 5, 3) "
               f"{paper['served_mean']:.2f}, best: {top['map']} ({top['coh_r_m']:.0f} m, {top['broad_r']}, "
               f"{top['heatmap_iters']}) {top['served_mean']:.2f}")
-    print(f"wrote {args.out / 'heatmap_sweep.csv'} and .png in {time.time() - t0:.0f} s")
+    print(f"wrote {args.out / 'heatmap_sweep.csv'} and {args.figures / 'heatmap_sweep.png'} in {time.time() - t0:.0f} s")
     return 0
 
 

@@ -12,7 +12,7 @@ with two seeds, so the table shows how much a second seed alone moves a point; `
 of a new UD every episode) at the same budget.
 
     python scripts/heatmap_sweep_trained.py --train     # trains the missing points (2 at a time)
-    python scripts/heatmap_sweep_trained.py             # docs/heatmap_sweep_trained.{md,csv,png}
+    python scripts/heatmap_sweep_trained.py             # results/heatmap_sweep_trained.csv, docs/heatmap_sweep_trained.{md,png}
 
 Runs live in ``runs/heatmap_sweep/<point>``; ``--train`` skips a point whose
 ``final_model.zip`` exists and restarts an unfinished one from scratch.
@@ -118,7 +118,8 @@ def main(argv=None) -> int:
     p.add_argument("--points", default=",".join(POINTS), help=f"comma separated, from {list(POINTS)}")
     p.add_argument("--run-root", type=Path, default=ROOT / "runs" / "heatmap_sweep")
     p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE, help="setting-1 test UDs scored")
-    p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--out", type=Path, default=ROOT / "results", help="folder of the CSV")
+    p.add_argument("--docs", type=Path, default=ROOT / "docs", help="folder of the Markdown table and the figure")
     args = p.parse_args(argv)
     points = [s.strip() for s in args.points.split(",") if s.strip()]
     unknown = [s for s in points if s not in POINTS]
@@ -165,8 +166,9 @@ def main(argv=None) -> int:
     lines.append(f"\nK-means {rows[0]['kmeans']:.2f}, best known {rows[0]['best_known']:.2f} "
                  f"(same {args.n_uds} setting-1 test UDs); {rows[0]['timesteps']:,} timesteps per point.")
     md = "\n".join(lines) + "\n"
-    atomic_write_text(args.out / "heatmap_sweep_trained.md", md)
-    plot(rows, args.out / "heatmap_sweep_trained.png")
+    args.docs.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.docs / "heatmap_sweep_trained.md", md)
+    plot(rows, args.docs / "heatmap_sweep_trained.png")
     print(md)
     return 0
 

@@ -15,14 +15,14 @@ A generated table lives between two marker comments in a Markdown file::
 Adding a table is one function and one decorator: the function takes the paths of its
 sources (in the order given, relative to the repository root) and returns Markdown::
 
-    @register("my_table", "docs/my_results.csv")
+    @register("my_table", "results/my_results.csv")
     def my_table(path: Path) -> str:
         rows = read_csv(path)
         return md_table(["row", "mean"], [[r["row"], r["mean"]] for r in rows])
 
 then put ``<!-- table:my_table -->`` and ``<!-- /table:my_table -->`` where it belongs. The
 script adds a line naming the sources under each table. A table registered with
-``optional=True`` (e.g. ``benchmark``, from ``docs/benchmark.json``) writes a "not generated
+``optional=True`` (e.g. ``benchmark``, from ``results/ud_benchmark.json``) writes a "not generated
 yet" line while one of its sources is missing, instead of failing.
 
 Exit status: 0 (rewritten, or up to date), 1 (``--check``: a file would change), 2 (an
@@ -199,7 +199,7 @@ def _paired_vs_kmeans(results: Dict[str, Any], row: Dict[str, Any], column: str)
 
 
 # --------------------------------------------------------------------------- Table II
-@register("table2", "docs/results_table2.json")
+@register("table2", "results/table2.json")
 def table2(path: Path) -> str:
     """The paper's Table II layout: every row of ``evaluate.py``'s results, mean ± CI (% of best known)."""
     results = read_json(path)
@@ -226,7 +226,7 @@ def _best_older_row(results: Dict[str, Any], column: str, symmetrized: bool) -> 
     return max(others, key=lambda r: r["cells"][column]["mean"], default=None)
 
 
-@register("table2_test", "docs/results_table2.json")
+@register("table2_test", "results/table2.json")
 def table2_test(path: Path) -> str:
     """Table II's test columns, compactly: K-means, the general policy (plain, ``+ sym``), the
     best of the other models per column (plain and ``+ sym``, named), greedy, best known."""
@@ -254,7 +254,7 @@ def table2_test(path: Path) -> str:
     return f"{md_table(['row'] + cols, body)}\n\n{note}{_created(results)}"
 
 
-@register("table2_vs_kmeans", "docs/results_table2.json")
+@register("table2_vs_kmeans", "results/table2.json")
 def table2_vs_kmeans(path: Path) -> str:
     """Per-UD paired differences of every model row against K-means, with W/T/L."""
     results = read_json(path)
@@ -276,7 +276,7 @@ def table2_vs_kmeans(path: Path) -> str:
     return f"{md_table(['row'] + cols, rows)}\n\n{note}{_created(results)}"
 
 
-@register("table2_ablation", "docs/results_table2.json")
+@register("table2_ablation", "results/table2.json")
 def table2_ablation(path: Path) -> str:
     """w/ HM minus non-HM, per pair of models trained on the same settings (test columns)."""
     results = read_json(path)
@@ -317,7 +317,7 @@ def paper_table2() -> str:
             "Final served users as printed in the paper's Table II (no intervals given).")
 
 
-@register("kmeans_calibration", "docs/results_table2.json")
+@register("kmeans_calibration", "results/table2.json")
 def kmeans_calibration(path: Path) -> str:
     """Our K-means row against the paper's, per column (the UD generator's calibration)."""
     results = read_json(path)
@@ -339,7 +339,7 @@ def kmeans_calibration(path: Path) -> str:
             f"{note}{_created(results)}")
 
 
-@register("table2_timings", "docs/results_table2.json")
+@register("table2_timings", "results/table2.json")
 def table2_timings(path: Path) -> str:
     """The evaluation's own timings, as recorded in its results file."""
     results = read_json(path)
@@ -358,7 +358,7 @@ def table2_timings(path: Path) -> str:
 
 
 # --------------------------------------------------------------------------- benchmark
-@register("benchmark", "docs/benchmark.json", optional=True)
+@register("benchmark", "results/ud_benchmark.json", optional=True)
 def benchmark(path: Path) -> str:
     """The UD benchmark: families x rows per UAV count, and a summary over families.
 
@@ -423,7 +423,7 @@ def benchmark(path: Path) -> str:
     return "\n".join(out) + f"\n{note}{_created(results)}"
 
 
-@register("benchmark_targets", "docs/benchmark.json", "docs/results_table2.json", optional=True)
+@register("benchmark_targets", "results/ud_benchmark.json", "results/table2.json", optional=True)
 def benchmark_targets(bench_path: Path, table2_path: Path) -> str:
     """The general policy's targets, measured: plain greedy from random starts (the target's
     protocol) and ``+ sym`` beside it."""
@@ -483,14 +483,14 @@ def benchmark_targets(bench_path: Path, table2_path: Path) -> str:
     return f"{md_table(head, rows)}\n\n{note}{_created(results)}"
 
 
-@register("benchmark_ablation", "docs/benchmark_ablation.json", optional=True)
+@register("benchmark_ablation", "results/ud_benchmark_ablation.json", optional=True)
 def benchmark_ablation_table(path: Path) -> str:
     """The general policy's training ablation on the UD benchmark (same layout as
     ``benchmark_summary``)."""
     return benchmark_summary_table(path)
 
 
-@register("benchmark_summary", "docs/benchmark.json", optional=True)
+@register("benchmark_summary", "results/ud_benchmark.json", optional=True)
 def benchmark_summary_table(path: Path) -> str:
     """One line per row of the UD benchmark, in the targets' terms (``summary`` of the file,
     written by :func:`sb3_mun.evaluation.ud_benchmark.benchmark_summary`)."""
@@ -563,13 +563,13 @@ def _budget(train_args: Sequence[str]) -> str:
     return "hyperparams' n_timesteps"
 
 
-@register("seed_sweeps", "docs/seed_sweeps.json", optional=True)
+@register("seed_sweeps", "results/seed_sweeps.json", optional=True)
 def seed_sweeps(path: Path) -> str:
     """The headline rows over training seeds, plain policies (the README's table)."""
     return _seed_sweeps(path, with_sym=False)
 
 
-@register("seed_sweeps_full", "docs/seed_sweeps.json", optional=True)
+@register("seed_sweeps_full", "results/seed_sweeps.json", optional=True)
 def seed_sweeps_full(path: Path) -> str:
     """The headline rows over training seeds, plain and ``+ sym`` (docs/results.md)."""
     return _seed_sweeps(path, with_sym=True)
@@ -613,7 +613,7 @@ def _seed_sweeps(path: Path, with_sym: bool) -> str:
     return f"{md_table(head, body)}\n\n{note}{_created(data)}"
 
 
-@register("seed_benchmark", "docs/seed_sweeps.json", optional=True)
+@register("seed_benchmark", "results/seed_sweeps.json", optional=True)
 def seed_benchmark(path: Path) -> str:
     """The general policy's seeds on the UD benchmark, seed by seed (``benchmark.groups`` of
     ``scripts/seed_summary.py``'s file)."""
@@ -640,7 +640,7 @@ def seed_benchmark(path: Path) -> str:
     return f"{md_table(head, body)}\n\n{note}{_created(data)}"
 
 
-@register("study_throughput", "docs/study/report.json", optional=True)
+@register("study_throughput", "results/study/report.json", optional=True)
 def study_throughput(path: Path) -> str:
     """The measured study: trials, their states, throughput and the best trial (the study's
     ``report.json``, written by :func:`sb3_mun.experiment.optimize.write_report`)."""
@@ -657,7 +657,7 @@ def study_throughput(path: Path) -> str:
     return md_table(head, body)
 
 
-@register("general_curves", "docs/general_curves.csv")
+@register("general_curves", "results/general_curves.csv")
 def general_curves(path: Path) -> str:
     """Per general-policy run: its best validation score within 10, 20 and 30 minutes of wall
     time and over the whole run (from ``scripts/general_curves.py``'s CSV)."""
@@ -686,7 +686,7 @@ def general_curves(path: Path) -> str:
 
 
 # --------------------------------------------------------------------------- other result files
-@register("generalisation", "docs/generalisation.csv")
+@register("generalisation", "results/generalisation.csv")
 def generalisation(path: Path) -> str:
     """Per scenario: K-means, the best plain and best ``+ sym`` model row, greedy, best known."""
     rows = read_csv(path)
@@ -716,7 +716,7 @@ def generalisation(path: Path) -> str:
             f"\n\n{note}")
 
 
-@register("heatmap_sweep", "docs/heatmap_sweep.csv")
+@register("heatmap_sweep", "results/heatmap_sweep.csv")
 def heatmap_sweep(path: Path) -> str:
     """Density-greedy placements per setting: raw counts, the default heatmap and the best one."""
     rows = read_csv(path)
@@ -759,11 +759,11 @@ def _sweep_trained(path: Path) -> str:
     return f"{md_table(head, body)}\n\n{note}"
 
 
-register("heatmap_sweep_trained", "docs/heatmap_sweep_trained.csv")(_sweep_trained)
-register("heatmap_sweep_trained_300k", "docs/heatmap_sweep_trained_300k.csv")(_sweep_trained)
+register("heatmap_sweep_trained", "results/heatmap_sweep_trained.csv")(_sweep_trained)
+register("heatmap_sweep_trained_300k", "results/heatmap_sweep_trained_300k.csv")(_sweep_trained)
 
 
-@register("reward_landscape", "docs/reward_landscape.csv")
+@register("reward_landscape", "results/reward_landscape.csv")
 def reward_landscape(path: Path) -> str:
     """Served users where one-move reward climbs stop, per reward variant and setting."""
     rows = read_csv(path)

@@ -1,12 +1,12 @@
-"""Condense the evaluations of seed sweeps into ``docs/seed_sweeps.json`` (the README's rows
+"""Condense the evaluations of seed sweeps into ``results/seed_sweeps.json`` (the README's rows
 over seeds).
 
-    python evaluate.py --model docs/seed_runs/setting1-setting2_hm --model docs/seed_runs/setting1-setting2_non_hm \\
-        --model docs/seed_runs/general_teacher_hm --pool test --no-benchmark --no-figures --out evaluations/seeds
-    python evaluate.py --model docs/seed_runs/general_teacher_hm --benchmark-only --out evaluations/seeds_benchmark
+    python evaluate.py --model runs/sweeps/setting1-setting2_hm --model runs/sweeps/setting1-setting2_non_hm \\
+        --model runs/sweeps/general_teacher_hm --pool test --no-benchmark --no-figures --out evaluations/seeds
+    python evaluate.py --model runs/sweeps/general_teacher_hm --benchmark-only --out evaluations/seeds_benchmark
     python scripts/seed_summary.py --table2 evaluations/seeds/results.json \\
-        --benchmark evaluations/seeds_benchmark/benchmark/results.json --sweeps docs/seed_runs/* \\
-        --out docs/seed_sweeps.json
+        --benchmark evaluations/seeds_benchmark/benchmark/results.json \\
+        --sweeps runs/sweeps/setting1-setting2_hm runs/sweeps/setting1-setting2_non_hm runs/sweeps/general_teacher_hm
 
 It keeps, per seed group (a sweep, and its ``+ sym`` rows), each Table II column's mean over
 seeds with its across-seed and over-UD intervals and the per-seed means; the UD benchmark's
@@ -25,9 +25,11 @@ from typing import Any, Dict, List, Optional
 from sb3_mun.common.files import atomic_write_text
 from sb3_mun.experiment.seed_sweep import read_sweep
 
+ROOT = Path(__file__).resolve().parent.parent
+
 
 def summary(table2: Dict[str, Any], benchmark: Optional[Dict[str, Any]], sweeps: List[Path]) -> Dict[str, Any]:
-    """The content of ``docs/seed_sweeps.json``.
+    """The content of ``results/seed_sweeps.json``.
 
     :param table2: ``evaluate.py``'s ``results.json`` with ``seed_groups``
     :param benchmark: the benchmark's ``results.json`` with ``summary.seed_groups`` (or ``None``)
@@ -67,7 +69,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--table2", required=True, help="results.json of the Table II evaluation of the sweeps")
     p.add_argument("--benchmark", default=None, help="benchmark/results.json of the sweeps' benchmark evaluation")
     p.add_argument("--sweeps", nargs="+", required=True, help="the sweep folders")
-    p.add_argument("--out", default="docs/seed_sweeps.json")
+    p.add_argument("--out", default=str(ROOT / "results" / "seed_sweeps.json"))
     args = p.parse_args(argv)
     table2 = json.loads(Path(args.table2).read_text())
     bench = json.loads(Path(args.benchmark).read_text()) if args.benchmark else None

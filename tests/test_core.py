@@ -159,20 +159,20 @@ def test_model_refuses_bad_components():
         MUNParallelEnv(MUNConfig(n_uavs=3), model=MUNModel(MUNConfig(n_uavs=4)))
 
 
-_TABLE2_ROWS = [r["name"] for r in json.loads((ROOT / "docs" / "results_table2.json").read_text())["rows"]
+_TABLE2_ROWS = [r["name"] for r in json.loads((ROOT / "results" / "table2.json").read_text())["rows"]
                 if r["kind"] in ("model", "model_symmetrized")]
 
 
 @pytest.mark.parametrize("row,column", [(r, c) for r in _TABLE2_ROWS for c in ("teS1", "teS3")])
 def test_table2_rows_reproduce_per_ud(row, column):
-    """The committed Table II (docs/results_table2.json), UD by UD, on the first 15 UDs of a
+    """The committed Table II (results/table2.json), UD by UD, on the first 15 UDs of a
     3-UAV and a 5-UAV test column, for every model row (plain and symmetrised)."""
     from sb3_mun.evaluation.cells import make_cells, model_cell_cfg
     from sb3_mun.evaluation.loading import load_models
     from sb3_mun.evaluation.rollout import rollout_many
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
-    results = json.loads((ROOT / "docs" / "results_table2.json").read_text())
+    results = json.loads((ROOT / "results" / "table2.json").read_text())
     expected = next(r for r in results["rows"] if r["name"] == row)["cells"][column]["per_ud"][:15]
     name = row.removesuffix(" + sym")
     model = load_models([ROOT / "models" / name])[0]

@@ -109,8 +109,8 @@ def test_readme_python_example_runs(tmp_path):
 
 # ----------------------------------------------------------------------------- the script
 def _mini_repo(tmp_path: Path, readme: str) -> Path:
-    (tmp_path / "docs").mkdir()
-    shutil.copy(ROOT / "docs" / "results_table2.json", tmp_path / "docs" / "results_table2.json")
+    (tmp_path / "results").mkdir()
+    shutil.copy(ROOT / "results" / "table2.json", tmp_path / "results" / "table2.json")
     (tmp_path / "README.md").write_text(readme)
     return tmp_path
 
@@ -121,7 +121,7 @@ def test_rewrite_then_check(tmp_path, capsys):
     assert "stale" in (root / "README.md").read_text()  # --check writes nothing
     assert make_docs.main(["--root", str(root)]) == 0
     text = (root / "README.md").read_text()
-    assert "stale" not in text and "| K-means |" in text and "`docs/results_table2.json`" in text
+    assert "stale" not in text and "| K-means |" in text and "`results/table2.json`" in text
     assert make_docs.main(["--check", "--root", str(root)]) == 0
 
 
@@ -154,8 +154,8 @@ def test_benchmark_table_is_optional_then_generated(tmp_path):
     table = make_docs.TABLES["benchmark"]
     assert table.optional
     assert "Not generated yet" in table.markdown(tmp_path)
-    (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "benchmark.json").write_text(json.dumps(_benchmark_results()))
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "ud_benchmark.json").write_text(json.dumps(_benchmark_results()))
     text = table.markdown(tmp_path)
     assert "**2 UAVs** (10 UDs per family)" in text and "**3 UAVs**" in text
     assert "spiral (held out)" in text and "hotspots (held out)" not in text
@@ -167,8 +167,8 @@ def test_benchmark_table_is_optional_then_generated(tmp_path):
 def test_benchmark_schema_errors_name_the_column(tmp_path):
     results = _benchmark_results()
     del results["columns"]["spiral_3"]["n_uavs"]
-    (tmp_path / "docs").mkdir()
-    (tmp_path / "docs" / "benchmark.json").write_text(json.dumps(results))
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "ud_benchmark.json").write_text(json.dumps(results))
     with pytest.raises(ValueError, match="spiral_3.*n_uavs"):
         make_docs.TABLES["benchmark"].markdown(tmp_path)
 
