@@ -3,7 +3,6 @@ history, and the README's code runs."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
 import shutil
@@ -13,32 +12,31 @@ from pathlib import Path
 
 import pytest
 
+from sb3_mun.evaluation import tables
+
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 
 
-def load_make_docs():
-    spec = importlib.util.spec_from_file_location("make_docs", ROOT / "scripts" / "make_docs.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while it loads
-    spec.loader.exec_module(module)
-    return module
-
-
-make_docs = load_make_docs()
-DOCS = make_docs.doc_files(ROOT)
+DOCS = tables.doc_files(ROOT)
 
 
 def test_generated_tables_match_the_committed_data():
-    stale = make_docs.stale_files(ROOT)
+    stale = tables.stale_files(ROOT)
     assert not stale, (f"{sorted(str(p.relative_to(ROOT)) for p in stale)} differ from what "
                        "scripts/make_docs.py writes from the data files: run python scripts/make_docs.py")
-    assert make_docs.main(["--check"]) == 0
+    assert tables.main(["--check", "--root", str(ROOT)]) == 0
+
+
+def test_the_script_checks_this_checkout():
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "make_docs.py"), "--check"], cwd=ROOT.parent,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and "docs up to date" in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_every_registered_table_appears_in_the_docs():
     text = "".join(p.read_text() for p in DOCS)
-    unused = [name for name in make_docs.TABLES if f"<!-- table:{name} -->" not in text]
+    unused = [name for name in tables.TABLES if f"<!-- table:{name} -->" not in text]
     assert not unused, f"registered tables no document shows: {unused}"
 
 
@@ -107,7 +105,7 @@ def test_readme_python_example_runs(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
 
 
-# ----------------------------------------------------------------------------- the script
+# ----------------------------------------------------------------------------- the registry and filling
 def _mini_repo(tmp_path: Path, readme: str) -> Path:
     (tmp_path / "results").mkdir()
     shutil.copy(ROOT / "results" / "table2.json", tmp_path / "results" / "table2.json")
@@ -117,12 +115,12 @@ def _mini_repo(tmp_path: Path, readme: str) -> Path:
 
 def test_rewrite_then_check(tmp_path, capsys):
     root = _mini_repo(tmp_path, "# x\n\n<!-- table:table2 -->\nstale\n<!-- /table:table2 -->\n")
-    assert make_docs.main(["--check", "--root", str(root)]) == 1
+    assert tables.main(["--check", "--root", str(root)]) == 1
     assert "stale" in (root / "README.md").read_text()  # --check writes nothing
-    assert make_docs.main(["--root", str(root)]) == 0
+    assert tables.main(["--root", str(root)]) == 0
     text = (root / "README.md").read_text()
     assert "stale" not in text and "| K-means |" in text and "`results/table2.json`" in text
-    assert make_docs.main(["--check", "--root", str(root)]) == 0
+    assert tables.main(["--check", "--root", str(root)]) == 0
 
 
 @pytest.mark.parametrize("text, match", [
@@ -131,9 +129,9 @@ def test_rewrite_then_check(tmp_path, capsys):
 ])
 def test_bad_markers_fail_with_the_line(tmp_path, text, match):
     with pytest.raises(ValueError, match=match):
-        make_docs.render_text("intro\n" + text, tmp_path, "README.md")
+        tables.render_text("intro\n" + text, tmp_path, "README.md")
     root = _mini_repo(tmp_path, "intro\n" + text)
-    assert make_docs.main(["--check", "--root", str(root)]) == 2
+    assert tables.main(["--check", "--root", str(root)]) == 2
 
 
 def _benchmark_results() -> dict:
@@ -151,7 +149,7 @@ def _benchmark_results() -> dict:
 
 
 def test_benchmark_table_is_optional_then_generated(tmp_path):
-    table = make_docs.TABLES["benchmark"]
+    table = tables.TABLES["benchmark"]
     assert table.optional
     assert "Not generated yet" in table.markdown(tmp_path)
     (tmp_path / "results").mkdir()
@@ -170,21 +168,21 @@ def test_benchmark_schema_errors_name_the_column(tmp_path):
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "ud_benchmark.json").write_text(json.dumps(results))
     with pytest.raises(ValueError, match="spiral_3.*n_uavs"):
-        make_docs.TABLES["benchmark"].markdown(tmp_path)
+        tables.TABLES["benchmark"].markdown(tmp_path)
 
 
 def test_register_adds_a_table(tmp_path):
     (tmp_path / "data.csv").write_text("row,mean\na,1.5\n")
 
-    @make_docs.register("test_only_table", "data.csv")
+    @tables.register("test_only_table", "data.csv")
     def test_only_table(path: Path) -> str:
-        return make_docs.md_table(["row", "mean"], [[r["row"], r["mean"]] for r in make_docs.read_csv(path)])
+        return tables.md_table(["row", "mean"], [[r["row"], r["mean"]] for r in tables.read_csv(path)])
 
     try:
-        out = make_docs.render_text("<!-- table:test_only_table -->\n<!-- /table:test_only_table -->\n",
+        out = tables.render_text("<!-- table:test_only_table -->\n<!-- /table:test_only_table -->\n",
                                     tmp_path)
         assert "| a | 1.5 |" in out and "`data.csv`" in out
         with pytest.raises(ValueError, match="registered twice"):
-            make_docs.register("test_only_table")(test_only_table)
+            tables.register("test_only_table")(test_only_table)
     finally:
-        del make_docs.TABLES["test_only_table"]
+        del tables.TABLES["test_only_table"]

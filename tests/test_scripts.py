@@ -7,6 +7,8 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,7 @@ import yaml
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
+from sb3_mun.evaluation.tables import training as tc
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -40,13 +43,18 @@ def test_density_greedy_covers_the_peaks():
     assert ((0 <= third) & (third < 11)).all()
 
 
+def run_script(name, *args):
+    """``python scripts/<name> args...``: its exit status and output."""
+    return subprocess.run([sys.executable, str(ROOT / "scripts" / name), *args], capture_output=True, text=True,
+                          timeout=300)
+
+
 def write_evals(folder: Path, rows):
     folder.mkdir()
     (folder / "evaluations.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows) + '{"torn')
 
 
 def test_training_cost_reach_and_best(tmp_path):
-    tc = load_script("training_cost")
     rows = [{"timesteps": 30_000 * k, "wall_s": 600.0 * k, "served_final": v, "kmeans": 49.0}
             for k, v in enumerate([30.0, 45.0, 49.5, 48.0, 51.0], start=1)]
     write_evals(tmp_path / "run", rows)
@@ -54,20 +62,21 @@ def test_training_cost_reach_and_best(tmp_path):
     assert c["reach_steps"] == 90_000 and c["reach_min"] == pytest.approx(30.0)
     assert c["best"] == 51.0 and c["best_steps"] == 150_000
     assert c["end_min"] == pytest.approx(50.0)
-    assert "| run |" in tc.table([c]) and "30 min, 90k steps" in tc.table([c])
+    assert "| run |" in tc.cost_table([c]) and "30 min, 90k steps" in tc.cost_table([c])
     assert c["pool"] == "?"  # no config.yaml: the pool is unknown
     (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"settings": ["setting1"]}))
     assert tc.cost(tmp_path / "run")["pool"] == "?"  # a config without eval_pool: unknown
     (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"eval_pool": "val"}))
-    assert "| 49.00 (val) |" in tc.table([tc.cost(tmp_path / "run")])
+    assert "| 49.00 (val) |" in tc.cost_table([tc.cost(tmp_path / "run")])
 
 
-def test_training_cost_not_reached_and_bad_folder(tmp_path, capsys):
-    tc = load_script("training_cost")
+def test_training_cost_not_reached_and_bad_folder(tmp_path):
     write_evals(tmp_path / "slow", [{"timesteps": 1000, "wall_s": 60.0, "served_final": 40.0, "kmeans": 49.0}])
-    assert "not reached" in tc.table([tc.cost(tmp_path / "slow")])
-    assert tc.main([str(tmp_path / "missing")]) == 2
-    assert "no evaluations.jsonl" in capsys.readouterr().err
+    assert "not reached" in tc.cost_table([tc.cost(tmp_path / "slow")])
+    with pytest.raises(ValueError, match="no evaluations.jsonl"):
+        tc.cost(tmp_path / "missing")
+    proc = run_script("training_cost.py", str(tmp_path / "missing"))
+    assert proc.returncode == 2 and "no evaluations.jsonl" in proc.stderr
 
 
 def test_reward_landscape_climb_stops_at_a_local_optimum():
