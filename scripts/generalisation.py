@@ -7,8 +7,11 @@ every shipped model (same random-start protocol as Table II), greedy and best kn
 served users, mean ± 95 % t-interval over the UDs, and % of best known. Nothing is selected:
 every scenario and model evaluated is printed.
 
-    python scripts/generalisation.py                 # results/generalisation.csv, docs/generalisation.md
-    python scripts/generalisation.py --n-uds 10 --out /tmp/gen --docs /tmp/gen
+    python scripts/generalisation.py                 # writes results/generalisation.csv
+    python scripts/generalisation.py --n-uds 10 --out /tmp/gen
+
+The CSV is the data of ``docs/generalisation.md`` (every row) and of the ``generalisation``
+table of ``docs/results.md`` (the best rows); ``python scripts/make_docs.py`` fills both.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import time
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from sb3_mun.common.files import atomic_write_csv, atomic_write_text
+from sb3_mun.common.files import atomic_write_csv
 from sb3_mun.evaluation.cells import make_cells
 from sb3_mun.evaluation.loading import load_models, shipped_models
 from sb3_mun.evaluation.loop import evaluate
@@ -40,7 +43,6 @@ def main(argv=None) -> int:
     p.add_argument("--model", action="append", default=None, help="model (repeatable); default: models/*")
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per scenario")
     p.add_argument("--out", type=Path, default=ROOT / "results", help="folder of the CSV")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs", help="folder of the Markdown table")
     p.add_argument("--no-symmetrize", action="store_true", help="leave out the '<model> + sym' rows")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
@@ -74,11 +76,9 @@ def main(argv=None) -> int:
     header = ["| scenario (test UDs) | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
     md = "\n".join(header + table_rows) + "\n"
     args.out.mkdir(parents=True, exist_ok=True)
-    args.docs.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.docs / "generalisation.md", md)
     atomic_write_csv(args.out / "generalisation.csv", csv_rows)
     print(md)
-    print(f"{args.n_uds} UDs per scenario; {time.time() - t0:.0f} s; wrote {args.docs / 'generalisation.md'} and {args.out / 'generalisation.csv'}")
+    print(f"{args.n_uds} UDs per scenario; {time.time() - t0:.0f} s; wrote {args.out / 'generalisation.csv'}")
     return 0
 
 

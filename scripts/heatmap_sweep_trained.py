@@ -12,7 +12,7 @@ with two seeds, so the table shows how much a second seed alone moves a point; `
 of a new UD every episode) at the same budget.
 
     python scripts/heatmap_sweep_trained.py --train     # trains the missing points (2 at a time)
-    python scripts/heatmap_sweep_trained.py             # results/heatmap_sweep_trained.csv, docs/heatmap_sweep_trained.{md,png}
+    python scripts/heatmap_sweep_trained.py             # results/heatmap_sweep_trained.csv, docs/heatmap_sweep_trained.png
 
 Runs live in ``runs/heatmap_sweep/<point>``; ``--train`` skips a point whose
 ``final_model.zip`` exists and restarts an unfinished one from scratch.
@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
-from sb3_mun.common.files import atomic_write_csv, atomic_write_text, atomic_write_with
+from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.evaluation.cells import make_cells
 from sb3_mun.evaluation.loading import load_models
 from sb3_mun.evaluation.loop import evaluate
@@ -119,7 +119,7 @@ def main(argv=None) -> int:
     p.add_argument("--run-root", type=Path, default=ROOT / "runs" / "heatmap_sweep")
     p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE, help="setting-1 test UDs scored")
     p.add_argument("--out", type=Path, default=ROOT / "results", help="folder of the CSV")
-    p.add_argument("--docs", type=Path, default=ROOT / "docs", help="folder of the Markdown table and the figure")
+    p.add_argument("--figures", type=Path, default=ROOT / "docs", help="folder of the figure")
     args = p.parse_args(argv)
     points = [s.strip() for s in args.points.split(",") if s.strip()]
     unknown = [s for s in points if s not in POINTS]
@@ -166,9 +166,8 @@ def main(argv=None) -> int:
     lines.append(f"\nK-means {rows[0]['kmeans']:.2f}, best known {rows[0]['best_known']:.2f} "
                  f"(same {args.n_uds} setting-1 test UDs); {rows[0]['timesteps']:,} timesteps per point.")
     md = "\n".join(lines) + "\n"
-    args.docs.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.docs / "heatmap_sweep_trained.md", md)
-    plot(rows, args.docs / "heatmap_sweep_trained.png")
+    args.figures.mkdir(parents=True, exist_ok=True)
+    plot(rows, args.figures / "heatmap_sweep_trained.png")
     print(md)
     return 0
 

@@ -11,6 +11,10 @@ If the reward-maximising placement serves fewer users than K-means, no amount of
 on that reward beats K-means from these starts.
 
     python scripts/reward_alignment.py --setting setting3 --n-uds 25
+    python scripts/reward_alignment.py --setting setting1,setting3 --n-uds 25 --out results/reward_alignment.csv
+
+``--out`` writes the rows as CSV, the data of ``docs/reward_alignment.md``'s generated table
+(``python scripts/make_docs.py`` fills it).
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
+from sb3_mun.common.files import atomic_write_csv
 from sb3_mun.config import MUNConfig
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
@@ -78,10 +83,12 @@ def main(argv=None) -> int:
     p.add_argument("--setting", default="setting1,setting3")
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per setting (first N of 75)")
     p.add_argument("--d-p", default="3,1,0.3,0", help="overlap penalty scales, comma separated")
+    p.add_argument("--out", type=Path, default=None, help="write the rows to this CSV file")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
         p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
     t0 = time.time()
+    csv_rows: List[Dict[str, object]] = []
     rows: List[str] = ["| setting | reward | d_p | reward-max placement served | best known ranked >= K-means "
                        "| K-means | best known |", "|---|---|---|---|---|---|---|"]
     for s in args.setting.split(","):
@@ -95,12 +102,19 @@ def main(argv=None) -> int:
             cfg = dataclasses.replace(base_cfg, reward_mode=mode,
                                       **({} if d_p is None else {"d_p": d_p}))
             a = alignment(cfg, uds, starts)
+            csv_rows.append({"setting": s.strip(), "reward_mode": mode, "d_p": "" if d_p is None else d_p,
+                             "served": round(a["served"], 3),
+                             "best_known_ranked_above_kmeans": round(a["best_known_ranked_above_kmeans"], 4),
+                             "kmeans": round(float(km), 3), "best_known": round(float(bk), 3), "n_uds": args.n_uds})
             rows.append(f"| {s} | {'w/ HM' if mode == 'heatmap' else 'non-HM'} | "
                         f"{'-' if d_p is None else d_p} | {a['served']:.2f} | "
                         f"{100 * a['best_known_ranked_above_kmeans']:.0f} % | {km:.2f} | {bk:.2f} |")
             print(rows[-1], flush=True)
     print("\n".join(rows))
     print(f"{args.n_uds} test UDs per setting, {time.time() - t0:.0f} s")
+    if args.out is not None:
+        atomic_write_csv(args.out, csv_rows)
+        print(f"wrote {args.out}")
     return 0
 
 

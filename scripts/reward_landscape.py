@@ -19,6 +19,10 @@ No training is involved: it is a cheap screen of reward and heatmap parameters, 
 substitute for training with them.
 
     python scripts/reward_landscape.py --setting setting1,setting3 --n-uds 25
+    python scripts/reward_landscape.py --setting setting1,setting3 --n-uds 25 --out results/reward_landscape.csv
+
+``--out`` writes the rows as CSV, the data of the ``reward_landscape`` table of
+``docs/results.md`` (``python scripts/make_docs.py`` fills it).
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from sb3_mun.common.files import atomic_write_csv, atomic_write_text
+from sb3_mun.common.files import atomic_write_csv
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import apply_moves
 from sb3_mun.envs.mun_env import MUNParallelEnv
@@ -128,7 +132,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--setting", default="setting1,setting3")
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per setting (first N of 75)")
-    p.add_argument("--out", type=Path, default=None, help="write <out>.md and <out>.csv")
+    p.add_argument("--out", type=Path, default=None, help="write the rows to this CSV file")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
         p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
@@ -144,10 +148,8 @@ def main(argv=None) -> int:
     print("\n".join(lines))
     print(footer)
     if args.out is not None:
-        cmd = f"python scripts/reward_landscape.py --setting {args.setting} --n-uds {args.n_uds}"
-        atomic_write_text(args.out.with_suffix(".md"), f"# One-move climbs of each reward\n\n`{cmd}`\n\n"
-                          + "\n".join(lines) + f"\n\n{footer}\n")
-        atomic_write_csv(args.out.with_suffix(".csv"), rows)
+        atomic_write_csv(args.out, rows)
+        print(f"wrote {args.out}")
     return 0
 
 

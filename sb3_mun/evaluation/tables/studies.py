@@ -1,6 +1,6 @@
 """Tables of the result scripts' CSV files under ``results/``: generalisation to other UD
-families and UAV counts, the heatmap parameter sweeps (without and with training) and the
-reward landscape's one-move climbs."""
+families and UAV counts, the heatmap parameter sweeps (without and with training), the
+reward landscape's one-move climbs and the reward's alignment with the best placement."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from typing import Dict, List, Optional
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.tables.markdown import md_table, mean_ci, read_csv
 from sb3_mun.evaluation.tables.registry import register
+
 
 @register("generalisation", "results/generalisation.csv")
 def generalisation(path: Path) -> str:
@@ -39,6 +40,25 @@ def generalisation(path: Path) -> str:
             "optimistic by selection. `docs/generalisation.md` has every model in every scenario.")
     return (f"{md_table(['scenario', 'K-means', 'best policy', 'best policy + sym', 'greedy', 'best known'], body)}"
             f"\n\n{note}")
+
+
+@register("generalisation_full", "results/generalisation.csv")
+def generalisation_full(path: Path) -> str:
+    """Every row (K-means, each model plain and ``+ sym``, greedy, best known) in every
+    scenario: mean ± 95 % t-interval (% of best known)."""
+    rows = read_csv(path)
+    scenarios: Dict[str, Dict[str, Dict[str, str]]] = {}
+    for r in rows:
+        scenarios.setdefault(r["scenario"], {})[r["row"]] = r
+    names = list(dict.fromkeys(r["row"] for r in rows))
+
+    def fmt(r: Optional[Dict[str, str]]) -> str:
+        if r is None:
+            return "-"
+        return f"{float(r['mean']):.2f} ± {float(r['ci95']):.2f} ({float(r['pct_best_known']):.0f} %)"
+
+    body = [[name] + [fmt(by_row.get(n)) for n in names] for name, by_row in scenarios.items()]
+    return md_table(["scenario (test UDs)"] + names, body)
 
 
 @register("heatmap_sweep", "results/heatmap_sweep.csv")
@@ -113,4 +133,21 @@ def reward_landscape(path: Path) -> str:
     note = (f"Mean served users where the climb stops, {', '.join(n_uds)} test UDs per setting, from "
             "the evaluation's seeded random starts: each UAV in turn takes the move that most raises "
             "its own reward (or the sum of all UAVs' rewards) until no UAV wants to move.")
+    return f"{md_table(head, body)}\n\n{note}"
+
+
+@register("reward_alignment", "results/reward_alignment.csv")
+def reward_alignment(path: Path) -> str:
+    """Served users of the team reward's local maxima next to K-means and best known, per
+    setting, reward mode and overlap scale ``d_p``."""
+    rows = read_csv(path)
+    body = [[r["setting"], "w/ HM" if r["reward_mode"] == "heatmap" else "non-HM", r["d_p"] or "-",
+             f"{float(r['served']):.2f}", f"{100 * float(r['best_known_ranked_above_kmeans']):.0f} %",
+             f"{float(r['kmeans']):.2f}", f"{float(r['best_known']):.2f}"] for r in rows]
+    head = ["setting", "reward", "d_p", "reward-max placement served", "best known ranked >= K-means",
+            "K-means", "best known"]
+    n_uds = sorted({r["n_uds"] for r in rows})
+    note = (f"First {', '.join(n_uds)} test UDs per setting. Served users of the better (by team reward) of the "
+            "two local maxima climbed from the best-known and the K-means placements, and the share of "
+            "UDs where the reward ranks the best-known placement at least as high as K-means'.")
     return f"{md_table(head, body)}\n\n{note}"
