@@ -31,7 +31,7 @@ from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
 from sb3_mun.core.heatmap import density_map, user_counts
-from sb3_mun.core.reward import covered_density
+from sb3_mun.evaluation.heatmap_sweeps import density_greedy
 from sb3_mun.placements.baselines import placement_served
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
 from sb3_mun.uds.families import PAPER_POOL_SIZE, make_pool
@@ -41,22 +41,6 @@ ROOT = Path(__file__).resolve().parent.parent
 COH_R_M = (50.0, 100.0, 200.0)
 BROAD_R = (0, 2, 5, 10)
 ITERS = (1, 3, 6)
-
-
-def density_greedy(density: np.ndarray, stencil: np.ndarray, n_uavs: int) -> np.ndarray:
-    """UAV grid positions ``(I, 2)`` placed one by one to maximise the covered density.
-
-    :param density: ``(M, M)`` map
-    :param stencil: coverage stencil of the scenario
-    :param n_uavs: UAVs to place
-    """
-    m = density.shape[0]
-    cells = np.array([(x, y) for x in range(m) for y in range(m)], dtype=np.int64)
-    placed = np.zeros((0, 2), dtype=np.int64)
-    for _ in range(n_uavs):
-        scores = [covered_density(np.vstack([placed, c[None]]), density, stencil) for c in cells]
-        placed = np.vstack([placed, cells[int(np.argmax(scores))][None]])
-    return placed
 
 
 def sweep(setting: str, n_uds: int) -> List[Dict[str, object]]:

@@ -25,47 +25,17 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List
 
 from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.evaluation.cells import make_cells
+from sb3_mun.evaluation.heatmap_sweeps import POINTS, TRAIN_MODULE, train_commands
 from sb3_mun.evaluation.loading import load_models
 from sb3_mun.evaluation.loop import evaluate
 from sb3_mun.placements.cache import BaselineCache
 from sb3_mun.uds.families import PAPER_POOL_SIZE
 
 ROOT = Path(__file__).resolve().parent.parent
-
-#: point name -> (train.py arguments beyond the setting, budget and folder)
-POINTS: Dict[str, Tuple[str, ...]] = {
-    "default": ("--seed", "0"),
-    "default_seed1": ("--seed", "1"),
-    "coh_r_50m": ("--mun", "coh_r_m=50"),
-    "coh_r_200m": ("--mun", "coh_r_m=200"),
-    "broad_r_2": ("--mun", "broad_r=2"),
-    "broad_r_10": ("--mun", "broad_r=10"),
-    "iters_1": ("--mun", "heatmap_iters=1"),
-    "non_hm": ("--reward-mode", "non_hm"),
-    "episodes_per_ud_150": ("--params", "episodes_per_ud=150"),
-}
-
-
-def train_commands(run_root: Path, timesteps: int, points: Sequence[str]) -> List[List[str]]:
-    """``train.py`` command lines of the points that have no ``final_model.zip`` yet.
-
-    :param run_root: folder of the sweep's runs
-    :param timesteps: budget per point
-    :param points: names from :data:`POINTS`
-    """
-    cmds = []
-    for name in points:
-        if (run_root / name / "final_model.zip").exists():
-            continue
-        cmds.append([sys.executable, "-u", str(ROOT / "train.py"), "--setting", "setting1",
-                     *POINTS[name], "--total-timesteps", str(timesteps), "--threads", "1",
-                     "--no-progress-bar", "--overwrite", "--run-dir", str(run_root / name)])
-    return cmds
-
 
 def run_parallel(cmds: List[List[str]], jobs: int, log_dir: Path) -> int:
     """Run the commands, ``jobs`` at a time; returns the number that failed."""
@@ -75,7 +45,7 @@ def run_parallel(cmds: List[List[str]], jobs: int, log_dir: Path) -> int:
         while pending and len(running) < jobs:
             cmd = pending.pop(0)
             log = open(log_dir / f"{Path(cmd[-1]).name}.log", "w")
-            print("started:", " ".join(cmd[2:]), flush=True)
+            print("started:", " ".join(cmd[1 + len(TRAIN_MODULE):]), flush=True)
             running.append((subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT), log))
         time.sleep(5)
         for proc, log in list(running):

@@ -1,10 +1,9 @@
 """Model loading, rollouts, the evaluation table / JSON / CSV, the baseline cache, figures and
-the evaluate.py CLI (sb3_mun.evaluation.loop, sb3_mun.evaluation.figures, evaluate.py)."""
+the evaluate.py CLI (sb3_mun.evaluation.loop, sb3_mun.evaluation.figures, sb3_mun.cli.evaluate)."""
 
 from __future__ import annotations
 
 import csv
-import importlib.util
 import io
 import json
 import shutil
@@ -23,6 +22,7 @@ import sb3_mun.evaluation.loop as ev
 import sb3_mun.evaluation.reports as reports
 import sb3_mun.evaluation.rollout as ro
 import sb3_mun.placements.cache as bc
+from sb3_mun.cli import evaluate as evaluate_cli
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.figures import (
     convergence_figure,
@@ -72,13 +72,6 @@ def private_cache(tmp_path, monkeypatch):
 @pytest.fixture(scope="module")
 def loaded(run_dir):
     return mio.load_models([run_dir / "final_model.zip"])
-
-
-def load_cli():
-    spec = importlib.util.spec_from_file_location("evaluate_cli", ROOT / "evaluate.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 # --------------------------------------------------------------------------- load_model
@@ -414,7 +407,7 @@ def test_single_figures(run_dir, loaded, tmp_path):
 
 # --------------------------------------------------------------------------- CLI
 def test_cli_end_to_end(run_dir, tmp_path, capsys):
-    cli = load_cli()
+    cli = evaluate_cli
     out = tmp_path / "out"
     rc = cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1",
                    "--pool", "test", "--n-uds", "2", "--out", str(out), "--kmeans-start",
@@ -432,7 +425,7 @@ def test_cli_end_to_end(run_dir, tmp_path, capsys):
 def test_cli_default_out_is_a_new_folder_per_call(run_dir, tmp_path, monkeypatch, capsys):
     """evaluations/<first model's run folder>/, then <...>_1: an evaluation never overwrites
     another; --out on earlier results needs --overwrite."""
-    cli = load_cli()
+    cli = evaluate_cli
     monkeypatch.chdir(tmp_path)
     args = ["--model", str(run_dir / "final_model.zip"), "--setting", "setting2", "--pool", "train",
             "--n-uds", "1", "--no-figures"]
@@ -455,7 +448,7 @@ def test_cli_default_out_is_a_new_folder_per_call(run_dir, tmp_path, monkeypatch
 
 
 def test_help_states_each_default_once_and_abbreviations_are_refused(capsys):
-    cli = load_cli()
+    cli = evaluate_cli
     parser = cli.build_parser()
     formatter = parser._get_formatter()
     texts = {a.option_strings[-1]: formatter._expand_help(a) for a in parser._actions
@@ -480,7 +473,7 @@ def test_default_out_names_and_gitignore(loaded):
 @pytest.mark.parametrize("n_uavs,message", [(200, "n_uavs=200: more UAVs than the 121 intersections"),
                                             (101, "n_uavs=101: more UAVs than the 100 users of setting1")])
 def test_cli_too_many_uavs_exit_2_with_one_line(n_uavs, message, run_dir, tmp_path, capsys):
-    rc = load_cli().main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
+    rc = evaluate_cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
                           "test", "--n-uds", "1", "--n-uavs", str(n_uavs), "--out", str(tmp_path / "o")])
     assert rc == 2
     err = capsys.readouterr().err.strip()
@@ -510,7 +503,7 @@ def test_cli_gif_of_one_episode(run_dir, tmp_path, capsys):
     from PIL import Image
 
     out = tmp_path / "out"
-    rc = load_cli().main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
+    rc = evaluate_cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
                           "test", "--n-uds", "1", "--no-figures", "--gif", "--out", str(out)])
     assert rc == 0
     gif = out / "episode_teS1_tiny_hm.gif"
@@ -534,16 +527,14 @@ def test_cli_load_errors_exit_2_with_one_line(make_path, run_dir, tmp_path, caps
         content = yaml.safe_load((run_dir / "config.yaml").read_text())
         content["mun"].update(grid_cells=8, heatmap_n=81)
         (folder / "config.yaml").write_text(yaml.safe_dump(content))
-    rc = load_cli().main(["--model", str(path), "--n-uds", "1"])
+    rc = evaluate_cli.main(["--model", str(path), "--n-uds", "1"])
     assert rc == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "Traceback" not in err and str(path.name) in err
 
 
 def test_cli_without_shipped_models_exits_2(tmp_path, capsys):
-    cli = load_cli()
-    cli.ROOT = tmp_path  # no models/ folder here
-    assert cli.main([]) == 2
+    assert evaluate_cli.main([], models_root=tmp_path / "models") == 2  # no models/ folder here
     assert "no shipped models" in capsys.readouterr().err
 
 

@@ -156,7 +156,7 @@ def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatc
 
 
 def test_evaluate_cli_scores_the_benchmark(tmp_path, monkeypatch):
-    from evaluate import main
+    from sb3_mun.cli.evaluate import main
 
     monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "ev"
@@ -180,7 +180,7 @@ def test_evaluate_cli_scores_the_benchmark(tmp_path, monkeypatch):
     (["--benchmark", "--benchmark-n-uds", "0"], "--benchmark-n-uds=0"),
 ])
 def test_evaluate_cli_refuses_bad_benchmark_options(tmp_path, capsys, extra, message):
-    from evaluate import main
+    from sb3_mun.cli.evaluate import main
 
     code = main(["--model", "models/setting1_hm", "--setting", "setting1", "--n-uds", "1",
                  "--out", str(tmp_path / "ev")] + extra)

@@ -1,11 +1,13 @@
-"""The result scripts' logic: the heatmap sweep's density-greedy placement, the trained
-sweep's command lines, the training-cost table and the reward landscape's climb (fast, on
-hand-made inputs)."""
+"""The result scripts' logic in the package (fast, on hand-made inputs): the heatmap sweep's
+density-greedy placement and the trained sweep's command lines
+(sb3_mun.evaluation.heatmap_sweeps), the training-cost table
+(sb3_mun.evaluation.tables.training), the reward landscape's climb
+(sb3_mun.evaluation.reward_landscape) and paired differences (sb3_mun.evaluation.paired);
+the scripts themselves run as processes."""
 
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import subprocess
 import sys
@@ -15,31 +17,28 @@ import numpy as np
 import pytest
 import yaml
 
+from sb3_mun.cli import train as train_cli
+from sb3_mun.common.statistics import paired_comparison
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
+from sb3_mun.evaluation import heatmap_sweeps as hs
+from sb3_mun.evaluation import paired as pr
+from sb3_mun.evaluation import reward_landscape as land
 from sb3_mun.evaluation.tables import training as tc
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def load_script(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_density_greedy_covers_the_peaks():
-    sweep = load_script("heatmap_sweep")
     cfg = MUNConfig()  # 11 x 11 intersections, 100 m apart; coverage radius 202 m
     stencil = coverage_stencil(cfg)
     density = np.zeros((11, 11))
     density[2, 2], density[8, 7] = 5.0, 3.0  # two isolated peaks, the first one heavier
-    placed = sweep.density_greedy(density, stencil, 2)
+    placed = hs.density_greedy(density, stencil, 2)
     assert stencil[tuple(placed[0])][2, 2] and not stencil[tuple(placed[0])][8, 7]
     assert stencil[tuple(placed[1])][8, 7]
     # a third UAV adds nothing, but is still placed inside the area
-    third = sweep.density_greedy(density, stencil, 3)[2]
+    third = hs.density_greedy(density, stencil, 3)[2]
     assert ((0 <= third) & (third < 11)).all()
 
 
@@ -82,7 +81,6 @@ def test_training_cost_not_reached_and_bad_folder(tmp_path):
 def test_reward_landscape_climb_stops_at_a_local_optimum():
     """A lone UAV next to a lone cluster climbs onto it; far from it the reward is flat and the
     climb stays (the myopic limit the script measures); climbs serve a valid count."""
-    land = load_script("reward_landscape")
     from sb3_mun.envs.mun_env import MUNParallelEnv
     cfg = MUNConfig()
     rng = np.random.default_rng(0)
@@ -103,12 +101,9 @@ def test_reward_landscape_climb_stops_at_a_local_optimum():
     assert land.label({}) == "default" and land.label({"alpha3": 5.0, "broad_r": 2}) == "alpha3=5, broad_r=2"
 
 
-def test_trained_heatmap_sweep_commands_and_errors(tmp_path, capsys):
+def test_trained_heatmap_sweep_commands_and_errors(tmp_path):
     """Each point's train.py arguments parse as valid scenario overrides; finished points are
     skipped; scoring without the runs, or with an unknown point, exits 2."""
-    hs = load_script("heatmap_sweep_trained")
-    import train as train_cli
-
     (tmp_path / "default").mkdir()
     (tmp_path / "default" / "final_model.zip").write_bytes(b"")
     cmds = hs.train_commands(tmp_path, 1234, list(hs.POINTS))
@@ -116,18 +111,18 @@ def test_trained_heatmap_sweep_commands_and_errors(tmp_path, capsys):
     assert names == [n for n in hs.POINTS if n != "default"]
     parser = train_cli.build_parser()
     for cmd in cmds:
-        args = parser.parse_args(cmd[3:])
+        assert cmd[1:4] == ["-u", "-m", "sb3_mun.cli.train"]
+        args = parser.parse_args(cmd[4:])
         assert args.setting == "setting1" and args.total_timesteps == 1234 and args.threads == 1
         MUNConfig.preset("setting1", **train_cli.parse_params(args.mun, "--mun"))  # valid fields
-    changed = {Path(c[-1]).name: c[3:] for c in cmds}
+    changed = {Path(c[-1]).name: c[4:] for c in cmds}
     assert "coh_r_m=200" in changed["coh_r_200m"] and "non_hm" in changed["non_hm"]
     assert train_cli.parse_params(parser.parse_args(changed["episodes_per_ud_150"]).params) == {
         "episodes_per_ud": 150}
-    assert hs.main(["--run-root", str(tmp_path / "none"), "--points", "default"]) == 2
-    assert "run with --train" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        hs.main(["--points", "default,nope"])
-    assert exc.value.code == 2
+    proc = run_script("heatmap_sweep_trained.py", "--run-root", str(tmp_path / "none"), "--points", "default")
+    assert proc.returncode == 2 and "run with --train" in proc.stderr
+    proc = run_script("heatmap_sweep_trained.py", "--points", "default,nope")
+    assert proc.returncode == 2 and "'nope'" in proc.stderr
 
 
 def test_atomic_write_csv_round_trip_and_errors(tmp_path):
@@ -151,36 +146,34 @@ def test_atomic_write_csv_round_trip_and_errors(tmp_path):
 def test_paired_difference_hand_computed():
     """d = a - b = (2, 0, 3): mean 5/3, s = sqrt(7/3), half-width t_{0.975,2} s / sqrt(3); for 2
     degrees of freedom the two-sided p-value is 1 - t / sqrt(t^2 + 2), t = mean / (s / sqrt(3))."""
-    pr = load_script("paired")
-    out = pr.paired([3, 5, 7], [1, 5, 4])
+    out = paired_comparison([3, 5, 7], [1, 5, 4])
     s = np.sqrt(7 / 3)
     t = (5 / 3) / (s / np.sqrt(3))
     assert out["mean"] == pytest.approx(5 / 3)
     assert out["ci95"] == pytest.approx(4.302652729911275 * s / np.sqrt(3))
     assert (out["wins"], out["ties"], out["losses"], out["n"]) == (2, 1, 0, 3)
     assert out["p"] == pytest.approx(1 - t / np.sqrt(t * t + 2))
-    assert pr.paired([4, 4], [4, 4])["p"] is None  # no spread: no test
+    assert paired_comparison([4, 4], [4, 4])["p"] is None  # no spread: no test
     with pytest.raises(ValueError, match="the same UDs"):
-        pr.paired([1, 2, 3], [1, 2])
+        paired_comparison([1, 2, 3], [1, 2])
 
 
-def test_paired_compare_rows_and_errors(tmp_path, capsys):
-    pr = load_script("paired")
+def test_paired_compare_rows_and_errors(tmp_path):
     cell = lambda v: {"per_ud": v, "mean": float(np.mean(v))}  # noqa: E731
     results = {"columns": {"teS1": {}, "teS3": {}},
                "rows": [{"name": "A", "cells": {"teS1": cell([50, 52]), "teS3": cell([80, 79])}},
                         {"name": "K-means", "cells": {"teS1": cell([49, 52]), "teS3": cell([80, 81])}}]}
-    rows = pr.compare(results, "A", "K-means")
+    rows = pr.compare_rows(results, "A", "K-means")
     assert [r["column"] for r in rows] == ["teS1", "teS3"]
     assert rows[0]["mean"] == pytest.approx(0.5) and rows[1]["mean"] == pytest.approx(-1.0)
-    assert "| teS3 | 2 | -1.00 ± " in pr.table("A", "K-means", rows)
+    assert "| teS3 | 2 | -1.00 ± " in pr.paired_table("A", "K-means", rows)
     with pytest.raises(ValueError, match="row 'B' is not in the results"):
-        pr.compare(results, "A", "B")
+        pr.compare_rows(results, "A", "B")
     with pytest.raises(ValueError, match="column 'vaS1'"):
-        pr.compare(results, "A", "K-means", ["vaS1"])
+        pr.compare_rows(results, "A", "K-means", ["vaS1"])
     path = tmp_path / "results.json"
     path.write_text(json.dumps(results))
-    assert pr.main([str(path), "A", "K-means", "--columns", "teS1"]) == 0
-    assert "| teS1 | 2 | +0.50 ± " in capsys.readouterr().out
-    assert pr.main([str(tmp_path / "none.json"), "A", "K-means"]) == 2
-    assert "does not exist" in capsys.readouterr().err
+    proc = run_script("paired.py", str(path), "A", "K-means", "--columns", "teS1")
+    assert proc.returncode == 0 and "| teS1 | 2 | +0.50 ± " in proc.stdout
+    proc = run_script("paired.py", str(tmp_path / "none.json"), "A", "K-means")
+    assert proc.returncode == 2 and "does not exist" in proc.stderr

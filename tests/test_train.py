@@ -315,7 +315,7 @@ def help_texts(parser):
 
 
 def test_help_states_each_default_once():
-    import train as train_cli
+    from sb3_mun.cli import train as train_cli
 
     texts = help_texts(train_cli.build_parser())
     for name, text in texts.items():
@@ -326,7 +326,7 @@ def test_help_states_each_default_once():
 
 @pytest.mark.parametrize("args", [["--total", "5"], ["--no-progress"]])
 def test_abbreviated_flags_are_refused(args, capsys):
-    import train as train_cli
+    from sb3_mun.cli import train as train_cli
 
     with pytest.raises(SystemExit) as exc:
         train_cli.build_parser().parse_args(args)
