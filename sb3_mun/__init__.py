@@ -2,5 +2,7 @@
 
 from sb3_mun.config import MUNConfig
 
-__version__ = "0.1.0"
+#: the one version of the package: pyproject.toml reads it (setuptools dynamic metadata), and
+#: the top release of CHANGELOG.md names it
+__version__ = "0.4.0"
 __all__ = ["MUNConfig", "__version__"]

@@ -85,3 +85,17 @@ def test_top_level_files_are_thin_entry_points():
 def test_ruff_is_configured():
     lint = PYPROJECT["tool"]["ruff"]["lint"]
     assert set(lint["select"]) >= {"E", "F"} and PYPROJECT["tool"]["ruff"]["line-length"] == 120
+
+
+def test_one_version_in_the_metadata_the_package_and_the_changelog():
+    """``sb3_mun.__version__`` is the one version: pyproject.toml takes it as dynamic metadata,
+    and the top release of CHANGELOG.md is it."""
+    import sb3_mun
+    from setuptools.config.pyprojecttoml import read_configuration
+
+    assert "version" not in PYPROJECT["project"] and "version" in PYPROJECT["project"]["dynamic"]
+    assert PYPROJECT["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "sb3_mun.__version__"}
+    metadata = read_configuration(ROOT / "pyproject.toml", expand=True)["project"]["version"]
+    releases = re.findall(r"^## \[(\d+\.\d+\.\d+)\]", (ROOT / "CHANGELOG.md").read_text(), re.MULTILINE)
+    assert releases, "CHANGELOG.md names no release"
+    assert metadata == sb3_mun.__version__ == releases[0], (metadata, sb3_mun.__version__, releases[0])
