@@ -9,7 +9,7 @@ import pytest
 
 from sb3_mun.config import MUNConfig
 
-# the paper's Table I, as listed in the issue
+# the paper's Table I (simulation parameters)
 TABLE_I = dict(
     grid_cells=10, cell_m=100.0, n_uavs=3, altitude_m=350.0, aperture_deg=60.0,
     carrier_mhz=2000.0, eta_db=1.0, tx_psd_dbm_hz=-49.5, noise_psd_dbm_hz=-174.0,

@@ -1,5 +1,5 @@
 """The README and docs/: generated tables equal their data, links resolve, no development
-history, and the README's code runs."""
+history (in the Python sources either), and the README's code runs."""
 
 from __future__ import annotations
 
@@ -16,8 +16,6 @@ from sb3_mun.evaluation import tables
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
-
-
 DOCS = tables.doc_files(ROOT)
 
 
@@ -45,18 +43,31 @@ def test_readme_is_short():
     assert n <= 300, f"README.md has {n} lines; results and details belong in docs/"
 
 
-# patterns of a development diary, not of documentation ("session" alone is a fine word)
-HISTORY = [r"\bsession[ -]?\d", r"(?<![\w&/])#\d+\b", r"\bissue \d", r"\bbefore the fix\b",
-           r"\bround of work\b", r"\bpredates? a fix\b"]
+# patterns of a development diary, not of documentation ("session" or "issue" alone are fine
+# words); \s+ between the words, so a phrase broken over two lines is found too
+HISTORY = [r"\bsession[ -]?\d", r"(?<![\w&/])#\d+\b", r"\bissue\s+\d", r"\b(?:the|this|that|an)\s+issue\b",
+           r"\b(?:this|last|previous|earlier|next)\s+session\b", r"\bbefore\s+the\s+fix\b",
+           r"\bround\s+of\s+work\b", r"\bpredates?\s+a\s+fix\b"]
+#: the Python files whose comments, docstrings and tests are read the same way
+SOURCES = sorted([*ROOT.glob("*.py"), *ROOT.glob("sb3_mun/**/*.py"), *ROOT.glob("scripts/*.py"),
+                  *ROOT.glob("bench/*.py"), *ROOT.glob("tests/*.py")])
 
 
-@pytest.mark.parametrize("path", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("path", DOCS + SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_development_history(path):
     text = path.read_text()
     for pattern in HISTORY:
         m = re.search(pattern, text, re.IGNORECASE)
         assert m is None, (f"{path.relative_to(ROOT)}:{text.count(chr(10), 0, m.start()) + 1}: "
                            f"{m.group(0)!r} reads as development history; it belongs in CHANGELOG.md")
+
+
+def test_the_history_check_reads_the_sources():
+    names = {p.relative_to(ROOT).as_posix() for p in SOURCES}
+    assert {"sb3_mun/config.py", "sb3_mun/evaluation/tables/fill.py", "scripts/make_docs.py",
+            "tests/test_docs.py", "evaluate.py"} <= names
+    assert any(n.startswith("bench/") for n in names)
+    assert re.search(HISTORY[3], "as listed in the\n" "issue", re.IGNORECASE)  # across a line break
 
 
 def _slug(heading: str) -> str:

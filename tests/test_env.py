@@ -283,7 +283,7 @@ def test_infos_match_physics(name):
 
 # ----------------------------------------------------------------------------- reward
 def _hand_reward(cfg, users, positions, density, serving):
-    """The issue's reward, computed from scratch (own stencil and penalty)."""
+    """The paper's four-part reward (docs/model.md), computed from scratch (own stencil and penalty)."""
     n_uavs = len(positions)
     r = cfg.coverage_radius_m
     U = len(users)
