@@ -32,6 +32,13 @@ def test_the_script_checks_this_checkout():
     assert proc.returncode == 0 and "docs up to date" in proc.stdout, proc.stdout + proc.stderr
 
 
+def test_the_renderers_load_no_torch_or_matplotlib():
+    code = ("import sys\nimport sb3_mun.evaluation.tables\n"
+            "print([m for m in ('torch', 'matplotlib', 'stable_baselines3') if m in sys.modules])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    assert out.stdout.strip() == "[]"
+
+
 def test_every_registered_table_appears_in_the_docs():
     text = "".join(p.read_text() for p in DOCS)
     unused = [name for name in tables.TABLES if f"<!-- table:{name} -->" not in text]
