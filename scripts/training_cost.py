@@ -16,16 +16,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from sb3_mun.evaluation.tables.training import cost, cost_table
+from sb3_mun.evaluation.tables.training import cost, cost_table, trained_runs
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("runs", nargs="*", type=Path, help="run folders (default: models/*)")
+    p.add_argument("runs", nargs="*", type=Path,
+                   help="run folders (default: the shipped models of docs/training.md's table)")
     args = p.parse_args(argv)
-    runs = args.runs or sorted(d for d in (ROOT / "models").iterdir() if (d / "evaluations.jsonl").is_file())
+    runs = args.runs or trained_runs(ROOT / "models")
     try:
         print(cost_table([cost(Path(r)) for r in runs]))
     except ValueError as exc:

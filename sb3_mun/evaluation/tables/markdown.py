@@ -47,6 +47,7 @@ def paired(a: Sequence[float], b: Sequence[float]) -> Dict[str, Any]:
 
 
 def row_label(row: Dict[str, Any]) -> str:
+    """A results row's name: plain for a baseline, in backticks for a model."""
     return row["name"] if row.get("kind") == "baseline" else f"`{row['name']}`"
 
 
@@ -59,17 +60,20 @@ def results_cell(stats: Optional[Dict[str, Any]]) -> str:
 
 
 def created_note(results: Dict[str, Any]) -> str:
+    """`` Results file created <date>.`` from a results file's ``created`` (or nothing)."""
     created = str(results.get("created", ""))[:10]
     return f" Results file created {created}." if created else ""
 
 
 def check_results(results: Dict[str, Any], path: Path) -> None:
+    """Raise ``ValueError`` naming ``path`` unless ``results`` has ``evaluate.py``'s schema."""
     if not isinstance(results.get("columns"), dict) or not isinstance(results.get("rows"), list):
         raise ValueError(f"{path}: expected a results dict with 'columns' (a mapping) and 'rows' (a list), "
                          "the schema of evaluate.py's results.json")
 
 
 def per_ud(row: Dict[str, Any], column: str) -> Optional[List[float]]:
+    """The per-UD values of a row's cell, or ``None``."""
     cell = row.get("cells", {}).get(column) or {}
     return cell.get("per_ud")
 
