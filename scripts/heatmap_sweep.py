@@ -11,8 +11,8 @@ is. The row ``counts`` uses the non-HM ablation's raw user counts instead of a h
 This measures the state/reward signal, not a trained policy; ``heatmap_sweep_trained.py``
 trains one small-budget policy per point.
 
-    python scripts/heatmap_sweep.py                # writes docs/heatmap_sweep.{csv,png}
-    python scripts/heatmap_sweep.py --n-uds 20 --out /tmp/sweep
+    python scripts/heatmap_sweep.py                # results/heatmap_sweep.csv, docs/heatmap_sweep.png
+    python scripts/heatmap_sweep.py --n-uds 20 --out /tmp/sweep --figures /tmp/sweep
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
 from sb3_mun.core.heatmap import density_map, user_counts
-from sb3_mun.core.reward import covered_density
+from sb3_mun.evaluation.heatmap_sweeps import density_greedy
 from sb3_mun.placements.baselines import placement_served
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
 from sb3_mun.uds import PAPER_POOL_SIZE, make_pool
@@ -41,22 +41,6 @@ ROOT = Path(__file__).resolve().parent.parent
 COH_R_M = (50.0, 100.0, 200.0)
 BROAD_R = (0, 2, 5, 10)
 ITERS = (1, 3, 6)
-
-
-def density_greedy(density: np.ndarray, stencil: np.ndarray, n_uavs: int) -> np.ndarray:
-    """UAV grid positions ``(I, 2)`` placed one by one to maximise the covered density.
-
-    :param density: ``(M, M)`` map
-    :param stencil: coverage stencil of the scenario
-    :param n_uavs: UAVs to place
-    """
-    m = density.shape[0]
-    cells = np.array([(x, y) for x in range(m) for y in range(m)], dtype=np.int64)
-    placed = np.zeros((0, 2), dtype=np.int64)
-    for _ in range(n_uavs):
-        scores = [covered_density(np.vstack([placed, c[None]]), density, stencil) for c in cells]
-        placed = np.vstack([placed, cells[int(np.argmax(scores))][None]])
-    return placed
 
 
 def sweep(setting: str, n_uds: int) -> List[Dict[str, object]]:
@@ -119,7 +103,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--setting", default="setting1,setting2,setting3")
     p.add_argument("--n-uds", type=int, default=PAPER_POOL_SIZE, help="test UDs per setting")
-    p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--out", type=Path, default=ROOT / "results", help="folder of the CSV")
+    p.add_argument("--figures", type=Path, default=ROOT / "docs", help="folder of the figure")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
         p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
@@ -130,7 +115,8 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_csv(args.out / "heatmap_sweep.csv",
                      [{k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
-    plot(rows, args.out / "heatmap_sweep.png")
+    args.figures.mkdir(parents=True, exist_ok=True)
+    plot(rows, args.figures / "heatmap_sweep.png")
     for s in sorted({r["setting"] for r in rows}):
         mine = sorted((r for r in rows if r["setting"] == s), key=lambda r: -r["served_mean"])
         paper = next(r for r in mine if r["map"] == "heatmap" and r["coh_r_m"] == 100 and r["broad_r"] == 5
@@ -141,7 +127,7 @@ def main(argv=None) -> int:
               f"raw counts {counts['served_mean']:.2f}, on the default heatmap (100 m, 5, 3) "
               f"{paper['served_mean']:.2f}, best: {top['map']} ({top['coh_r_m']:.0f} m, {top['broad_r']}, "
               f"{top['heatmap_iters']}) {top['served_mean']:.2f}")
-    print(f"wrote {args.out / 'heatmap_sweep.csv'} and .png in {time.time() - t0:.0f} s")
+    print(f"wrote {args.out / 'heatmap_sweep.csv'} and {args.figures / 'heatmap_sweep.png'} in {time.time() - t0:.0f} s")
     return 0
 
 

@@ -19,6 +19,10 @@ No training is involved: it is a cheap screen of reward and heatmap parameters, 
 substitute for training with them.
 
     python scripts/reward_landscape.py --setting setting1,setting3 --n-uds 25
+    python scripts/reward_landscape.py --setting setting1,setting3 --n-uds 25 --out results/reward_landscape.csv
+
+``--out`` writes the rows as CSV, the data of the ``reward_landscape`` table of
+``docs/results.md`` (``python scripts/make_docs.py`` fills it).
 """
 
 from __future__ import annotations
@@ -30,78 +34,13 @@ import time
 from pathlib import Path
 from typing import Dict, List, Sequence, Tuple
 
-import numpy as np
-
-from sb3_mun.common.files import atomic_write_csv, atomic_write_text
+from sb3_mun.common.files import atomic_write_csv
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.geometry import apply_moves
-from sb3_mun.envs.mun_env import MUNParallelEnv
-from sb3_mun.evaluation.rollout import start_positions_for
+from sb3_mun.evaluation.reward_landscape import DEFAULT_VARIANTS, label, screen
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
 from sb3_mun.uds import PAPER_POOL_SIZE, make_pool
 
 ROOT = Path(__file__).resolve().parent.parent
-
-#: the screened variants: MUNConfig field overrides (the first is the default reward)
-DEFAULT_VARIANTS: List[Dict[str, float]] = (
-    [{}]
-    + [{"alpha3": a} for a in (2.0, 3.0, 5.0, 10.0)]
-    + [{"d_p": 1.0}, {"alpha3": 5.0, "d_p": 1.0}]
-    + [{"alpha3": 5.0, **hm} for hm in ({"broad_r": 2}, {"broad_r": 10}, {"heatmap_iters": 1},
-                                        {"heatmap_iters": 10}, {"coh_r_m": 50.0}, {"coh_r_m": 200.0})]
-    + [{"reward_mode": "non_hm"}]
-)
-
-
-def climb(env: MUNParallelEnv, start: np.ndarray, team: bool, max_rounds: int = 200) -> int:
-    """Served users where one-move climbing of the own (or team) reward stops.
-
-    :param env: an env reset on the UD
-    :param start: ``(I, 2)`` start grid indices
-    :param team: climb the sum of rewards (else each UAV its own)
-    :param max_rounds: rounds of one turn per UAV
-    """
-    n, m = env.cfg.n_uavs, env.cfg.grid_m
-    pos = np.array(start, dtype=np.int64)
-    for _ in range(max_rounds):
-        moved = False
-        for i in range(n):
-            best_value, best_pos = None, pos
-            for a in range(5):
-                acts = np.full(n, 4, dtype=np.int64)
-                acts[i] = a
-                cand = apply_moves(pos, acts, m)
-                rewards, _ = env.score_placement(cand)
-                value = rewards.sum() if team else rewards[i]
-                if best_value is None or value > best_value + 1e-9:
-                    best_value, best_pos = value, cand
-            if not np.array_equal(best_pos, pos):
-                pos, moved = best_pos, True
-        if not moved:
-            break
-    return env.score_placement(pos)[1]
-
-
-def screen(cfg: MUNConfig, uds: np.ndarray, seed: int = 0) -> Dict[str, float]:
-    """Mean served users at the stopping points of the own and team climbs.
-
-    :param cfg: the scenario with the reward variant
-    :param uds: test UDs
-    :param seed: seed of the random starts (the evaluation's, :func:`start_positions_for`)
-    """
-    env = MUNParallelEnv(cfg)
-    own, team = [], []
-    for k, users in enumerate(uds):
-        start = start_positions_for(cfg, seed, k)
-        env.reset(seed=seed + k, options={"users": users, "uav_positions": start})
-        own.append(climb(env, start, team=False))
-        team.append(climb(env, start, team=True))
-    return {"own": float(np.mean(own)), "team": float(np.mean(team))}
-
-
-def label(variant: Dict[str, float]) -> str:
-    """``alpha3=5, d_p=1`` style label (``default`` for no override)."""
-    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in variant.items()) or "default"
 
 
 def run(settings: Sequence[str], n_uds: int, variants: Sequence[Dict[str, float]],
@@ -128,7 +67,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--setting", default="setting1,setting3")
     p.add_argument("--n-uds", type=int, default=25, help="test UDs per setting (first N of 75)")
-    p.add_argument("--out", type=Path, default=None, help="write <out>.md and <out>.csv")
+    p.add_argument("--out", type=Path, default=None, help="write the rows to this CSV file")
     args = p.parse_args(argv)
     if not 1 <= args.n_uds <= PAPER_POOL_SIZE:
         p.error(f"--n-uds {args.n_uds}: must be in 1..{PAPER_POOL_SIZE}")
@@ -144,10 +83,8 @@ def main(argv=None) -> int:
     print("\n".join(lines))
     print(footer)
     if args.out is not None:
-        cmd = f"python scripts/reward_landscape.py --setting {args.setting} --n-uds {args.n_uds}"
-        atomic_write_text(args.out.with_suffix(".md"), f"# One-move climbs of each reward\n\n`{cmd}`\n\n"
-                          + "\n".join(lines) + f"\n\n{footer}\n")
-        atomic_write_csv(args.out.with_suffix(".csv"), rows)
+        atomic_write_csv(args.out, rows)
+        print(f"wrote {args.out}")
     return 0
 
 
