@@ -127,24 +127,32 @@ def test_benchmark_summary_hand_computed():
     assert "spiral" in HELD_OUT_FAMILIES
 
 
+#: hyperparameters of a tiny run on the stream, each method's
+TINY = {"teacher": dict(first_round_uds=8, uds_per_round=4, gradient_steps=3, n_val_uds=5, eval_every_s=1.0,
+                        batch_size=16),
+        "dqn": dict(learning_starts=50, batch_size=16, n_val_uds=5, eval_every_s=1.0)}
+
+
 @pytest.mark.parametrize("method", ["teacher", "dqn"])
 def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatch, method):
     from sb3_mun.evaluation.loading import load_model
     from sb3_mun.evaluation.rollout import rollout_many
-    from sb3_mun.experiment.general import train_general
+    from sb3_mun.experiment.manager import TrainConfig, train
 
     monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
     run = tmp_path / "run"
-    out = train_general(method, max_minutes=0.05, run_dir=run, n_jobs=1, verbose=0,
-                        imitation=dict(first_round_uds=8, uds_per_round=4, gradient_steps=3,
-                                       n_val_uds=5, eval_every_s=1.0, batch_size=16),
-                        dqn_overrides=dict(n_timesteps=400, learning_starts=50, batch_size=16))
+    budget = dict(max_minutes=0.05) if method == "teacher" else dict(total_timesteps=400)
+    config = TrainConfig(settings=["general"], method=method, run_dir=run, n_jobs=1, verbose=0,
+                         progress_bar=False, overrides=TINY[method], **budget)
+    out = train(config)
     assert (run / "best_model.zip").is_file() and (run / "final_model.zip").is_file()
     rows = [json.loads(line) for line in (run / "evaluations.jsonl").read_text().splitlines()]
     assert rows and all(0.0 <= r["frac_best_known"] <= 1.0 + 1e-9 for r in rows)
-    assert out["best_frac_best_known"] == max(r["frac_best_known"] for r in rows)
+    assert out.method == method and out.score_name == "frac_best_known" and out.eval_pool == "stream-val"
+    assert out.best_score == max(r["frac_best_known"] for r in rows)
     conf = yaml.safe_load((run / "config.yaml").read_text())
-    assert conf["method"] == method and conf["n_uavs"] == [2, 3, 4, 5, 6]
+    assert conf["method"] == method and conf["n_uavs"] == [2, 3, 4, 5, 6] and conf["settings"] == ["general"]
+    assert conf["hyperparams"]["batch_size"] == 16 and conf["eval_pool"] == "stream-val"
     model, cfg = load_model(run / "best_model.zip")
     users = sample_stream_ud(np.random.default_rng(0))[0]
     for k in (2, 3, 4, 5, 6):
@@ -152,7 +160,7 @@ def test_tiny_general_run_gives_a_model_for_every_uav_count(tmp_path, monkeypatc
         assert ep.positions.shape == (cfg.episode_steps + 1, k, 2)
         assert 0 <= ep.final_served <= min(len(users), 20 * k)
     with pytest.raises(FileExistsError, match="already holds a run"):
-        train_general(method, max_minutes=0.05, run_dir=run, verbose=0)
+        train(dataclasses.replace(config))
 
 
 def test_evaluate_cli_scores_the_benchmark(tmp_path, monkeypatch):

@@ -35,7 +35,10 @@ def _states(storage: str, name: str):
 
 
 def test_search_spaces_sample_in_range_and_split_back():
-    assert set(search_keys("all")) == {k for space in SEARCH_SPACES.values() for k in space}
+    assert set(search_keys("all")) == {k for n in ("dqn", "reward", "heatmap") for k in SEARCH_SPACES[n]}
+    assert set(search_keys("all", "teacher")) == set(SEARCH_SPACES["teacher"]) | set(SEARCH_SPACES["heatmap"])
+    with pytest.raises(ValueError, match="not a space of --method teacher"):
+        search_keys("dqn", "teacher")
     with pytest.raises(ValueError, match="--search='x'"):
         search_keys("x")
     params = {"learning_rate": 1e-4, "batch_size": 64, "gamma": 0.98, "tau": 0.1, "exploration_fraction": 0.1,
@@ -77,7 +80,7 @@ def test_storage_and_spec_refuse_bad_input(tmp_path):
 
 
 def test_train_cli_refuses_bad_studies(capsys):
-    for argv, match in [(["--optimize", "--setting", "general"], "general policy"),
+    for argv, match in [(["--optimize", "--setting", "general", "--search", "reward"], "not a space of --method teacher"),
                         (["--optimize", "--n-trials", "0", "--total-timesteps", "10"], "--n-trials=0"),
                         (["--optimize", "--seeds", "0,1"], "--seeds and --optimize")]:
         with pytest.raises(SystemExit) as exc:

@@ -24,10 +24,12 @@ def _name(requirement: str) -> str:
 
 def test_default_hyperparameters_are_package_data():
     import sb3_mun
-    from sb3_mun.experiment.manager import DEFAULT_HYPERPARAMS, load_hyperparams
+    from sb3_mun.common.hyperparams import DEFAULT_HYPERPARAMS, HYPERPARAMS, load_hyperparams
 
     assert Path(str(DEFAULT_HYPERPARAMS)) == Path(sb3_mun.__file__).parent / "hyperparams" / "dqn.yml"
-    assert DEFAULT_HYPERPARAMS.is_file()
+    for method, path in HYPERPARAMS.items():
+        assert Path(str(path)) == Path(sb3_mun.__file__).parent / "hyperparams" / f"{method}.yml"
+        assert path.is_file()
     assert "hyperparams/*.yml" in PYPROJECT["tool"]["setuptools"]["package-data"]["sb3_mun"]
     assert not (ROOT / "hyperparams").exists()  # one copy: the package's
     assert load_hyperparams(["setting1"])["batch_size"] == 128

@@ -428,7 +428,8 @@ class ExperimentManager:
         recorded = read_run_config(self.run_dir)
         if recorded and run_method(recorded) != self.method:
             raise ValueError(f"--resume {self.run_dir}: the run was trained with --method {run_method(recorded)}, "
-                             f"not {self.method}")
+                             f"not {self.method}; resume with the run's --setting "
+                             f"{','.join(recorded.get('settings') or [])} (and --method)")
         check_resumed_scenario(self.run_dir, self.cfgs)
 
     # ------------------------------------------------------------------ envs and model

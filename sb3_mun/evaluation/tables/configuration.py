@@ -126,7 +126,7 @@ def _dataclass_fields(path: Path, cls_name: str) -> Tuple[List[Tuple[str, Any]],
     return fields, ast.get_docstring(cls) or ""
 
 
-@register("imitation_config", "sb3_mun/imitation/dagger.py")
+@register("imitation_config", "sb3_mun/imitation/config.py")
 def imitation_config(path: Path) -> str:
     """``ImitationConfig`` (teacher-guided training of the general policy): defaults and meaning."""
     fields, doc = _dataclass_fields(path, "ImitationConfig")
@@ -149,9 +149,12 @@ def search_spaces(path: Path) -> str:
     body = []
     for space, params in spaces.items():
         for name, (kind, args) in params.items():
-            where = "`--params`" if space == "dqn" else "`--mun`"
+            where = "`--params`" if space in ("dqn", "teacher") else "`--mun`"
             values = (", ".join(map(str, args)) if kind == "cat" else kinds[kind].format(*args))
             if name == "learning_rate":
-                values += " (the initial rate of the linear decay, `lin_<value>`)"
+                values += (" (the initial rate of the linear decay, `lin_<value>`)" if space == "dqn"
+                           else " (Adam's initial rate of the wall-time decay)")
             body.append([f"`{space}`", f"`{name}`", values, where])
-    return md_table(["--search", "parameter", "values", "passed as"], body) + "\n\n`--search all` samples all of them."
+    return (md_table(["--search", "parameter", "values", "passed as"], body)
+            + "\n\n`--search all` samples every space of the run's method: `dqn`, `reward` and `heatmap` "
+              "for `--method dqn`, `teacher` and `heatmap` for `--method teacher`.")
