@@ -7,7 +7,7 @@ import ast
 import subprocess
 import sys
 from pathlib import Path
-from typing import Dict, Set
+from typing import Dict, List, Optional, Set
 
 import pytest
 
@@ -88,48 +88,51 @@ def top_level_imports(path: Path) -> Set[str]:
 TOP_GRAPH = {m: top_level_imports(p) - {m} for m, p in MODULES.items()}
 
 
+def find_circle(graph: Dict[str, Set[str]]) -> Optional[List[str]]:
+    """A circle of ``graph`` (node -> nodes it imports) as a path ``[a, b, ..., a]``, or ``None``.
+    A package's ``__init__`` importing its own modules (or a module its package) is no circle."""
+    state: Dict[str, int] = {}
+
+    def visit(node: str, path: List[str]) -> Optional[List[str]]:
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if nxt.startswith(node + ".") or node.startswith(nxt + "."):
+                continue
+            if state.get(nxt) == 1:
+                return path[path.index(nxt):] + [node, nxt] if nxt in path else path + [node, nxt]
+            if nxt not in state:
+                found = visit(nxt, path + [node])
+                if found:
+                    return found
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node, [])
+            if found:
+                return found
+    return None
+
+
+def test_the_circle_finder_finds_circles():
+    assert find_circle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
+    assert find_circle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_circle({"p": {"p.x"}, "p.x": {"p"}}) is None  # a package and its module
+
+
 def test_rooms_import_each_other_without_circles():
     """Between rooms, at module level: a function may import sideways lazily (``MUNConfig``
     checks its ``ud_family`` against :mod:`sb3_mun.uds.registry` that way)."""
-    edges = {r: set() for r in LAYER_OF}
+    edges: Dict[str, Set[str]] = {r: set() for r in LAYER_OF}
     for m, targets in TOP_GRAPH.items():
-        for t in targets:
-            if room(m) and room(t) and room(t) != room(m):
-                edges[room(m)].add(room(t))
-    state: Dict[str, int] = {}
-
-    def visit(node: str, path: tuple) -> None:
-        state[node] = 1
-        for nxt in sorted(edges[node]):
-            assert state.get(nxt) != 1, f"import circle: {' -> '.join(path + (node, nxt))}"
-            if nxt not in state:
-                visit(nxt, path + (node,))
-        state[node] = 2
-
-    for r in sorted(edges):
-        if r not in state:
-            visit(r, ())
+        edges.setdefault(room(m), set()).update(room(t) for t in targets if room(m) and room(t) and room(t) != room(m))
+    assert find_circle(edges) is None
 
 
 def test_modules_import_each_other_without_circles():
     """Module-level imports only (a function may import lazily from a module that imports it)."""
-    graph = TOP_GRAPH
-    state: Dict[str, int] = {}
-
-    def visit(node: str, path: tuple) -> None:
-        state[node] = 1
-        for nxt in sorted(graph[node]):
-            # a package's __init__ re-exporting its own modules is not a circle
-            if nxt.startswith(node + ".") or node.startswith(nxt + "."):
-                continue
-            assert state.get(nxt) != 1, f"import circle: {' -> '.join(path + (node, nxt))}"
-            if nxt not in state:
-                visit(nxt, path + (node,))
-        state[node] = 2
-
-    for m in sorted(graph):
-        if m not in state:
-            visit(m, ())
+    assert find_circle(TOP_GRAPH) is None
 
 
 def test_the_model_layers_load_no_rl_library():
