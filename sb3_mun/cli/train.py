@@ -7,6 +7,12 @@
     sb3-mun-train --setting general --max-minutes 65      # one policy for 2-6 UAVs, any UD
 
 See ``sb3-mun-train --help`` and the default hyperparameters, ``sb3_mun/hyperparams/dqn.yml``.
+
+Ctrl-C and SIGTERM (what SLURM, Kubernetes, systemd and ``docker stop`` send) end a command
+the same way (:mod:`sb3_mun.common.signals`): a run saves ``final_model.zip`` and a checkpoint,
+a seed sweep passes the signal on to its runs and records them as interrupted, a study's
+trial in training saves and ends as FAIL. Exit codes: 0 done, 1 a seed sweep with failed
+runs, 2 bad input, 130 stopped by Ctrl-C (SIGINT), 143 stopped by SIGTERM.
 """
 
 from __future__ import annotations
@@ -18,6 +24,14 @@ from typing import Any, Dict, List, Optional
 import yaml
 
 from sb3_mun.cli import HelpFormatter, csv_list, threads_per_worker
+from sb3_mun.common.signals import SIGINT_EXIT_CODE, SIGTERM_EXIT_CODE, Terminated, exit_code, terminate_as_interrupt
+
+#: the exit codes of ``sb3-mun-train``, as ``--help`` lists them
+EXIT_CODES = (f"exit codes: 0 done; 1 a seed sweep with failed runs; 2 bad input; {SIGINT_EXIT_CODE} "
+              f"stopped by Ctrl-C (SIGINT); {SIGTERM_EXIT_CODE} stopped by SIGTERM. Ctrl-C and SIGTERM "
+              "(SLURM, Kubernetes, systemd) end a command alike: a run saves final_model.zip and a "
+              "checkpoint (--resume continues it), a sweep passes the signal on to its runs, a study's "
+              "running trial saves and ends as failed (the same command continues)")
 
 
 def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
@@ -51,7 +65,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
     p = argparse.ArgumentParser(prog=prog, description="Train MA-CDQL (parameter-shared DQN over all UAVs).",
-                                formatter_class=HelpFormatter, allow_abbrev=False)
+                                epilog=EXIT_CODES, formatter_class=HelpFormatter, allow_abbrev=False)
     p.add_argument("--setting", default="setting1",
                    help="preset(s), comma separated: setting1, setting2, setting3; "
                         "setting1,setting2 mixes their training pools (the paper's 3-UAV set); "
@@ -148,7 +162,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
-    """Run ``sb3-mun-train``; returns the exit code (2: bad input, 130: interrupted).
+    """Run ``sb3-mun-train``; returns the exit code: 0 done, 1 a seed sweep with failed runs,
+    2 bad input (``SystemExit``), 130 stopped by Ctrl-C, 143 stopped by SIGTERM (SIGTERM is
+    handled as Ctrl-C while the command runs: :func:`sb3_mun.common.signals.terminate_as_interrupt`).
 
     :param argv: the arguments (default: ``sys.argv[1:]``)
     :param prog: program name in messages (default: from ``sys.argv[0]``)
@@ -156,30 +172,39 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
     parser = build_parser(prog)
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
-    try:
-        if args.seeds is not None:
-            return _seed_sweep(args, argv)
-        overrides = parse_params(args.params)
-        settings = csv_list(args.setting)
-        if args.threads is not None:
-            if args.threads < 1:
-                raise ValueError(f"--threads={args.threads}: must be >= 1")
-            import torch
+    with terminate_as_interrupt():
+        try:
+            return _run(args, argv)
+        except (ValueError, FileNotFoundError, FileExistsError) as exc:
+            parser.exit(2, f"{parser.prog}: error: {exc}\n")
+        except KeyboardInterrupt as exc:
+            code = exit_code(exc)
+            if isinstance(exc, Terminated):
+                print(f"{parser.prog}: {exc}: stopped (exit {code})", file=sys.stderr, flush=True)
+            return code
 
-            torch.set_num_threads(args.threads)
-        if args.optimize:
-            return _optimize(args, settings, overrides)
-        if settings == ["general"]:
-            return _train_general(args, overrides)
-        from sb3_mun.experiment.manager import TrainConfig, train
 
-        train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
-                          overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-                          mun_overrides=parse_params(args.mun, "--mun")))
-    except (ValueError, FileNotFoundError, FileExistsError) as exc:
-        parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    except KeyboardInterrupt:
-        return 130
+def _run(args: argparse.Namespace, argv: List[str]) -> int:
+    """The command of the parsed options; returns its exit code."""
+    if args.seeds is not None:
+        return _seed_sweep(args, argv)
+    overrides = parse_params(args.params)
+    settings = csv_list(args.setting)
+    if args.threads is not None:
+        if args.threads < 1:
+            raise ValueError(f"--threads={args.threads}: must be >= 1")
+        import torch
+
+        torch.set_num_threads(args.threads)
+    if args.optimize:
+        return _optimize(args, settings, overrides)
+    if settings == ["general"]:
+        return _train_general(args, overrides)
+    from sb3_mun.experiment.manager import TrainConfig, train
+
+    train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
+                      overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
+                      mun_overrides=parse_params(args.mun, "--mun")))
     return 0
 
 
