@@ -279,9 +279,16 @@ class AtomicCheckpointCallback(BaseCallback):
             self.save()
         return True
 
-    def save(self) -> Path:
-        """Write a checkpoint now; return the model path."""
-        steps = self.num_timesteps
+    def save(self) -> Optional[Path]:
+        """Write a checkpoint now, labelled with the model's timesteps; return the model path.
+
+        Before training has started (an interrupt while SB3 sets up ``learn``) the callback
+        has no model yet: nothing is written and ``None`` returned (the run's previous
+        checkpoint, if any, holds that state).
+        """
+        if getattr(self, "model", None) is None:
+            return None
+        steps = int(self.model.num_timesteps)
         model_path = self.dir / f"model_{steps}.zip"
         atomic_write_with(model_path, lambda p: self.model.save(p), suffix=".zip")
         entry = {"timesteps": steps, "model": model_path.name, "replay_buffer": None}
