@@ -4,9 +4,11 @@
 seed, each an ordinary ``sb3-mun-train`` process with ``--seed <s>`` and ``--run-dir
 <sweep folder>/seed_<s>``, at most ``n_workers`` at once. The sweep folder holds
 ``sweep.json`` (the shared options, the seeds, each run's state, exit code, wall time and log
-file), rewritten atomically after every change. Running the same command again continues the
-sweep: finished runs are kept, interrupted DQN runs resume from their last checkpoint, the
-others start again. ``sb3-mun-evaluate --model <sweep folder>`` scores every seed's model and
+file), rewritten atomically after every change. Ctrl-C or SIGTERM to the sweep sends the same
+signal to each running run's process group; each saves its final model and a checkpoint, and
+the sweep records it as interrupted. Running the same command again continues the sweep:
+finished runs are kept, interrupted DQN runs resume from their last checkpoint, the others
+start again. ``sb3-mun-evaluate --model <sweep folder>`` scores every seed's model and
 reports the mean over seeds with a 95 % interval across seeds (:mod:`sb3_mun.evaluation.seed_stats`).
 """
 
@@ -22,6 +24,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.common.signals import Terminated
 
 #: name of a sweep's manifest inside its folder
 SWEEP_FILE = "sweep.json"
@@ -178,10 +181,11 @@ class SeedSweep:
                     log = open(self.sweep_dir / entry["log"], "a")
                     cmd = self.command(seed)
                     env = dict(os.environ, PYTHONUNBUFFERED="1")
-                    # its own process group: Ctrl-C reaches each run once, forwarded below
-                    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
-                                            start_new_session=True)
-                    running[seed] = (proc, log, time.time())
+                    start = time.time()
+                    # its own process group: a signal reaches each run once, forwarded below
+                    # (one statement: an interrupt cannot fall between the start and the record)
+                    running[seed] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                                      start_new_session=True), log, start)
                     entry.update(state="running", command=cmd[1:])
                     self._save()
                     if self.verbose:
@@ -200,15 +204,31 @@ class SeedSweep:
                     if self.verbose:
                         print(f"seed {seed}: {entry['state']} (exit {code}, {entry['wall_s'] / 60:.1f} min)",
                               flush=True)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
+            # the same signal to each run's process group: each saves its final model and a checkpoint
+            signum = exc.signum if isinstance(exc, Terminated) else int(signal.SIGINT)
             for seed, (proc, log, start) in running.items():
-                proc.send_signal(signal.SIGINT)  # each run saves its final model and a checkpoint
+                _signal_group(proc, signum)
             for seed, (proc, log, start) in running.items():
                 proc.wait()
                 log.close()
                 entry = self.state["runs"][str(seed)]
-                entry.update(state="interrupted", returncode=proc.returncode,
+                entry.update(state="done" if proc.returncode == 0 else "interrupted", returncode=proc.returncode,
                              wall_s=round(entry["wall_s"] + time.time() - start, 1))
             self._save()
+            if self.verbose:
+                print(f"sweep {self.sweep_dir}: {signal.Signals(signum).name}: {len(running)} running run(s) "
+                      "stopped and saved; the same command continues the sweep", flush=True)
             raise
         return self.state
+
+
+def _signal_group(proc: subprocess.Popen, signum: int) -> None:
+    """Send ``signum`` to the process group of ``proc`` (started with its own session), unless
+    it has ended."""
+    if proc.poll() is not None:
+        return
+    try:
+        os.killpg(proc.pid, signum)
+    except ProcessLookupError:  # ended in the meantime
+        pass
