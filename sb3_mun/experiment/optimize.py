@@ -9,7 +9,9 @@ evaluation's mean final served users on the validation pool (what picks ``best_m
 reported after every evaluation to the pruner. A worker that dies leaves its trial RUNNING
 until its heartbeat is older than the grace period; the next trial any worker starts then
 marks it FAIL, so a killed worker never blocks or corrupts the study, and the same command
-again continues it. At the end a worker writes the best trial's parameters as
+again continues it. Ctrl-C or SIGTERM stops a study like a run: the trial in training saves
+its final model and a checkpoint and ends as FAIL (SIGTERM to the command is passed on to its
+worker processes), and the same command again continues the study. At the end a worker writes the best trial's parameters as
 ``best_hyperparams.yml`` (for ``--hyperparams``) and ``best_mun.yml`` (for ``--mun``),
 ``report.md`` and the plots in ``plots/``.
 """
@@ -18,6 +20,8 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +31,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.common.signals import Terminated, exit_code, terminate_as_interrupt
 
 #: search spaces: name -> parameter -> (kind, arguments); kinds ``log`` / ``float`` / ``int``
 #: (low, high) and ``cat`` (choices). ``dqn`` keys are hyperparameters (``--params``), the
@@ -348,12 +353,24 @@ def run_worker(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optio
 
 def _worker_main(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optional[int],
                  worker: int) -> None:
-    run_worker(spec, n_trials, max_total_trials, worker)
+    """A worker process of :func:`optimize`: SIGTERM handled as Ctrl-C; an interrupted worker
+    exits with :func:`sb3_mun.common.signals.exit_code` (130 or 143), no traceback."""
+    with terminate_as_interrupt():
+        try:
+            run_worker(spec, n_trials, max_total_trials, worker)
+        except KeyboardInterrupt as exc:
+            print(f"[worker {worker}] stopped: {exc or 'Ctrl-C'}", file=sys.stderr, flush=True)
+            sys.exit(exit_code(exc))
 
 
 def optimize(spec: StudySpec, n_trials: Optional[int] = 20, max_total_trials: Optional[int] = None,
              n_jobs: int = 1, verbose: int = 1) -> Dict[str, Any]:
     """Run ``n_jobs`` workers of the study on this machine (processes), then write the report.
+
+    Ctrl-C (the terminal's SIGINT reaches every worker) or SIGTERM (passed on to each worker
+    here) stops the trials in training: each saves its run and ends as FAIL, then the
+    :class:`KeyboardInterrupt` (:class:`~sb3_mun.common.signals.Terminated` for SIGTERM) is
+    raised again, without a report.
 
     :param spec: the study
     :param n_trials: trials per worker
@@ -375,13 +392,21 @@ def optimize(spec: StudySpec, n_trials: Optional[int] = 20, max_total_trials: Op
         ctx = multiprocessing.get_context("spawn")
         procs = [ctx.Process(target=_worker_main, args=(spec, n_trials, max_total_trials, w))
                  for w in range(n_jobs)]
-        for p in procs:
-            p.start()
         try:
             for p in procs:
-                p.join()
-        except KeyboardInterrupt:
+                p.start()
             for p in procs:
+                p.join()
+        except KeyboardInterrupt as exc:
+            started = [p for p in procs if p.pid is not None]
+            if isinstance(exc, Terminated):  # Ctrl-C reached every worker from the terminal already
+                for p in started:
+                    if p.is_alive():
+                        try:
+                            os.kill(p.pid, exc.signum)
+                        except ProcessLookupError:
+                            pass
+            for p in started:
                 p.join()
             raise
     return write_report(spec)
