@@ -11,9 +11,11 @@ until its heartbeat is older than the grace period; the next trial any worker st
 marks it FAIL, so a killed worker never blocks or corrupts the study, and the same command
 again continues it. Ctrl-C or SIGTERM stops a study like a run: the trial in training saves
 its final model and a checkpoint and ends as FAIL (SIGTERM to the command is passed on to its
-worker processes), and the same command again continues the study. At the end a worker writes the best trial's parameters as
-``best_hyperparams.yml`` (for ``--hyperparams``) and ``best_mun.yml`` (for ``--mun``),
-``report.md`` and the plots in ``plots/``.
+worker processes), and the same command again continues the study. Workers that open a new
+storage at the same moment (several commands started together) retry the creation of the
+schema and of the study (:func:`retry_storage`). At the end a worker writes the best trial's
+parameters as ``best_hyperparams.yml`` (for ``--hyperparams``) and ``best_mun.yml`` (for
+``--mun``), ``report.md`` and the plots in ``plots/``.
 """
 
 from __future__ import annotations
@@ -21,17 +23,20 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import random
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple, TypeVar
 
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_mun.common.files import PathLike, atomic_write_text
 from sb3_mun.common.signals import Terminated, exit_code, terminate_as_interrupt
+
+T = TypeVar("T")
 
 #: search spaces: name -> parameter -> (kind, arguments); kinds ``log`` / ``float`` / ``int``
 #: (low, high) and ``cat`` (choices). ``dqn`` keys are hyperparameters (``--params``), the
@@ -63,6 +68,8 @@ SEARCH_SPACES: Dict[str, Dict[str, Tuple[str, Any]]] = {
 SEARCHES = ("dqn", "reward", "heatmap", "all")
 #: Optuna's name of the journal-file heartbeat attribute of a running trial
 HEARTBEAT_ATTR = "sb3_mun:heartbeat"
+#: tries of :func:`retry_storage` before it gives up
+STORAGE_TRIES = 8
 
 
 def search_keys(search: str) -> Dict[str, Tuple[str, Any]]:
@@ -144,13 +151,63 @@ def _journal_storage_class():
     return HeartbeatJournalStorage
 
 
+class StorageUnavailable(RuntimeError):
+    """A storage or study that could not be opened in :data:`STORAGE_TRIES` tries."""
+
+
+def _transient_storage_errors() -> Tuple[type, ...]:
+    """The errors of workers that create one storage or study at the same moment: SQLAlchemy's
+    ``IntegrityError`` (a row another worker inserted first, e.g. the schema version) and
+    ``OperationalError`` (a table another worker created first, a locked SQLite file), Optuna's
+    ``StorageInternalError`` (its wrapper of the latter) and ``DuplicatedStudyError``."""
+    import optuna
+
+    errors: Tuple[type, ...] = (optuna.exceptions.DuplicatedStudyError, optuna.exceptions.StorageInternalError)
+    try:
+        from sqlalchemy import exc
+    except ImportError:  # a journal-file storage only
+        return errors
+    return errors + (exc.IntegrityError, exc.OperationalError)
+
+
+def retry_storage(fn: Callable[[], T], what: str, tries: int = STORAGE_TRIES, base_s: float = 0.05,
+                  max_s: float = 1.0) -> T:
+    """``fn()``, called again after the errors of simultaneous starts
+    (:func:`_transient_storage_errors`), with a jittered exponential backoff.
+
+    :param fn: opens the storage or study (safe to call again)
+    :param what: what it opens (the error message)
+    :param tries: calls at most
+    :param base_s: the first wait (s), doubled after each failed call (times a random
+        factor in [0.5, 1.5])
+    :param max_s: the longest wait (s), before the random factor
+    :raises StorageUnavailable: every call failed; the last error is its cause
+    """
+    if not (isinstance(tries, int) and tries >= 1):
+        raise ValueError(f"tries={tries!r}: must be an int >= 1")
+    errors = _transient_storage_errors()
+    jitter = random.SystemRandom()  # workers forked with one random state wait differently
+    for attempt in range(tries):
+        try:
+            return fn()
+        except errors as exc:
+            if attempt + 1 >= tries:
+                first = (str(exc).strip().splitlines() or [""])[0]
+                raise StorageUnavailable(f"{what}: failed {tries} times, last with {type(exc).__name__}: "
+                                         f"{first}") from exc
+        time.sleep(jitter.uniform(0.5, 1.5) * min(max_s, base_s * 2 ** attempt))
+    raise AssertionError("unreachable")  # the last try returns or raises
+
+
 def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     """An Optuna storage with a heartbeat: a journal file for a path ending in ``.log``, else
-    an RDB storage for the SQLAlchemy URL.
+    an RDB storage for the SQLAlchemy URL (its schema creation retried when other workers
+    create it at the same moment: :func:`retry_storage`).
 
     :param storage: ``path/to/study.log`` or ``sqlite:///study.db``, ``postgresql://...``
     :param heartbeat_s: heartbeat interval of running trials (s); a trial without a heartbeat
         for ``3 * heartbeat_s`` is stale
+    :raises StorageUnavailable: the RDB storage could not be opened
     """
     import optuna
 
@@ -165,9 +222,12 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
                          "postgresql://user:pass@host/db) or a journal file path ending in .log")
     import warnings
 
-    with warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
+    def rdb() -> Any:
+        with warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
+
+    return retry_storage(rdb, f"storage {storage}")
 
 
 # --------------------------------------------------------------------------- trials
@@ -268,9 +328,11 @@ class StudySpec:
                                       "search": self.search, "n_evaluations": self.n_evaluations}, default=str))
 
     def open_study(self) -> Any:
-        """Create or load the study (the same call on every worker and machine).
+        """Create or load the study (the same call on every worker and machine; workers that
+        make it at the same moment retry, :func:`retry_storage`).
 
         :raises ValueError: the storage holds a study of this name with another configuration
+        :raises StorageUnavailable: the storage or study could not be opened
         """
         import optuna
 
@@ -280,13 +342,19 @@ class StudySpec:
         pruner = (optuna.pruners.MedianPruner(n_startup_trials=self.n_startup_trials,
                                               n_warmup_steps=self.n_evaluations // 3)
                   if self.pruner == "median" else optuna.pruners.NopPruner())
-        study = optuna.create_study(study_name=self.study_name, storage=make_storage(self.storage, self.heartbeat_s),
-                                    sampler=sampler, pruner=pruner, direction="maximize", load_if_exists=True)
+        storage = make_storage(self.storage, self.heartbeat_s)
         mine = self.recorded_config()
-        recorded = study.user_attrs.get("config")
-        if recorded is None:
-            study.set_user_attr("config", mine)
-        elif recorded != mine:
+
+        def create() -> Tuple[Any, Any]:
+            study = optuna.create_study(study_name=self.study_name, storage=storage, sampler=sampler,
+                                        pruner=pruner, direction="maximize", load_if_exists=True)
+            recorded = study.user_attrs.get("config")
+            if recorded is None:
+                study.set_user_attr("config", mine)
+            return study, recorded
+
+        study, recorded = retry_storage(create, f"study {self.study_name!r} in {self.storage}")
+        if recorded is not None and recorded != mine:
             differ = sorted(k for k in set(mine) | set(recorded) if mine.get(k) != recorded.get(k))
             raise ValueError(f"study {self.study_name!r} in {self.storage} was started with other options "
                              f"({', '.join(differ)} differ: {recorded} vs {mine}); run it with the same "
