@@ -199,6 +199,21 @@ def retry_storage(fn: Callable[[], T], what: str, tries: int = STORAGE_TRIES, ba
     raise AssertionError("unreachable")  # the last try returns or raises
 
 
+def shown_storage(storage: str) -> str:
+    """A storage URL as messages show it: a password replaced by ``***``.
+
+    :param storage: a journal path or SQLAlchemy URL
+    """
+    if "://" not in storage:
+        return storage
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(storage).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy reads: the error that follows says so
+        return storage
+
+
 def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     """An Optuna storage with a heartbeat: a journal file for a path ending in ``.log``, else
     an RDB storage for the SQLAlchemy URL (its schema creation retried when other workers
@@ -227,7 +242,7 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
 
-    return retry_storage(rdb, f"storage {storage}")
+    return retry_storage(rdb, f"storage {shown_storage(storage)}")
 
 
 # --------------------------------------------------------------------------- trials
@@ -353,7 +368,7 @@ class StudySpec:
                 study.set_user_attr("config", mine)
             return study, recorded
 
-        study, recorded = retry_storage(create, f"study {self.study_name!r} in {self.storage}")
+        study, recorded = retry_storage(create, f"study {self.study_name!r} in {shown_storage(self.storage)}")
         if recorded is not None and recorded != mine:
             differ = sorted(k for k in set(mine) | set(recorded) if mine.get(k) != recorded.get(k))
             raise ValueError(f"study {self.study_name!r} in {self.storage} was started with other options "
@@ -422,7 +437,8 @@ def run_worker(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optio
 def _worker_main(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optional[int],
                  worker: int) -> None:
     """A worker process of :func:`optimize`: SIGTERM handled as Ctrl-C; an interrupted worker
-    exits with :func:`sb3_mun.common.signals.exit_code` (130 or 143), no traceback."""
+    exits with :func:`sb3_mun.common.signals.exit_code` (130 or 143) and a line on stderr
+    instead of a traceback (Optuna logs the failed trial's)."""
     with terminate_as_interrupt():
         try:
             run_worker(spec, n_trials, max_total_trials, worker)
