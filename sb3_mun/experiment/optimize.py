@@ -10,23 +10,33 @@ validation pool, or served users over the best known on the stream's validation 
 reported after every evaluation to the pruner. A worker that dies leaves its trial RUNNING
 until its heartbeat is older than the grace period; the next trial any worker starts then
 marks it FAIL, so a killed worker never blocks or corrupts the study, and the same command
-again continues it. At the end a worker writes the best trial's parameters as
-``best_hyperparams.yml`` (for ``--hyperparams``) and ``best_mun.yml`` (for ``--mun``),
-``report.md`` and the plots in ``plots/``.
+again continues it. Ctrl-C or SIGTERM stops a study like a run: the trial in training saves
+its final model and a checkpoint and ends as FAIL (SIGTERM to the command is passed on to its
+worker processes), and the same command again continues the study. Workers that open a new
+storage at the same moment (several commands started together) retry the creation of the
+schema and of the study (:func:`retry_storage`). At the end a worker writes the best trial's
+parameters as ``best_hyperparams.yml`` (for ``--hyperparams``) and ``best_mun.yml`` (for
+``--mun``), ``report.md`` and the plots in ``plots/``.
 """
 
 from __future__ import annotations
 
 import json
 import multiprocessing
+import os
+import random
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple, TypeVar
 
 import yaml
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.common.signals import Terminated, exit_code, terminate_as_interrupt
+
+T = TypeVar("T")
 
 #: search spaces: name -> parameter -> (kind, arguments); kinds ``log`` / ``float`` / ``int``
 #: (low, high) and ``cat`` (choices). ``dqn`` and ``teacher`` keys are the method's
@@ -72,6 +82,8 @@ VALUE_TEXT = {"served_final": "best evaluation's mean final served users on the 
               "frac_best_known": "best validation's served users over the best known on the stream's validation UDs"}
 #: Optuna's name of the journal-file heartbeat attribute of a running trial
 HEARTBEAT_ATTR = "sb3_mun:heartbeat"
+#: tries of :func:`retry_storage` before it gives up
+STORAGE_TRIES = 8
 
 
 def search_keys(search: str, method: str = "dqn") -> Dict[str, Tuple[str, Any]]:
@@ -166,13 +178,78 @@ def _journal_storage_class():
     return HeartbeatJournalStorage
 
 
+class StorageUnavailable(RuntimeError):
+    """A storage or study that could not be opened in :data:`STORAGE_TRIES` tries."""
+
+
+def _transient_storage_errors() -> Tuple[type, ...]:
+    """The errors of workers that create one storage or study at the same moment: SQLAlchemy's
+    ``IntegrityError`` (a row another worker inserted first, e.g. the schema version) and
+    ``OperationalError`` (a table another worker created first, a locked SQLite file), Optuna's
+    ``StorageInternalError`` (its wrapper of the latter) and ``DuplicatedStudyError``."""
+    import optuna
+
+    errors: Tuple[type, ...] = (optuna.exceptions.DuplicatedStudyError, optuna.exceptions.StorageInternalError)
+    try:
+        from sqlalchemy import exc
+    except ImportError:  # a journal-file storage only
+        return errors
+    return errors + (exc.IntegrityError, exc.OperationalError)
+
+
+def retry_storage(fn: Callable[[], T], what: str, tries: int = STORAGE_TRIES, base_s: float = 0.05,
+                  max_s: float = 1.0) -> T:
+    """``fn()``, called again after the errors of simultaneous starts
+    (:func:`_transient_storage_errors`), with a jittered exponential backoff.
+
+    :param fn: opens the storage or study (safe to call again)
+    :param what: what it opens (the error message)
+    :param tries: calls at most
+    :param base_s: the first wait (s), doubled after each failed call (times a random
+        factor in [0.5, 1.5])
+    :param max_s: the longest wait (s), before the random factor
+    :raises StorageUnavailable: every call failed; the last error is its cause
+    """
+    if not (isinstance(tries, int) and tries >= 1):
+        raise ValueError(f"tries={tries!r}: must be an int >= 1")
+    errors = _transient_storage_errors()
+    jitter = random.SystemRandom()  # workers forked with one random state wait differently
+    for attempt in range(tries):
+        try:
+            return fn()
+        except errors as exc:
+            if attempt + 1 >= tries:
+                first = (str(exc).strip().splitlines() or [""])[0]
+                raise StorageUnavailable(f"{what}: failed {tries} times, last with {type(exc).__name__}: "
+                                         f"{first}") from exc
+        time.sleep(jitter.uniform(0.5, 1.5) * min(max_s, base_s * 2 ** attempt))
+    raise AssertionError("unreachable")  # the last try returns or raises
+
+
+def shown_storage(storage: str) -> str:
+    """A storage URL as messages show it: a password replaced by ``***``.
+
+    :param storage: a journal path or SQLAlchemy URL
+    """
+    if "://" not in storage:
+        return storage
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(storage).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy reads: the error that follows says so
+        return storage
+
+
 def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     """An Optuna storage with a heartbeat: a journal file for a path ending in ``.log``, else
-    an RDB storage for the SQLAlchemy URL.
+    an RDB storage for the SQLAlchemy URL (its schema creation retried when other workers
+    create it at the same moment: :func:`retry_storage`).
 
     :param storage: ``path/to/study.log`` or ``sqlite:///study.db``, ``postgresql://...``
     :param heartbeat_s: heartbeat interval of running trials (s); a trial without a heartbeat
         for ``3 * heartbeat_s`` is stale
+    :raises StorageUnavailable: the RDB storage could not be opened
     """
     import optuna
 
@@ -187,9 +264,12 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
                          "postgresql://user:pass@host/db) or a journal file path ending in .log")
     import warnings
 
-    with warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
+    def rdb() -> Any:
+        with warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
+
+    return retry_storage(rdb, f"storage {shown_storage(storage)}")
 
 
 # --------------------------------------------------------------------------- trials
@@ -282,9 +362,11 @@ class StudySpec:
                                       "search": self.search, "n_evaluations": self.n_evaluations}, default=str))
 
     def open_study(self) -> Any:
-        """Create or load the study (the same call on every worker and machine).
+        """Create or load the study (the same call on every worker and machine; workers that
+        make it at the same moment retry, :func:`retry_storage`).
 
         :raises ValueError: the storage holds a study of this name with another configuration
+        :raises StorageUnavailable: the storage or study could not be opened
         """
         import optuna
 
@@ -294,13 +376,19 @@ class StudySpec:
         pruner = (optuna.pruners.MedianPruner(n_startup_trials=self.n_startup_trials,
                                               n_warmup_steps=self.n_evaluations // 3)
                   if self.pruner == "median" else optuna.pruners.NopPruner())
-        study = optuna.create_study(study_name=self.study_name, storage=make_storage(self.storage, self.heartbeat_s),
-                                    sampler=sampler, pruner=pruner, direction="maximize", load_if_exists=True)
+        storage = make_storage(self.storage, self.heartbeat_s)
         mine = self.recorded_config()
-        recorded = study.user_attrs.get("config")
-        if recorded is None:
-            study.set_user_attr("config", mine)
-        elif recorded != mine:
+
+        def create() -> Tuple[Any, Any]:
+            study = optuna.create_study(study_name=self.study_name, storage=storage, sampler=sampler,
+                                        pruner=pruner, direction="maximize", load_if_exists=True)
+            recorded = study.user_attrs.get("config")
+            if recorded is None:
+                study.set_user_attr("config", mine)
+            return study, recorded
+
+        study, recorded = retry_storage(create, f"study {self.study_name!r} in {shown_storage(self.storage)}")
+        if recorded is not None and recorded != mine:
             differ = sorted(k for k in set(mine) | set(recorded) if mine.get(k) != recorded.get(k))
             raise ValueError(f"study {self.study_name!r} in {self.storage} was started with other options "
                              f"({', '.join(differ)} differ: {recorded} vs {mine}); run it with the same "
@@ -382,12 +470,25 @@ def run_worker(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optio
 
 def _worker_main(spec: StudySpec, n_trials: Optional[int], max_total_trials: Optional[int],
                  worker: int) -> None:
-    run_worker(spec, n_trials, max_total_trials, worker)
+    """A worker process of :func:`optimize`: SIGTERM handled as Ctrl-C; an interrupted worker
+    exits with :func:`sb3_mun.common.signals.exit_code` (130 or 143) and a line on stderr
+    instead of a traceback (Optuna logs the failed trial's)."""
+    with terminate_as_interrupt():
+        try:
+            run_worker(spec, n_trials, max_total_trials, worker)
+        except KeyboardInterrupt as exc:
+            print(f"[worker {worker}] stopped: {exc or 'Ctrl-C'}", file=sys.stderr, flush=True)
+            sys.exit(exit_code(exc))
 
 
 def optimize(spec: StudySpec, n_trials: Optional[int] = 20, max_total_trials: Optional[int] = None,
              n_jobs: int = 1, verbose: int = 1) -> Dict[str, Any]:
     """Run ``n_jobs`` workers of the study on this machine (processes), then write the report.
+
+    Ctrl-C (the terminal's SIGINT reaches every worker) or SIGTERM (passed on to each worker
+    here) stops the trials in training: each saves its run and ends as FAIL, then the
+    :class:`KeyboardInterrupt` (:class:`~sb3_mun.common.signals.Terminated` for SIGTERM) is
+    raised again, without a report.
 
     :param spec: the study
     :param n_trials: trials per worker
@@ -409,13 +510,21 @@ def optimize(spec: StudySpec, n_trials: Optional[int] = 20, max_total_trials: Op
         ctx = multiprocessing.get_context("spawn")
         procs = [ctx.Process(target=_worker_main, args=(spec, n_trials, max_total_trials, w))
                  for w in range(n_jobs)]
-        for p in procs:
-            p.start()
         try:
             for p in procs:
-                p.join()
-        except KeyboardInterrupt:
+                p.start()
             for p in procs:
+                p.join()
+        except KeyboardInterrupt as exc:
+            started = [p for p in procs if p.pid is not None]
+            if isinstance(exc, Terminated):  # Ctrl-C reached every worker from the terminal already
+                for p in started:
+                    if p.is_alive():
+                        try:
+                            os.kill(p.pid, exc.signum)
+                        except ProcessLookupError:
+                            pass
+            for p in started:
                 p.join()
             raise
     return write_report(spec)
