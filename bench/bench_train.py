@@ -25,10 +25,11 @@ from typing import Dict, List
 import numpy as np
 import torch
 
+from sb3_mun.common.hyperparams import load_hyperparams
 from sb3_mun.config import MUNConfig
 from sb3_mun.dqn.dqn import MUNDQN
+from sb3_mun.dqn.hyperparams import dqn_arguments
 from sb3_mun.envs.vec_env import make_vec_env
-from sb3_mun.experiment.manager import dqn_arguments, load_hyperparams
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool
 

@@ -14,7 +14,7 @@ import yaml
 from optuna.trial import TrialState
 
 from sb3_mun.cli.train import main as train_main
-from sb3_mun.experiment.manager import load_hyperparams
+from sb3_mun.common.hyperparams import load_hyperparams
 from sb3_mun.experiment.optimize import (
     SEARCH_SPACES,
     StudySpec,

@@ -92,8 +92,9 @@ def test_ruff_is_configured():
 def test_one_version_in_the_metadata_the_package_and_the_changelog():
     """``sb3_mun.__version__`` is the one version: pyproject.toml takes it as dynamic metadata,
     and the top release of CHANGELOG.md is it."""
-    import sb3_mun
     from setuptools.config.pyprojecttoml import read_configuration
+
+    import sb3_mun
 
     assert "version" not in PYPROJECT["project"] and "version" in PYPROJECT["project"]["dynamic"]
     assert PYPROJECT["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "sb3_mun.__version__"}

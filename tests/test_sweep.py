@@ -50,7 +50,7 @@ def test_seed_sweep_refuses_per_run_options_and_other_options(tmp_path):
         SeedSweep(["--setting", "setting3"], [0], tmp_path)
 
 
-def test_command_resumes_an_interrupted_dqn_run_and_restarts_others(tmp_path):
+def test_command_resumes_every_interrupted_run(tmp_path):
     sweep = SeedSweep(["--setting", "setting1"], [0, 1], tmp_path, python="py")
     assert sweep.command(0) == ["py", "-m", "sb3_mun.cli.train", "--setting", "setting1", "--seed", "0",
                                 "--run-dir", str(tmp_path / "seed_0")]
@@ -58,10 +58,13 @@ def test_command_resumes_an_interrupted_dqn_run_and_restarts_others(tmp_path):
     (tmp_path / "seed_1" / "checkpoints" / "latest.json").write_text("{}")
     (tmp_path / "seed_1" / "config.yaml").write_text("mun: {}\n")
     assert sweep.command(1)[-4:] == ["--resume", str(tmp_path / "seed_1"), "--seed", "1"]
-    general = SeedSweep(["--setting", "general"], [1], tmp_path / "g", python="py", resumable=False)
-    (tmp_path / "g" / "seed_1").mkdir(parents=True)
+    # a teacher-guided run resumes from its last round the same way
+    general = SeedSweep(["--setting", "general"], [1], tmp_path / "g", python="py")
+    (tmp_path / "g" / "seed_1" / "checkpoints").mkdir(parents=True)
     (tmp_path / "g" / "seed_1" / "config.yaml").write_text("mun: {}\n")
-    assert general.command(1)[-1] == "--overwrite"
+    assert general.command(1)[-1] == "--overwrite"  # started, no checkpoint yet: again afresh
+    (tmp_path / "g" / "seed_1" / "checkpoints" / "latest.json").write_text('{"method": "teacher"}')
+    assert general.command(1)[-4:] == ["--resume", str(tmp_path / "g" / "seed_1"), "--seed", "1"]
 
 
 def test_train_cli_rejects_bad_sweeps(capsys):

@@ -18,9 +18,10 @@ import pytest
 import yaml
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from sb3_mun.common.hyperparams import load_hyperparams
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.loading import load_dqn
-from sb3_mun.experiment.manager import TrainConfig, load_hyperparams, train
+from sb3_mun.experiment.manager import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = ["arch=cpu", "learning_starts=200", "buffer_size=3000", "batch_size=16"]
@@ -57,7 +58,7 @@ def test_run_layout(tiny_run):
     assert "K-means" in proc.stdout and "tensorboard --logdir" in proc.stdout
     assert "best val-pool served users" in proc.stdout
     # one banner line at the start: folder, settings, UAVs, device, threads, budget, TensorBoard
-    assert (f"run {run_dir}: setting1 (3 UAVs, heatmap), device cpu, 1 torch thread(s), 1800 timesteps; "
+    assert (f"run {run_dir}: setting1 (3 UAVs, heatmap), method dqn, device cpu, 1 torch thread(s), 1800 timesteps; "
             f"TensorBoard logs in {run_dir}") in proc.stdout.splitlines()[0]
     # the last periodic evaluation is at the last timestep: not repeated as the final one
     assert [json.loads(r)["timesteps"] for r in (run_dir / "evaluations.jsonl").read_text().splitlines()] == [900, 1800]
@@ -80,21 +81,21 @@ def test_evaluations_use_the_validation_pool(tiny_run):
 
 
 def test_eval_pool_of_new_and_resumed_runs(tmp_path):
-    from sb3_mun.experiment.manager import _resolve_eval_pool
+    from sb3_mun.experiment.run_files import resolve_eval_pool
 
-    assert _resolve_eval_pool(None, None) == "val"
-    assert _resolve_eval_pool("test", None) == "test"
-    assert _resolve_eval_pool(None, tmp_path) == "val"  # a bare checkpoint: nothing recorded
+    assert resolve_eval_pool(None, None) == "val"
+    assert resolve_eval_pool("test", None) == "test"
+    assert resolve_eval_pool(None, tmp_path) == "val"  # a bare checkpoint: nothing recorded
     (tmp_path / "config.yaml").write_text(yaml.safe_dump({"seed": 0}))
     with pytest.raises(ValueError, match="records no eval_pool"):
-        _resolve_eval_pool(None, tmp_path)
+        resolve_eval_pool(None, tmp_path)
     (tmp_path / "config.yaml").write_text(yaml.safe_dump({"seed": 0, "eval_pool": "test"}))
-    assert _resolve_eval_pool(None, tmp_path) == "test"
-    assert _resolve_eval_pool("test", tmp_path) == "test"
+    assert resolve_eval_pool(None, tmp_path) == "test"
+    assert resolve_eval_pool("test", tmp_path) == "test"
     with pytest.raises(ValueError, match="eval_pool='val': the resumed run .* 'test' pool"):
-        _resolve_eval_pool("val", tmp_path)
+        resolve_eval_pool("val", tmp_path)
     with pytest.raises(ValueError, match="eval_pool='train'"):
-        _resolve_eval_pool("train", None)
+        resolve_eval_pool("train", None)
 
 
 def test_tensorboard_tags(tiny_run):
@@ -257,16 +258,16 @@ def test_resume_refuses_another_scenario(tiny_run):
 
 
 def test_resume_check_covers_every_part_of_a_mixed_run(tmp_path):
-    from sb3_mun.experiment.manager import _check_resumed_scenario
+    from sb3_mun.experiment.run_files import check_resumed_scenario
 
     s1, s3 = MUNConfig.preset("setting1"), MUNConfig.preset("setting3")
     content = {"mun": s1.to_dict(), "parts": [{"mun": s1.to_dict()}, {"mun": s3.to_dict()}]}
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(json.loads(json.dumps(content))))
-    _check_resumed_scenario(tmp_path, [s1, s3])  # the same scenarios: accepted
+    check_resumed_scenario(tmp_path, [s1, s3])  # the same scenarios: accepted
     with pytest.raises(ValueError, match="2 UAV-count group"):
-        _check_resumed_scenario(tmp_path, [s1])
+        check_resumed_scenario(tmp_path, [s1])
     with pytest.raises(ValueError, match=r"d_p: run 3.0, now 1.0"):
-        _check_resumed_scenario(tmp_path, [s1, MUNConfig.preset("setting3", d_p=1.0)])
+        check_resumed_scenario(tmp_path, [s1, MUNConfig.preset("setting3", d_p=1.0)])
 
 
 def test_symmetry_augment_and_linear_learning_rate(tmp_path):
@@ -354,7 +355,7 @@ def test_run_folder_choice(tmp_path):
 
 
 def test_smoke_learning_starts():
-    from sb3_mun.experiment.manager import smoke_learning_starts
+    from sb3_mun.dqn.hyperparams import smoke_learning_starts
 
     assert smoke_learning_starts(5000, 5000) == 500
     assert smoke_learning_starts(300, 5000) == 100
@@ -386,7 +387,7 @@ def test_second_default_run_is_numbered_and_a_smoke_run(tiny_run):
 def test_resumed_progress_csv_appends_under_one_header(tmp_path):
     from stable_baselines3.common.logger import CSVOutputFormat
 
-    from sb3_mun.experiment.manager import AppendingCSVOutputFormat
+    from sb3_mun.experiment.run_files import AppendingCSVOutputFormat
 
     path = tmp_path / "progress.csv"
     first = CSVOutputFormat(str(path))

@@ -547,15 +547,19 @@ class ExperimentManager:
                             # and time/ tags once per episode end
                             log_interval=venv.num_envs)
         except KeyboardInterrupt:
-            self.checkpoints.save()
+            checkpoint = self.checkpoints.save()
             atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
             model.logger.close()
             if c.verbose:
-                print(f"\ninterrupted at {model.num_timesteps} timesteps: {final_path} and a checkpoint "
-                      f"saved; continue with --resume {run_dir}")
+                saved = f"{final_path}" + (" and a checkpoint" if checkpoint is not None else "")
+                print(f"\ninterrupted at {model.num_timesteps} timesteps: {saved} saved; continue with "
+                      f"--resume {run_dir}")
             raise
         finally:
             venv.close()
+        # saved before the final evaluation, so that an interrupt there loses nothing
+        self.checkpoints.save()
+        atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
         if self.stream:
             rows = evaluator.log.evaluations
             if not rows or rows[-1]["timesteps"] != model.num_timesteps:
@@ -565,8 +569,6 @@ class ExperimentManager:
             if not evaluator.evaluations or evaluator.evaluations[-1]["timesteps"] != model.num_timesteps:
                 evaluator.evaluate()  # final evaluation (may also update best_model.zip)
             rows = evaluator.evaluations
-        self.checkpoints.save()
-        atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
         model.logger.close()
         return self._result(final_path, int(model.num_timesteps), rows)
 
