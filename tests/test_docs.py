@@ -204,3 +204,37 @@ def test_register_adds_a_table(tmp_path):
             tables.register("test_only_table")(test_only_table)
     finally:
         del tables.TABLES["test_only_table"]
+
+
+def _resolves(ref: str) -> bool:
+    """Whether a dotted ``sb3_mun...`` name is a module or an attribute of one."""
+    import importlib
+
+    parts = ref.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        try:
+            for name in parts[i:]:
+                obj = getattr(obj, name)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+def test_every_package_name_the_docs_and_docstrings_mention_exists():
+    """The README, docs/, the hyperparameter files and every module speak of names that exist
+    (CHANGELOG.md, which records where names moved, is exempt)."""
+    files = subprocess.run(["git", "ls-files", "*.md", "*.py", "*.yml"], cwd=ROOT, capture_output=True,
+                           text=True, check=True).stdout.split()
+    missing = {}
+    for f in files:
+        if f == "CHANGELOG.md":
+            continue
+        for ref in sorted(set(re.findall(r"\bsb3_mun(?:\.[A-Za-z_]\w*)+", (ROOT / f).read_text()))):
+            if not _resolves(ref):
+                missing.setdefault(ref, f)
+    assert not missing, f"names that do not exist: {missing}"

@@ -20,6 +20,7 @@ from sb3_mun.experiment.optimize import (
     StudySpec,
     best_hyperparams_yaml,
     make_storage,
+    optimize,
     sample_params,
     search_keys,
     split_params,
@@ -171,3 +172,25 @@ def test_a_killed_worker_leaves_a_failed_trial_and_the_study_goes_on(tmp_path):
     subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, timeout=300)
     _, states = _states(storage, "k")
     assert states == [TrialState.FAIL, TrialState.COMPLETE]
+
+
+def test_a_study_of_teacher_guided_runs(tmp_path, monkeypatch):
+    """``--setting general --optimize``: trials of the teacher method, judged by served users over
+    the best known, each validation reported to the pruner, the best parameters as files."""
+    monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
+    spec = StudySpec(study_name="t", study_dir=tmp_path / "study", storage=str(tmp_path / "study" / "s.log"),
+                     train_kwargs={"settings": ["general"], "method": "teacher", "max_minutes": 0.05, "n_jobs": 1,
+                                   "tensorboard_log": str(tmp_path)},
+                     overrides=dict(first_round_uds=8, uds_per_round=4, gradient_steps=3, n_val_uds=5,
+                                    batch_size=16),
+                     search="heatmap", n_evaluations=2, n_startup_trials=1)
+    assert spec.method == "teacher" and spec.score_name == "frac_best_known"
+    summary = optimize(spec, n_trials=1, verbose=0)
+    assert summary["n_trials"] == {"COMPLETE": 1}
+    assert 0.0 <= summary["best"]["value"] <= 1.0
+    trial_run = tmp_path / "study" / "trial_0"
+    conf = yaml.safe_load((trial_run / "config.yaml").read_text())
+    assert conf["method"] == "teacher" and conf["hyperparams"]["eval_every_s"] == pytest.approx(1.5)
+    assert "method `teacher`" in (tmp_path / "study" / "report.md").read_text()
+    with pytest.raises(ValueError, match="not a space of --method teacher"):
+        StudySpec(**{**spec.__dict__, "search": "reward"})
