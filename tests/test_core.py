@@ -182,3 +182,30 @@ def test_table2_rows_reproduce_per_ud(row, column):
     episodes = rollout_many(policy, model_cell_cfg(model.cfg, cell.cfg), list(cell.uds),
                             seed=results["protocol"]["seed"])
     assert [e.final_served for e in episodes] == expected
+
+
+#: benchmark cells of the per-UD check: in-stream and held-out families, few and many UAVs
+_BENCHMARK_CELLS = (("hotspots", 2), ("ring", 4), ("spiral", 6), ("street_grid", 3))
+_BENCHMARK_ROWS = ("general", "general + sym", "setting123_hm")
+
+
+@pytest.mark.parametrize("row,cell", [(r, c) for r in _BENCHMARK_ROWS for c in _BENCHMARK_CELLS])
+def test_ud_benchmark_rows_reproduce_per_ud(row, cell):
+    """The committed UD benchmark (results/ud_benchmark.json), UD by UD, on the first 8 UDs of
+    four cells, for the shipped models' plain and symmetrised rows."""
+    from sb3_mun.evaluation.cells import model_cell_cfg
+    from sb3_mun.evaluation.loading import load_models
+    from sb3_mun.evaluation.rollout import rollout_many
+    from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+    from sb3_mun.policies.symmetry import SymmetrizedPolicy
+
+    results = json.loads((ROOT / "results" / "ud_benchmark.json").read_text())
+    family, n_uavs = cell
+    column = f"{family}/{n_uavs}"
+    expected = next(r for r in results["rows"] if r["name"] == row)["cells"][column]["per_ud"][:8]
+    model = load_models([ROOT / "models" / row.removesuffix(" + sym")])[0]
+    bench = benchmark_cells([family], [n_uavs], n_uds=8)[0]
+    policy = SymmetrizedPolicy(model.model) if row.endswith("+ sym") else model.model
+    episodes = rollout_many(policy, model_cell_cfg(model.cfg, bench.cfg), list(bench.uds),
+                            seed=results["protocol"]["seed"])
+    assert [e.final_served for e in episodes] == expected
