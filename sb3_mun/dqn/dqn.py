@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import contextlib
 import warnings
-from typing import Iterator, Optional
+from typing import Iterator, Optional, Tuple
 
+import numpy as np
 import torch
 from stable_baselines3 import DQN
+from stable_baselines3.dqn.policies import DQNPolicy
+
+from sb3_mun.policies.greedy import stable_predict
 
 AMP_MODES = (None, "bf16")
 
@@ -34,10 +38,32 @@ class MUNDQN(DQN):
 
     With ``amp="bf16"`` each ``train()`` call (target and online forward passes, Huber
     loss, backward) runs under ``torch.autocast(dtype=torch.bfloat16)``; weights, optimizer
-    state and action selection stay fp32. Everything else is SB3's DQN unchanged.
+    state and action selection stay fp32.
+
+    ``predict(..., deterministic=True)`` takes the greedy move with the near ties of the
+    float32 Q-values decided in float64 (:func:`sb3_mun.policies.greedy.stable_predict`), so a
+    deterministic episode does not depend on the batch, thread count or memory layout it is
+    computed with; exploration (``deterministic=False``, as in training) is SB3's. Everything
+    else is SB3's DQN unchanged.
     """
 
     amp: Optional[str] = None
+    #: greedy moves run on a channels-last copy of the Q-network (see ``predict``)
+    greedy_in_channels_last = True
+
+    def predict(self, observation, state: Optional[Tuple[np.ndarray, ...]] = None,
+                episode_start: Optional[np.ndarray] = None,
+                deterministic: bool = False) -> Tuple[np.ndarray, Optional[Tuple[np.ndarray, ...]]]:
+        """SB3's ``predict``; greedy moves batch-independent when ``deterministic``.
+
+        :param observation: ``(C, M, M)`` or ``(n, C, M, M)``
+        :param state: recurrent state (unused by DQN)
+        :param episode_start: episode starts (unused by DQN)
+        :param deterministic: greedy moves (else epsilon-greedy exploration)
+        """
+        if not deterministic or isinstance(observation, dict) or not isinstance(self.policy, DQNPolicy):
+            return super().predict(observation, state, episode_start, deterministic)
+        return stable_predict(self.policy, observation), state
 
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         if self.amp not in AMP_MODES:

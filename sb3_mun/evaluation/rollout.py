@@ -5,7 +5,10 @@ per step (BatchNorm runs in eval mode in ``predict``, so batching does not chang
 For these batches the policy's convolutions run in channels-last layout: the same episodes
 (checked by the tests and ``bench/bench_rollout.py``), 1.25-1.4x faster on a CPU for the
 large batches of :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`, about even for plain ones; the
-model is given back in its own layout.
+model is given back in its own layout. This package's DQN and the symmetrised policy take
+their greedy moves from a channels-last inference copy of the Q-network with the near ties
+decided in float64 (:mod:`sb3_mun.policies.greedy`), so an episode is the same whatever the
+batch of UDs it is played in, the torch thread count or the layout.
 
 A deterministic policy on a deterministic env (``rb_model="full_load"``) is a function of the
 UAV positions alone: the observation is the UD's fixed map plus the positions. So once an
@@ -104,13 +107,16 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
         (:func:`start_positions_for`)
     :param seed: seed of the default start positions (and of ``rb_model="random"``)
     :param fast_layout: run the policy in channels-last layout (:func:`channels_last`) for
-        the episodes; ``False`` keeps the model's own layout (same actions, slower)
+        the episodes; ``False`` keeps the model's own layout (same actions, slower). Models
+        whose greedy moves run on a channels-last copy of their own
+        (``greedy_in_channels_last``: :class:`sb3_mun.dqn.dqn.MUNDQN`,
+        :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`) are left as they are
     :param stop_on_cycle: stop stepping an episode once its UAV positions repeat an earlier
         step's and fill the remaining steps in from the cycle (exact for a deterministic
         policy; ignored under ``rb_model="random"``, whose served users vary from step to
         step); ``False`` steps every episode to the end
     """
-    if fast_layout:
+    if fast_layout and not getattr(model, "greedy_in_channels_last", False):
         with channels_last(model):
             return rollout_many(model, cfg, uds, start_positions, seed, fast_layout=False,
                                 stop_on_cycle=stop_on_cycle)

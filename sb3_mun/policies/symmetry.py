@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from sb3_mun.core.geometry import MOVES
+from sb3_mun.policies.greedy import fast_q_net, float64_q_net, stable_greedy
 
 #: the eight elements ``(transpose, flip_x, flip_y)``; index 0 is the identity
 ELEMENTS: List[Tuple[bool, bool, bool]] = [tuple(bool(b) for b in e) for e in product((0, 1), repeat=3)]
@@ -141,7 +142,8 @@ class SymmetrizedPolicy:
 
     ``Q_sym(s, a) = 1/8 sum_g Q(g s, g a)``: each UAV evaluates its own state under the eight
     rotations/reflections of the area, maps each copy's Q-values back to its own moves and
-    takes the argmax of the mean. The decision stays per UAV and uses only that UAV's state
+    takes the argmax of the mean (near ties of the float32 mean decided in float64,
+    :func:`sb3_mun.policies.greedy.stable_greedy`). The decision stays per UAV and uses only that UAV's state
     (eight forward passes instead of one); ``Q_sym`` is exactly equivariant, so the noise of
     a Q-network that is only approximately so averages out. Wraps a trained model for
     :func:`sb3_mun.evaluation.rollout.rollout_many` and the ``+ sym`` rows of ``evaluate.py``; it does
@@ -151,6 +153,9 @@ class SymmetrizedPolicy:
         ``mun_v0``'s moves
     """
 
+    #: greedy moves run on a channels-last copy of the Q-network (:func:`~sb3_mun.policies.greedy.fast_q_net`)
+    greedy_in_channels_last = True
+
     def __init__(self, model) -> None:
         shape = model.observation_space.shape
         check_spaces(shape, model.action_space, type(self).__name__)
@@ -159,8 +164,13 @@ class SymmetrizedPolicy:
         self.action_space = model.action_space
         self._gather, self._action_perm = symmetry_tables(shape[1], model.device)
 
-    def q_values(self, observations: np.ndarray) -> torch.Tensor:
-        """``(n, 5)`` symmetry-averaged Q-values of ``(n, C, M, M)`` observations."""
+    def q_values(self, observations: np.ndarray, exact: bool = False) -> torch.Tensor:
+        """``(n, 5)`` symmetry-averaged Q-values of ``(n, C, M, M)`` observations.
+
+        :param observations: the states
+        :param exact: in float64 (:func:`sb3_mun.policies.greedy.float64_q_net`) instead of
+            float32 (:func:`sb3_mun.policies.greedy.fast_q_net`)
+        """
         obs = torch.as_tensor(np.asarray(observations, dtype=np.float32), device=self.model.device)
         n, g = obs.shape[0], len(ELEMENTS)
         # all eight transformed copies in one batch, element-major: (8 n, C, M, M)
@@ -168,7 +178,8 @@ class SymmetrizedPolicy:
         batch = transform_observations(obs.repeat(g, 1, 1, 1), self._gather, elements)
         self.model.policy.set_training_mode(False)
         with torch.no_grad():
-            q = self.model.q_net(batch).reshape(len(ELEMENTS), n, -1)
+            net = (float64_q_net if exact else fast_q_net)(self.model.q_net)
+            q = net(batch).reshape(len(ELEMENTS), n, -1)
         # copy k scores move perm_k[a] for this state's move a
         return torch.stack([q[k][:, self._action_perm[k]] for k in range(len(ELEMENTS))]).mean(0)
 
@@ -183,5 +194,8 @@ class SymmetrizedPolicy:
             raise ValueError("deterministic=False: SymmetrizedPolicy only takes greedy actions")
         obs = np.asarray(observation)
         single = obs.ndim == 3
-        actions = self.q_values(obs[None] if single else obs).argmax(dim=1).cpu().numpy()
+        obs = obs[None] if single else obs
+        # near ties of the float32 mean decided in float64: moves independent of the batch
+        actions = stable_greedy(self.q_values(obs), lambda rows: self.q_values(obs[rows.cpu().numpy()], exact=True)
+                                ).cpu().numpy()
         return (actions[0] if single else actions), None
