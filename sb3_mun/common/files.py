@@ -146,3 +146,19 @@ def claim_free_dir(base: PathLike) -> Path:
             continue
         return path
     raise AssertionError("unreachable")  # numbered_paths never ends
+
+
+def portable_path(path: PathLike, bases: Sequence[PathLike] = ()) -> str:
+    """``path`` as a results file records it: relative to the first of ``bases`` (default:
+    the working directory) that holds it, with ``/`` separators, so a committed result names no
+    folder of the machine that made it; a path outside every base stays absolute.
+
+    :param path: a file or folder
+    :param bases: folders to express it in, first match wins
+    """
+    resolved = Path(path).resolve()
+    for base in list(bases) or [Path.cwd()]:
+        base = Path(base).resolve()
+        if resolved == base or resolved.is_relative_to(base):
+            return resolved.relative_to(base).as_posix() or "."
+    return resolved.as_posix()

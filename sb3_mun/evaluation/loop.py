@@ -26,10 +26,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from sb3_mun.common.files import portable_path
 from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell, model_cell_cfg
@@ -40,6 +42,9 @@ from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 #: ``results.json``'s schema
 SCHEMA = "sb3_mun.evaluation/1"
+#: the repository holding this package: rows record model paths relative to the working
+#: directory, else to this folder (absolute only outside both)
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass
@@ -106,8 +111,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     rows: Dict[str, Dict[str, Any]] = {
         name: {"name": name, "kind": "baseline" if name in BASELINES else "model", "cells": {}}
         for name in row_names}
+    bases = (Path.cwd(), REPO_ROOT)  # recorded relative to these: no machine's folders
     for m in models:
-        info = {"path": str(m.path), "run_dir": str(m.run_dir),
+        info = {"path": portable_path(m.path, bases), "run_dir": portable_path(m.run_dir, bases),
                 "trained_settings": m.run_config.get("settings"),
                 "trained_n_uavs": m.cfg.n_uavs, "reward_mode": m.cfg.reward_mode}
         for suffix, sym in variants_of(m):
