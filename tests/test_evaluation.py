@@ -337,10 +337,11 @@ def test_baseline_cache_round_trip(small_eval, loaded):
     assert set(second) < set(first)  # no K-means-start row this time
     for name, values in second.items():
         assert first[name] == values
-    # a corrupt entry is recomputed, not trusted
+    # a corrupt entry is recomputed, not trusted (the committed placements left out: these
+    # UDs are among the default evaluation's)
     key = bc.BaselineCache.key(cells[0].uds[0], cells[0].cfg)
     (cache.folder / "baselines" / key[:2] / f"{key}.json").write_text("{broken")
-    fresh = bc.BaselineCache(cache.folder)
+    fresh = bc.BaselineCache(cache.folder, committed_dir=None)
     base = bc.baseline_placements(cells[0].cfg, cells[0].uds[:1], fresh, max_restarts=5)
     assert fresh.misses == len(bc.BASELINES)
     assert base["best known"]["served"][0] == run.baselines[cells[0].column]["best known"]["served"][0]

@@ -11,13 +11,13 @@ the worst family, where it beats K-means beyond the interval).
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from sb3_mun.common.statistics import paired_difference
 from sb3_mun.config import MUNConfig
-from sb3_mun.evaluation.cells import Cell
+from sb3_mun.evaluation.cells import Cell, make_cells
 from sb3_mun.uds.families import (
     BENCHMARK_FAMILIES,
     BENCHMARK_N_UAVS,
@@ -61,6 +61,18 @@ def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
             cells.append(Cell(benchmark_column(family, int(k)), "benchmark", split, cfg, uds,
                               ud_family=family, held_out=family in HELD_OUT_FAMILIES))
     return cells
+
+
+def default_cells(rb_model: str = "full_load") -> List[Tuple[str, Cell]]:
+    """The cells of ``evaluate.py`` without arguments: Table II's six (settings 1-3, train and
+    test pools, 75 UDs) and the benchmark's 50, each with a file stem (``table2_trS1``,
+    ``benchmark_ring_4``) for ``results/baseline_placements/``.
+
+    :param rb_model: ``"full_load"`` (the shipped models') or ``"random"``
+    """
+    table2 = [(f"table2_{c.column}", c) for c in make_cells(rb_model=rb_model)]
+    bench = [(f"benchmark_{c.column.replace('/', '_')}", c) for c in benchmark_cells(rb_model=rb_model)]
+    return table2 + bench
 
 
 def benchmark_summary(results: Dict[str, Any], margin_users: float = 1.0) -> Dict[str, Any]:

@@ -19,6 +19,7 @@ from threadpoolctl import threadpool_limits
 
 from sb3_mun.common.files import PathLike, atomic_write_text
 from sb3_mun.config import MUNConfig
+from sb3_mun.placements.committed import COMMITTED_DIR, CommittedPlacements
 from sb3_mun.placements.baselines import (
     best_known_search,
     greedy_positions,
@@ -29,11 +30,10 @@ from sb3_mun.placements.baselines import (
 
 #: baseline rows, in the table's order (K-means first, then the models, then these)
 BASELINES = ("K-means", "greedy", "best known", "random")
-#: bump when a baseline's algorithm changes: old cache entries are then ignored
+#: bump when a baseline's algorithm changes: old cache entries (and committed placements,
+#: whose keys include it) are then ignored
 CACHE_VERSION = 1
 SCHEMA = "sb3_mun.evaluation/1"
-#: bump when a baseline's algorithm changes: old cache entries are then ignored
-CACHE_VERSION = 1
 #: MUNConfig fields a placement baseline depends on (with the UD itself)
 _BASELINE_FIELDS = ("grid_cells", "cell_m", "n_uavs", "altitude_m", "aperture_deg", "carrier_mhz",
                     "eta_db", "tx_psd_dbm_hz", "noise_psd_dbm_hz", "rb_bandwidth_hz", "n_rb",
@@ -57,14 +57,24 @@ class BaselineCache:
     to ``{"positions": [[x, y], ...], "served": n}``. Files are written atomically; an
     unreadable file is ignored (and rewritten).
 
+    The repository's committed placements (:class:`sb3_mun.placements.committed.CommittedPlacements`,
+    ``results/baseline_placements/``) are consulted first: an entry found there is a hit
+    (counted in ``hits`` and ``committed_hits``) and is not copied into the folder.
+
     :param folder: the cache folder (default :func:`cache_dir`)
-    :param enabled: ``False``: never read or write (every baseline recomputed)
+    :param enabled: ``False``: never read or write (every baseline recomputed, the committed
+        placements unused too)
+    :param committed_dir: folder of the committed placements (default the repository's
+        :data:`~sb3_mun.placements.committed.COMMITTED_DIR`; ``None``: none)
     """
 
-    def __init__(self, folder: Optional[PathLike] = None, enabled: bool = True) -> None:
+    def __init__(self, folder: Optional[PathLike] = None, enabled: bool = True,
+                 committed_dir: Optional[PathLike] = COMMITTED_DIR) -> None:
         self.folder = Path(folder) if folder is not None else cache_dir()
         self.enabled = enabled
+        self.committed = CommittedPlacements(committed_dir) if committed_dir is not None else None
         self.hits = 0
+        self.committed_hits = 0
         self.misses = 0
 
     @staticmethod
@@ -105,7 +115,13 @@ class BaselineCache:
         """
         if not self.enabled:
             return None
-        entry = self._read(self.key(users_xy, cfg)).get(name)
+        key = self.key(users_xy, cfg)
+        entry = self.committed.get(key, name) if self.committed is not None else None
+        if entry is not None and np.asarray(entry["positions"]).shape == (cfg.n_uavs, 2):
+            self.hits += 1
+            self.committed_hits += 1
+            return entry
+        entry = self._read(key).get(name)
         ok = (isinstance(entry, dict) and isinstance(entry.get("served"), int)
               and np.asarray(entry.get("positions")).shape == (cfg.n_uavs, 2))
         if ok:
@@ -159,6 +175,19 @@ def _baseline_specs(seed: int, budget_s: float, max_restarts: int, kmeans_start:
                        + (",starts=kmeans)" if kmeans_start else ")"), best),
         "random": (f"random(seed={seed})", placed(lambda u, c: random_positions(u, c, seed=seed))),
     }
+
+
+def baseline_cache_names(names: Sequence[str] = BASELINES, seed: int = 0,
+                         max_restarts: int = 20) -> Dict[str, str]:
+    """Row name -> the name (with parameters) its entries have in the cache and in the
+    committed placements, as :func:`baseline_placements` places them.
+
+    :param names: baseline rows (:data:`BASELINES`)
+    :param seed: seed of the baselines
+    :param max_restarts: descents of the best-known local search
+    """
+    specs = _baseline_specs(seed, 1.0, max_restarts, kmeans_start="K-means" in names)
+    return {name: specs[name][0] for name in names}
 
 
 def baseline_placements(cfg: MUNConfig, uds: np.ndarray, cache: Optional[BaselineCache] = None,
