@@ -352,7 +352,8 @@ def table2_timings(path: Path) -> str:
     note = (f"Seconds per column of `evaluate.py`'s evaluation loop ({n_models} model rows, "
             f"{', '.join(sorted({str(v['n_uds']) for v in results['columns'].values()}))} UDs per "
             f"column); total {timings.get('total_s', float('nan')):.1f} s, without Python start-up, "
-            "model loading and figures. Cache hits: baseline placements read from the baseline cache.")
+            "model loading and figures. Cache hits: baseline placements read from the committed "
+            "placements (`results/baseline_placements/`) or the baseline cache.")
     return (f"{md_table(['column', 'baselines (s)', 'model rollouts (s)', 'cache hits'], rows)}\n\n"
             f"{note}{_created(results)}")
 

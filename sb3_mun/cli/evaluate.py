@@ -81,7 +81,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--budget-s", type=float, default=5.0,
                    help="time cap of the best-known local search per UD (s)")
     p.add_argument("--no-cache", action="store_true",
-                   help="recompute the baselines (default: cache in $SB3_MUN_CACHE or ~/.cache/sb3_mun)")
+                   help="recompute the baselines (default: the committed placements of "
+                        "results/baseline_placements/, then the cache in $SB3_MUN_CACHE or "
+                        "~/.cache/sb3_mun)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--gif", action="store_true",
                    help="also write an animated GIF of the first model's episode on the first UD of "
@@ -102,6 +104,14 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
                         "batch 8 copies of every state and use them)")
     return p
+
+
+def _cache_line(cache) -> str:
+    """Where the baselines came from: ``<folder> (<hits> hits, <n> of them committed, <misses> misses)``."""
+    if not cache.enabled:
+        return "off"
+    return (f"{cache.folder} ({cache.hits} hits, {cache.committed_hits} of them committed placements, "
+            f"{cache.misses} misses)")
 
 
 def _fail(prog: str, message: str) -> int:
@@ -292,8 +302,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         written += list(write_results(bench_results, out / "benchmark"))
     if not cells:
         print(f"\nwrote {len(written)} files into {out / 'benchmark'}; {time.perf_counter() - t0:.1f} s, "
-              f"baseline cache {cache.folder if cache.enabled else 'off'} "
-              f"({cache.hits} hits, {cache.misses} misses)")
+              f"baseline cache {_cache_line(cache)}")
         return 0
     written = list(write_results(results, out)) + written
     if not args.no_figures:
@@ -308,6 +317,5 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
           f"{', figures' if not args.no_figures else ''}{', GIF' if args.gif else ''}"
           f"{', benchmark/results.json' if bench_cells else ''}); "
           f"{time.perf_counter() - t0:.1f} s, "
-          f"baseline cache {cache.folder if cache.enabled else 'off'} "
-          f"({cache.hits} hits, {cache.misses} misses)")
+          f"baseline cache {_cache_line(cache)}")
     return 0
