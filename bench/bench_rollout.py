@@ -1,20 +1,20 @@
-"""Evaluation rollouts: the default against stepping every episode in SB3's own layout.
+"""Evaluation rollouts: the default against stepping every episode to its end.
 
 For each shipped model given (default ``models/setting1_hm`` on teS1 and
 ``models/setting3_hm`` on teS3) and each policy (plain greedy, :class:`SymmetrizedPolicy`),
 one process times :func:`sb3_mun.evaluation.rollout.rollout_many` on the 75 test UDs of the model's
-setting in three ways, interleaved:
+setting in two ways, interleaved:
 
-- ``reference``: ``fast_layout=False, stop_on_cycle=False`` (SB3's contiguous weights, every
-  episode stepped to the end);
-- ``channels-last``: ``fast_layout=True, stop_on_cycle=False``;
-- ``default``: ``fast_layout=True, stop_on_cycle=True`` (episodes stop at their first
-  repeated placement and the cycle is filled in),
+- ``reference``: ``stop_on_cycle=False`` (every episode stepped to the end);
+- ``default``: ``stop_on_cycle=True`` (episodes stop at their first repeated placement and
+  the cycle is filled in),
 
-and prints the best of ``--repeats`` times and the ratios to the reference. It first checks
-that all three play the same episodes (positions and served users at every step).
+and prints the best of ``--repeats`` times and the ratio to the reference. It first checks
+that both play the same episodes (positions and served users at every step). Both take the
+greedy moves of the package's DQN and of :class:`SymmetrizedPolicy` from their channels-last
+inference copy of the Q-network (:mod:`sb3_mun.policies.greedy`).
 
-Run: ``python bench/bench_rollout.py`` (about two minutes; ``--threads 2`` as ``evaluate.py``
+Run: ``python bench/bench_rollout.py`` (about a minute; ``--threads 2`` as ``evaluate.py``
 uses on 2 cores).
 """
 
@@ -35,9 +35,7 @@ from sb3_mun.policies.symmetry import SymmetrizedPolicy
 DEFAULT_CASES = ["models/setting1_hm:setting1", "models/setting3_hm:setting3"]
 
 
-VARIANTS = {"reference": dict(fast_layout=False, stop_on_cycle=False),
-            "channels-last": dict(fast_layout=True, stop_on_cycle=False),
-            "default": dict(fast_layout=True, stop_on_cycle=True)}
+VARIANTS = {"reference": dict(stop_on_cycle=False), "default": dict(stop_on_cycle=True)}
 
 
 def timed(policy, cell, **kwargs) -> Tuple[float, List[np.ndarray]]:
@@ -56,8 +54,8 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch threads: {torch.get_num_threads()}; {args.n_uds} test UDs per case; best of {args.repeats}")
-    print(f"{'model':22s} {'setting':9s} {'policy':6s} {'reference s':>12s} {'ch-last s':>10s} "
-          f"{'default s':>10s} {'ch-last x':>10s} {'default x':>10s}")
+    print(f"{'model':22s} {'setting':9s} {'policy':6s} {'reference s':>12s} {'default s':>10s} "
+          f"{'default x':>10s}")
     for case in args.cases:
         path, setting = case.rsplit(":", 1)
         model, _ = load_model(path)
@@ -73,9 +71,8 @@ def main() -> None:
                     if not all(np.array_equal(a, b) for a, b in zip(played[variant], played["reference"])):
                         raise SystemExit(f"{path} {name}: {variant} played different episodes")
             ref = best["reference"]
-            print(f"{path.split('/')[-1]:22s} {setting:9s} {name:6s} {ref:12.2f} {best['channels-last']:10.2f} "
-                  f"{best['default']:10.2f} {ref / best['channels-last']:10.2f} {ref / best['default']:10.2f}",
-                  flush=True)
+            print(f"{path.split('/')[-1]:22s} {setting:9s} {name:6s} {ref:12.2f} {best['default']:10.2f} "
+                  f"{ref / best['default']:10.2f}", flush=True)
 
 
 if __name__ == "__main__":
