@@ -195,8 +195,9 @@ def fast_q_net(q_net: torch.nn.Module) -> _CopyOf:
 
 
 def stable_predict(policy, observation: np.ndarray, rtol: float = NEAR_TIE_RTOL) -> np.ndarray:
-    """Greedy actions of an SB3 ``DQNPolicy`` on ``observation`` (one state or a batch),
-    near ties decided in float64 (:func:`stable_greedy`); SB3's ``policy.predict`` otherwise.
+    """Greedy actions of an SB3 ``DQNPolicy`` on ``observation`` (one state or a batch): the
+    argmax of :func:`fast_q_net`'s Q-values, near ties decided in float64 (:func:`stable_greedy`),
+    shaped as SB3's ``policy.predict`` returns them.
 
     :param policy: the DQN policy (``policy.q_net`` a ``QNetwork``)
     :param observation: ``(C, M, M)`` or ``(n, C, M, M)``
