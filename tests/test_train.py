@@ -418,7 +418,10 @@ def test_interrupted_run_saves_its_final_model(tmp_path):
     proc = subprocess.Popen([sys.executable, str(ROOT / "train.py"), "--threads", "1", "--setting", "setting1",
                              "--total-timesteps", "100000", "--run-dir", str(run_dir), "--eval-freq", "100000",
                              "--save-freq", "180", "--n-eval-uds", "2", "--n-envs", "2", "--no-progress-bar",
-                             "--params", *TINY], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--params", *TINY], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # Ctrl-C as in a terminal, whatever the suite was started from (a shell's
+                            # background job inherits SIGINT ignored, and Python then never raises it)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     latest = run_dir / "checkpoints" / "latest.json"
     deadline = time.time() + 240
     while time.time() < deadline and proc.poll() is None and not latest.exists():
