@@ -289,3 +289,20 @@ def test_a_storage_that_never_opens_gives_one_clear_error_without_its_password()
     assert optimize.retry_storage(lambda: 5, "y") == 5
     with pytest.raises(ValueError, match="bad input"):  # other errors are not retried
         optimize.retry_storage(lambda: (_ for _ in ()).throw(ValueError("bad input")), "z")
+
+
+def test_an_interrupt_inside_an_extension_is_still_the_interrupt():
+    """numba (or torch) turns an exception of a signal handler into its own SystemError with the
+    interrupt as the cause; the run treats it as that interrupt."""
+    from sb3_mun.common.signals import Terminated, interrupt_of
+
+    try:
+        try:
+            raise Terminated()
+        except Terminated as inner:
+            raise SystemError("returned a result with an exception set") from inner
+    except SystemError as exc:
+        found = interrupt_of(exc)
+    assert isinstance(found, Terminated) and exit_code(found) == SIGTERM_EXIT_CODE
+    assert interrupt_of(SystemError("no cause")) is None
+    assert isinstance(interrupt_of(KeyboardInterrupt()), KeyboardInterrupt)

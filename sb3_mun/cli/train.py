@@ -26,7 +26,7 @@ from typing import Any, Dict, List, Optional
 import yaml
 
 from sb3_mun.cli import HelpFormatter, csv_list, threads_per_worker
-from sb3_mun.common.signals import SIGINT_EXIT_CODE, SIGTERM_EXIT_CODE, Terminated, exit_code, terminate_as_interrupt
+from sb3_mun.common.signals import SIGINT_EXIT_CODE, SIGTERM_EXIT_CODE, Terminated, exit_code, interrupt_of, terminate_as_interrupt
 
 #: the exit codes of ``sb3-mun-train``, as ``--help`` lists them
 EXIT_CODES = (f"exit codes: 0 done; 1 a seed sweep with failed runs; 2 bad input; {SIGINT_EXIT_CODE} "
@@ -188,10 +188,13 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
             return _run(args, argv)
         except (ValueError, FileNotFoundError, FileExistsError) as exc:
             parser.exit(2, f"{parser.prog}: error: {exc}\n")
-        except KeyboardInterrupt as exc:
-            code = exit_code(exc)
-            if isinstance(exc, Terminated):
-                print(f"{parser.prog}: {exc}: stopped (exit {code})", file=sys.stderr, flush=True)
+        except (KeyboardInterrupt, SystemError) as exc:
+            interrupt = interrupt_of(exc)  # an interrupt that reached Python inside an extension
+            if interrupt is None:
+                raise
+            code = exit_code(interrupt)
+            if isinstance(interrupt, Terminated):
+                print(f"{parser.prog}: {interrupt}: stopped (exit {code})", file=sys.stderr, flush=True)
             return code
 
 

@@ -52,6 +52,25 @@ def exit_code(exc: BaseException) -> int:
     return SIGINT_EXIT_CODE
 
 
+def interrupt_of(exc: BaseException) -> Optional[KeyboardInterrupt]:
+    """The interrupt behind ``exc``: ``exc`` itself when it is a :class:`KeyboardInterrupt`, else
+    the first one in its chain of causes and contexts, else ``None``.
+
+    A signal handler's exception raised while a compiled extension (numba, torch) has control
+    reaches Python as that extension's ``SystemError`` ("returned a result with an exception
+    set") with the interrupt as its cause: that error is the interrupt.
+
+    :param exc: the exception caught
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
 class _Handler:
     """The installed handler: raises :class:`Terminated` for the first signal, ignores the rest."""
 

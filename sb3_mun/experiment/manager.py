@@ -31,6 +31,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from sb3_mun.common.files import atomic_write_with
 from sb3_mun.common.hyperparams import load_hyperparams
 from sb3_mun.common.run_folder import choose_run_dir, run_name
+from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import STREAM_PRESETS, MUNConfig, build_config
 from sb3_mun.dqn.dqn import MUNDQN, build_dqn, intended_dqn_warnings
 from sb3_mun.dqn.hyperparams import SMOKE_FACTOR, dqn_arguments, smoke_learning_starts
@@ -546,7 +547,10 @@ class ExperimentManager:
                             # all sub-envs end their episodes together: dump SB3's rollout/
                             # and time/ tags once per episode end
                             log_interval=venv.num_envs)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemError) as exc:
+            interrupt = interrupt_of(exc)
+            if interrupt is None:
+                raise
             checkpoint = self.checkpoints.save()
             atomic_write_with(final_path, lambda p: model.save(p), suffix=".zip")
             model.logger.close()
@@ -554,7 +558,7 @@ class ExperimentManager:
                 saved = f"{final_path}" + (" and a checkpoint" if checkpoint is not None else "")
                 print(f"\ninterrupted at {model.num_timesteps} timesteps: {saved} saved; continue with "
                       f"--resume {run_dir}")
-            raise
+            raise interrupt from None
         finally:
             venv.close()
         # saved before the final evaluation, so that an interrupt there loses nothing
@@ -581,7 +585,7 @@ class ExperimentManager:
             loop.restore(self.resume_entry)
         try:
             res = loop.train()
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # DAgger.train turns an interrupt inside an extension into one
             model.logger.close()
             if c.verbose:
                 print(f"\ninterrupted in round {loop.round_no}: {self.run_dir / 'final_model.zip'} saved; continue "

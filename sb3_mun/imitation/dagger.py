@@ -40,6 +40,7 @@ import numpy as np
 import torch
 
 from sb3_mun.common.files import atomic_write_bytes, atomic_write_text, atomic_write_with
+from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.observation import observation_map
@@ -328,9 +329,12 @@ class DAgger:
                 self.save_checkpoint()
                 if done or not go_on:
                     break
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemError) as exc:
+            interrupt = interrupt_of(exc)
+            if interrupt is None:
+                raise
             atomic_write_with(final, lambda p: self.model.save(p), suffix=".zip")
-            raise
+            raise interrupt from None
         # the target network follows (it is unused here, but a later DQN fine-tuning starts from it)
         self.model.q_net_target.load_state_dict(self.model.q_net.state_dict())
         atomic_write_with(final, lambda p: self.model.save(p), suffix=".zip")
