@@ -11,7 +11,7 @@ import math
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, ClassVar, Dict, Sequence, Tuple
+from typing import Any, ClassVar, Dict, Optional, Sequence, Tuple
 
 import yaml
 
@@ -36,12 +36,20 @@ def run_eval_pool(run_config: Dict[str, Any]) -> str:
 STREAM_PRESETS = ("general",)
 
 
+def on_stream(settings: Optional[Sequence[str]]) -> bool:
+    """Whether presets train on the broad UD stream (:data:`STREAM_PRESETS`).
+
+    :param settings: preset names (of a run, or the ``settings`` its ``config.yaml`` records)
+    """
+    return list(settings or []) == list(STREAM_PRESETS)
+
+
 def trained_on_stream(run_config: Dict[str, Any]) -> bool:
     """Whether a run (its ``config.yaml`` content) trained on the broad UD stream.
 
     :param run_config: the run's ``config.yaml`` content
     """
-    return list(run_config.get("settings") or []) == list(STREAM_PRESETS)
+    return on_stream(run_config.get("settings"))
 
 
 @dataclass(frozen=True)

@@ -138,10 +138,11 @@ def _benchmark_cells(args: argparse.Namespace, rb_model: str):
 def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     """Score ``models`` on the benchmark cells: every model plain, the general policies also
     ``+ sym`` and from the K-means start; print the summary table."""
+    from sb3_mun.config import trained_on_stream
     from sb3_mun.evaluation.loop import evaluate
     from sb3_mun.evaluation.ud_benchmark import benchmark_summary, format_benchmark
 
-    general = [m.name for m in models if (m.run_config.get("settings") or []) == ["general"]]
+    general = [m.name for m in models if trained_on_stream(m.run_config)]
     print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
           f"({args.benchmark_n_uds} UDs each)", flush=True)
     results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only

@@ -26,7 +26,14 @@ from typing import Any, Dict, List, Optional
 import yaml
 
 from sb3_mun.cli import HelpFormatter, csv_list, threads_per_worker
-from sb3_mun.common.signals import SIGINT_EXIT_CODE, SIGTERM_EXIT_CODE, Terminated, exit_code, interrupt_of, terminate_as_interrupt
+from sb3_mun.common.signals import (
+    SIGINT_EXIT_CODE,
+    SIGTERM_EXIT_CODE,
+    Terminated,
+    exit_code,
+    interrupt_of,
+    terminate_as_interrupt,
+)
 
 #: the exit codes of ``sb3-mun-train``, as ``--help`` lists them
 EXIT_CODES = (f"exit codes: 0 done; 1 a seed sweep with failed runs; 2 bad input; {SIGINT_EXIT_CODE} "
@@ -277,7 +284,7 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
 def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
     """``--seeds``: :class:`sb3_mun.experiment.seed_sweep.SeedSweep` over this command's other options."""
     from sb3_mun.common.run_folder import run_name
-    from sb3_mun.config import STREAM_PRESETS
+    from sb3_mun.config import on_stream
     from sb3_mun.experiment.manager import resolve_method
     from sb3_mun.experiment.seed_sweep import PER_RUN_OPTIONS, SeedSweep, parse_seeds, strip_options
 
@@ -297,7 +304,7 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
         shared.append("--no-progress-bar")
     # the runs' own default name without the seed (general_<method>_<mode> for the general policy)
     method = resolve_method(settings, args.method)
-    stream = settings == list(STREAM_PRESETS)
+    stream = on_stream(settings)
     name = run_name(settings, args.reward_mode, 0, method if stream else None).rsplit("_", 1)[0]
     from pathlib import Path
 

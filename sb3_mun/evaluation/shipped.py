@@ -14,7 +14,7 @@ from typing import Any, Dict, Iterator, List, Tuple
 import numpy as np
 import yaml
 
-from sb3_mun.config import MUNConfig, build_config
+from sb3_mun.config import MUNConfig, build_config, trained_on_stream
 from sb3_mun.evaluation.loading import load_model
 from sb3_mun.evaluation.rollout import rollout_many
 from sb3_mun.placements.baselines import kmeans_positions, placement_served
@@ -35,7 +35,7 @@ def expected_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
     :param cfg: its training scenario
     :param n_uds: UDs per entry
     """
-    if conf["settings"] == ["general"]:
+    if trained_on_stream(conf):
         for family in GENERAL_CHECK_FAMILIES:
             uds = benchmark_pool(family, n_uds)
             for k in conf["n_uavs"]:

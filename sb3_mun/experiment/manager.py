@@ -32,7 +32,7 @@ from sb3_mun.common.files import atomic_write_with
 from sb3_mun.common.hyperparams import load_hyperparams
 from sb3_mun.common.run_folder import choose_run_dir, run_name
 from sb3_mun.common.signals import interrupt_of
-from sb3_mun.config import STREAM_PRESETS, MUNConfig, build_config
+from sb3_mun.config import STREAM_PRESETS, MUNConfig, build_config, on_stream
 from sb3_mun.dqn.dqn import MUNDQN, build_dqn, intended_dqn_warnings
 from sb3_mun.dqn.hyperparams import SMOKE_FACTOR, dqn_arguments, smoke_learning_starts
 from sb3_mun.envs.vec_env import make_mixed_vec_env
@@ -171,7 +171,7 @@ def resolve_method(settings: Sequence[str], method: Optional[str]) -> str:
     """
     if method is not None and method not in METHODS:
         raise ValueError(f"method={method!r}: expected one of {METHODS}")
-    stream = list(settings) == list(STREAM_PRESETS)
+    stream = on_stream(settings)
     if not stream and any(s in STREAM_PRESETS for s in settings):
         raise ValueError(f"settings={list(settings)}: {STREAM_PRESETS[0]} trains on the broad UD stream "
                          "and mixes with no other preset")
@@ -307,7 +307,7 @@ class ExperimentManager:
         c = self.config
         self.settings = list(c.settings)
         self.method = resolve_method(self.settings, c.method)
-        self.stream = self.settings == list(STREAM_PRESETS)
+        self.stream = on_stream(self.settings)
         self.score_name = SCORES["stream" if self.stream else "pools"]
         self.resume_entry = self._resume_entry()
         if self.method == "teacher" and self.resume_entry is not None:

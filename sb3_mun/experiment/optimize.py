@@ -347,11 +347,10 @@ class StudySpec:
     @property
     def score_name(self) -> str:
         """The evaluation value a trial is judged by (:data:`sb3_mun.experiment.manager.SCORES`)."""
-        from sb3_mun.config import STREAM_PRESETS
+        from sb3_mun.config import on_stream
         from sb3_mun.experiment.manager import SCORES
 
-        stream = list(self.train_kwargs.get("settings") or ()) == list(STREAM_PRESETS)
-        return SCORES["stream" if stream else "pools"]
+        return SCORES["stream" if on_stream(self.train_kwargs.get("settings")) else "pools"]
 
     def recorded_config(self) -> Dict[str, Any]:
         """What every trial of the study shares, as the study records it (machine-specific

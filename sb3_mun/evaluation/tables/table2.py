@@ -7,8 +7,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
 
-from sb3_mun.evaluation.tables.markdown import (check_results, created_note, md_table, mean_ci, paired, per_ud,
-                                                read_json, results_cell, row_label)
+from sb3_mun.config import on_stream
+from sb3_mun.evaluation.tables.markdown import (
+    check_results,
+    created_note,
+    md_table,
+    mean_ci,
+    paired,
+    per_ud,
+    read_json,
+    results_cell,
+    row_label,
+)
 from sb3_mun.evaluation.tables.registry import register
 
 #: the paper's Table II (final served users), quoted for comparison; not a result of this package
@@ -57,7 +67,7 @@ def best_older_row(results: Dict[str, Any], column: str, symmetrized: bool) -> O
     """The model row (plain or ``+ sym``) of the highest mean in ``column`` among the models
     trained on the paper's settings (all but the general policy), or ``None``."""
     kind = "model_symmetrized" if symmetrized else "model"
-    others = [r for r in results["rows"] if r.get("kind") == kind and r.get("trained_settings") != ["general"]]
+    others = [r for r in results["rows"] if r.get("kind") == kind and not on_stream(r.get("trained_settings"))]
     return max(others, key=lambda r: r["cells"][column]["mean"], default=None)
 
 

@@ -11,9 +11,10 @@ from typing import Any, Dict, List, Optional, Sequence
 import yaml
 
 from sb3_mun.common.files import read_jsonl
-from sb3_mun.config import run_eval_pool
+from sb3_mun.config import run_eval_pool, trained_on_stream
 from sb3_mun.evaluation.tables.markdown import md_table, read_csv, read_json
 from sb3_mun.evaluation.tables.registry import register
+
 
 def _model_dirs(models: Path) -> List[Path]:
     return sorted(d for d in models.iterdir() if (d / "config.yaml").is_file())
@@ -41,7 +42,7 @@ def shipped_models(models: Path) -> str:
         shipped = Path(source).name
         evals = _evaluations(d)
         mode = "w/ HM" if mun.get("reward_mode") == "heatmap" else "non-HM"
-        if cfg.get("settings") == ["general"]:  # the general policy: a wall-time budget, no timesteps
+        if trained_on_stream(cfg):  # the general policy: a wall-time budget, no timesteps
             best = max(evals, key=lambda r: r["frac_best_known"]) if evals else None
             steps = (f"{best['wall_s'] / 60:.0f} min of {evals[-1]['wall_s'] / 60:.0f} min ({cfg.get('method')})"
                      if best else "-")
@@ -121,7 +122,7 @@ def trained_runs(models: Path) -> List[Path]:
     """The run folders under ``models`` whose training cost :func:`cost_table` shows: those with
     an ``evaluations.jsonl``, the general policy (a wall-time budget) left out."""
     return [d for d in _model_dirs(models) if (d / "evaluations.jsonl").is_file()
-            and (yaml.safe_load((d / "config.yaml").read_text()) or {}).get("settings") != ["general"]]
+            and not trained_on_stream(yaml.safe_load((d / "config.yaml").read_text()) or {})]
 
 
 @register("training_cost", "models")
