@@ -321,6 +321,8 @@ class ExperimentManager:
         self.cfgs = [apply_mun_overrides(build_config(g, c.reward_mode, c.rb_model), c.mun_overrides)
                      for g in self.groups]
         self.n_uavs = self._stream_uav_counts() if self.stream else None
+        # the best-known placements of the validation UDs and the teacher's, read and kept once
+        self.cache = BaselineCache() if self.stream else None
         self.smoke_from: Optional[int] = None
         if self.method == "teacher":
             self._setup_teacher()
@@ -459,7 +461,8 @@ class ExperimentManager:
                      else build_dqn(self.cfgs[0], self.extractor_kwargs, c.seed, self.device))
         else:
             model = self._create_dqn(venv)
-        model.set_logger(run_logger(self.run_dir, resume=resuming))
+        self.logger = run_logger(self.run_dir, resume=resuming)
+        model.set_logger(self.logger)
         write_run_config(self.run_dir, method=self.method, settings=self.settings, cfgs=self.cfgs,
                          groups=self.groups, hp=hp, arch=self.arch, extractor_kwargs=self.extractor_kwargs,
                          seed=c.seed, eval_pool=self.eval_pool,
@@ -497,7 +500,7 @@ class ExperimentManager:
         """The fixed validation UDs of a run on the stream, with their best-known placements."""
         hp = self.hp
         return ValidationSet.make(self.cfgs[0], int(hp["n_val_uds"]), self.n_uavs, seed=0,
-                                  cache=BaselineCache(), n_jobs=self.config.n_jobs)
+                                  cache=self.cache, n_jobs=self.config.n_jobs)
 
     def create_callbacks(self) -> List[BaseCallback]:
         """A DQN run's callbacks: connectivity logging (the paper's pools), the evaluations
@@ -508,7 +511,7 @@ class ExperimentManager:
             return []
         self.checkpoints = AtomicCheckpointCallback(c.save_freq, self.run_dir)
         if self.stream:
-            log = ValidationLog(self.run_dir, None, c.verbose)
+            log = ValidationLog(self.run_dir, self.logger, c.verbose)
             if self.resume_entry is not None:
                 log.restore()
             self.evaluator = WallClockValidation(self.validation_set(), self.cfgs[0], log,
@@ -578,8 +581,8 @@ class ExperimentManager:
 
     def _learn_teacher(self, model: MUNDQN) -> TrainResult:
         c = self.config
-        loop = DAgger(model, self.cfgs[0], self.icfg, self.run_dir, seed=c.seed, cache=BaselineCache(),
-                      logger=model.logger, val=self.validation_set(), on_eval=self.on_evaluation,
+        loop = DAgger(model, self.cfgs[0], self.icfg, self.run_dir, seed=c.seed, cache=self.cache,
+                      logger=self.logger, val=self.validation_set(), on_eval=self.on_evaluation,
                       verbose=c.verbose)
         if self.resume_entry is not None:
             loop.restore(self.resume_entry)
