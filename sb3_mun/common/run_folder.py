@@ -64,16 +64,23 @@ def choose_run_dir(run_dir: Optional[Path], default: Path, resuming: bool = Fals
     return Path(default) if overwrite else next_free_path(default, holds_run)
 
 
+#: the checkpoint index of a run folder, ``checkpoints/latest.json``, written last by every method
+LATEST_CHECKPOINT = Path("checkpoints") / "latest.json"
+#: entries of the index that name a file beside it
+CHECKPOINT_FILES = ("model", "replay_buffer", "dataset", "state")
+
+
 def latest_checkpoint(run_dir: Path) -> Optional[Dict[str, object]]:
-    """The last complete checkpoint of a run (``checkpoints/latest.json``), or ``None``.
+    """The last complete checkpoint of a run (``checkpoints/latest.json``), or ``None``: the
+    index with its files (:data:`CHECKPOINT_FILES`) as paths.
 
     :param run_dir: the run folder
     """
-    path = Path(run_dir) / "checkpoints" / "latest.json"
+    path = Path(run_dir) / LATEST_CHECKPOINT
     if not path.exists():
         return None
     entry = json.loads(path.read_text())
-    entry["model"] = path.parent / entry["model"]
-    if entry.get("replay_buffer"):
-        entry["replay_buffer"] = path.parent / entry["replay_buffer"]
+    for key in CHECKPOINT_FILES:
+        if entry.get(key):
+            entry[key] = path.parent / entry[key]
     return entry

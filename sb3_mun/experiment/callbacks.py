@@ -27,6 +27,7 @@ from stable_baselines3.common.logger import Image
 from threadpoolctl import threadpool_limits
 
 from sb3_mun.common.files import atomic_write_text, atomic_write_with, read_jsonl
+from sb3_mun.common.run_folder import LATEST_CHECKPOINT
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.evaluation.rollout import rollout_many
@@ -298,7 +299,7 @@ class AtomicCheckpointCallback(BaseCallback):
             buffer_path = self.dir / f"replay_buffer_{steps}.pkl"
             atomic_write_with(buffer_path, lambda p: self.model.save_replay_buffer(p), suffix=".pkl")
             entry["replay_buffer"] = buffer_path.name
-        atomic_write_text(self.dir / "latest.json", json.dumps(entry))
+        atomic_write_text(self.dir / LATEST_CHECKPOINT.name, json.dumps(entry))
         self._prune(steps)
         return model_path
 

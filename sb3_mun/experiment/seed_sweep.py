@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.common.run_folder import LATEST_CHECKPOINT
 from sb3_mun.common.signals import Terminated
 
 #: name of a sweep's manifest inside its folder
@@ -160,7 +161,7 @@ class SeedSweep:
         last checkpoint, whatever its method)."""
         run_dir = seed_run_dir(self.sweep_dir, seed)
         cmd = [self.python, "-m", "sb3_mun.cli.train", *self.train_args]
-        if (run_dir / "checkpoints" / "latest.json").is_file():
+        if (run_dir / LATEST_CHECKPOINT).is_file():
             return cmd + ["--resume", str(run_dir), "--seed", str(seed)]
         overwrite = ["--overwrite"] if (run_dir / "config.yaml").exists() else []
         return cmd + ["--seed", str(seed), "--run-dir", str(run_dir), *overwrite]

@@ -40,6 +40,7 @@ import numpy as np
 import torch
 
 from sb3_mun.common.files import atomic_write_bytes, atomic_write_text, atomic_write_with
+from sb3_mun.common.run_folder import LATEST_CHECKPOINT, latest_checkpoint
 from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import apply_moves, random_start_positions
@@ -51,9 +52,6 @@ from sb3_mun.imitation.dataset import LabelledStates
 from sb3_mun.placements.teacher import follow_labels, move_labels, teacher_positions_many
 from sb3_mun.policies.symmetry import ELEMENTS, symmetry_tables, transform_observations
 from sb3_mun.uds import sample_stream_ud, stream_rng
-
-#: the checkpoint index of a run folder (the same file as a DQN run's)
-LATEST = "latest.json"
 
 
 # ----------------------------------------------------------------------------- episodes
@@ -188,7 +186,7 @@ class DAgger:
     @property
     def checkpoint_dir(self) -> Path:
         """``<run_dir>/checkpoints``."""
-        return self.run_dir / "checkpoints"
+        return (self.run_dir / LATEST_CHECKPOINT).parent
 
     def save_checkpoint(self) -> Path:
         """Save what the next round needs: ``model_round_<r>.zip``, ``dataset_round_<r>.npz`` and
@@ -198,6 +196,7 @@ class DAgger:
         :return: the index file
         """
         d = self.checkpoint_dir
+        latest = self.run_dir / LATEST_CHECKPOINT
         d.mkdir(parents=True, exist_ok=True)
         r = self.round_no
         names = {"model": f"model_round_{r}.zip", "dataset": f"dataset_round_{r}.npz",
@@ -209,12 +208,12 @@ class DAgger:
                  "round": self.round_no, "n_updates": self.n_updates, "elapsed_s": self.elapsed_s(),
                  "last_eval_s": self.last_eval_s}
         atomic_write_bytes(d / names["state"], pickle.dumps(state))
-        atomic_write_text(d / LATEST, json.dumps({**names, "method": "teacher", "round": r,
+        atomic_write_text(latest, json.dumps({**names, "method": "teacher", "round": r,
                                                   "timesteps": self.n_updates}))
         for old in d.glob("*_round_*"):
             if old.name not in names.values():
                 old.unlink(missing_ok=True)
-        return d / LATEST
+        return latest
 
     def restore(self, entry: Dict[str, Any]) -> None:
         """Continue from a checkpoint (:func:`teacher_checkpoint`): the data set, the optimizer,
@@ -343,14 +342,10 @@ class DAgger:
 
 
 def teacher_checkpoint(run_dir: Path) -> Optional[Dict[str, Any]]:
-    """The last checkpoint of a teacher-guided run (``checkpoints/latest.json``), or ``None``.
+    """The last checkpoint of a teacher-guided run (:func:`~sb3_mun.common.run_folder.latest_checkpoint`
+    of one saved by :meth:`DAgger.save_checkpoint`), or ``None``.
 
     :param run_dir: the run folder
     """
-    path = Path(run_dir) / "checkpoints" / LATEST
-    if not path.is_file():
-        return None
-    entry = json.loads(path.read_text())
-    if entry.get("method") != "teacher":
-        return None
-    return {**entry, **{k: path.parent / entry[k] for k in ("model", "dataset", "state")}}
+    entry = latest_checkpoint(run_dir)
+    return entry if entry is not None and entry.get("method") == "teacher" else None
