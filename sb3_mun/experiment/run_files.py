@@ -143,10 +143,7 @@ def run_logger(run_dir: Path, resume: bool = False) -> Logger:
 
 def recorded_smoke(run_dir: Path) -> Optional[int]:
     """The hyperparameters' ``learning_starts`` that a smoke run replaced (its ``config.yaml``)."""
-    path = run_dir / "config.yaml"
-    if not path.is_file():
-        return None
-    value = (yaml.safe_load(path.read_text()) or {}).get("smoke_run", {})
+    value = read_run_config(run_dir).get("smoke_run", {})
     return value.get("learning_starts_from") if isinstance(value, dict) else None
 
 
@@ -154,10 +151,7 @@ def check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
     """A resumed run must train on the scenarios it was started with (same settings, reward
     mode, RB model and ``--mun`` overrides): compare with its ``config.yaml`` (the ``parts``
     entry of a run over several UAV counts, else ``mun``)."""
-    path = run_dir / "config.yaml"
-    if not path.is_file():
-        return  # a bare checkpoint zip: nothing recorded to compare with
-    content = yaml.safe_load(path.read_text()) or {}
+    content = read_run_config(run_dir)  # {} beside a bare checkpoint zip: nothing to compare with
     if isinstance(content.get("parts"), list):
         recorded = [part.get("mun") for part in content["parts"]]
     else:
