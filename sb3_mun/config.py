@@ -19,6 +19,33 @@ from sb3_mun.common.files import PathLike, atomic_write_text
 
 RB_MODELS = ("full_load", "random")
 REWARD_MODES = ("heatmap", "non_hm")
+#: what each UAV observes: the paper's whole-area state, or a window centred on the UAV
+OBSERVATIONS = ("grid", "local")
+#: heatmap pixels per grid cell when ``heatmap_n`` follows the grid (the paper's pitch:
+#: 100 pixels over 10 cells, i.e. 10 m with 100 m cells)
+HEATMAP_PX_PER_CELL = 10
+#: moves per cell of the area's side when ``episode_steps`` follows the grid (the paper's
+#: 30 moves on a side of 10 cells)
+STEPS_PER_CELL = 3
+#: users per km^2 of the UD stream and of the scale benchmark (the paper's pools hold 100
+#: users on its 1 km^2 area)
+USERS_PER_KM2 = 100.0
+
+
+class FromGrid(int):
+    """A field value that :class:`MUNConfig` derived from the grid (not given).
+
+    It behaves as the int it is; ``dataclasses.replace`` hands it back to the constructor,
+    which derives it again from the new grid, and :meth:`MUNConfig.to_dict` writes it as
+    ``None`` so that a saved configuration keeps following its grid.
+    """
+
+    def __repr__(self) -> str:
+        return int.__repr__(self)
+
+    def __reduce__(self):
+        return (FromGrid, (int(self),))
+
 def run_eval_pool(run_config: Dict[str, Any]) -> str:
     """The pool a training run's evaluations used (and picked ``best_model.zip`` on).
 
@@ -84,11 +111,22 @@ class MUNConfig:
         :data:`sb3_mun.uds.registry.FAMILIES`: ``"paper_hotspots"`` (the paper's, shaped by the
         ``hotspot_*`` fields) or any other family, drawn with ``n_users`` users
     :param heatmap_n: heatmap pixels per side ``N``; ``N - 1`` must be a multiple of
-        ``grid_cells`` so it can be downsampled onto the intersections
+        ``grid_cells`` so it can be downsampled onto the intersections. ``None`` (the
+        default): it follows the grid, ``HEATMAP_PX_PER_CELL * grid_cells + 1`` (101 on the
+        paper's grid)
     :param coh_r_m: cohesion radius of Algorithm 1 (m): a pixel counts the users within it
     :param broad_r: broadening radius of Algorithm 1 (pixels): half-width of the mean window
     :param heatmap_iters: broadening iterations of Algorithm 1
-    :param episode_steps: moves per episode ``T``
+    :param episode_steps: moves per episode ``T``. ``None`` (the default): it follows the
+        grid, ``STEPS_PER_CELL * grid_cells`` (the paper's 30 on its 10-cell side)
+    :param observation: what each UAV observes: ``"grid"`` (the paper's state over the whole
+        area, ``(3, M, M)``) or ``"local"`` (a ``(6, W, W)`` window centred on the UAV,
+        ``W = 2 * local_radius + 1``, the same shape on every grid and fleet; see
+        :mod:`sb3_mun.core.observation`)
+    :param local_radius: intersections the ``"local"`` window reaches on each side of its UAV
+        (10: the whole paper's grid from any intersection of it)
+    :param coarse_cells: block side (intersections, odd) of the ``"local"`` window's coarse
+        channels, which reach ``coarse_cells * local_radius`` intersections
     :param alpha1: reward weight of the UAV's own served users
     :param alpha2: reward weight of all served users (divided by ``I``)
     :param alpha3: reward weight of the heatmap density covered by all UAVs
@@ -121,12 +159,16 @@ class MUNConfig:
     hotspot_margin_m: float = 150.0
     ud_family: str = "paper_hotspots"
     # heatmap (Algorithm 1)
-    heatmap_n: int = 101
+    heatmap_n: Optional[int] = None
     coh_r_m: float = 100.0
     broad_r: int = 5
     heatmap_iters: int = 3
     # episode
-    episode_steps: int = 30
+    episode_steps: Optional[int] = None
+    # observation
+    observation: str = "grid"
+    local_radius: int = 10
+    coarse_cells: int = 3
     # reward
     alpha1: float = 1.0
     alpha2: float = 0.5
@@ -143,15 +185,22 @@ class MUNConfig:
                          hotspot_std_m=270.0, hotspot_min_sep_m=400.0),
         "setting3": dict(n_uavs=5, hotspot_sizes=(25, 20, 30, 25), n_scattered=0,
                          hotspot_std_m=35.0, hotspot_min_sep_m=250.0),
-        # the general policy's scenario: Table I's physics and grid with 6 UAVs, the bound of
-        # the UAV-count channel (its runs fly 2-6); its UDs come from the broad stream
-        "general": dict(n_uavs=6),
+        # the general policy's scenario: Table I's physics and grid, each UAV observing the
+        # window centred on it (the same state on every grid and fleet); its UDs come from the
+        # broad stream, its training flies grids and fleets of its hyperparameters
+        "general": dict(n_uavs=6, observation="local"),
     }
 
     def __post_init__(self) -> None:
         # YAML and CLIs hand lists; store the canonical tuple (a type conversion, not a fix)
         if isinstance(self.hotspot_sizes, list):
             object.__setattr__(self, "hotspot_sizes", tuple(self.hotspot_sizes))
+        # fields not given follow the grid (derived again when dataclasses.replace changes it)
+        grid_ok = isinstance(self.grid_cells, int) and not isinstance(self.grid_cells, bool) and self.grid_cells >= 1
+        for name, per_cell, offset in (("heatmap_n", HEATMAP_PX_PER_CELL, 1), ("episode_steps", STEPS_PER_CELL, 0)):
+            value = getattr(self, name)
+            if grid_ok and (value is None or isinstance(value, FromGrid)):
+                object.__setattr__(self, name, FromGrid(per_cell * self.grid_cells + offset))
         self._validate()
 
     # ------------------------------------------------------------------ validation
@@ -166,7 +215,7 @@ class MUNConfig:
             return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
         for name in ("grid_cells", "n_uavs", "n_rb", "heatmap_n", "broad_r", "heatmap_iters",
-                     "episode_steps", "n_scattered"):
+                     "episode_steps", "n_scattered", "local_radius", "coarse_cells"):
             if not is_int(getattr(self, name)):
                 bad(name, "must be an int")
         for name in ("cell_m", "altitude_m", "aperture_deg", "carrier_mhz", "eta_db",
@@ -206,6 +255,12 @@ class MUNConfig:
             bad("rb_model", f"must be one of {RB_MODELS}")
         if self.reward_mode not in REWARD_MODES:
             bad("reward_mode", f"must be one of {REWARD_MODES}")
+        if self.observation not in OBSERVATIONS:
+            bad("observation", f"must be one of {OBSERVATIONS}")
+        if self.local_radius < 1:
+            bad("local_radius", "must be >= 1")
+        if self.coarse_cells < 1 or self.coarse_cells % 2 == 0:
+            bad("coarse_cells", "must be an odd int >= 1 (blocks centred on intersections)")
         # the registry imports this module's type only, so this import is not a circle
         from sb3_mun.uds.registry import FAMILIES
 
@@ -229,6 +284,16 @@ class MUNConfig:
         return self.grid_cells + 1
 
     @property
+    def derived_fields(self) -> Tuple[str, ...]:
+        """The fields that follow the grid (not given): a subset of ``heatmap_n``, ``episode_steps``."""
+        return tuple(name for name in ("heatmap_n", "episode_steps") if isinstance(getattr(self, name), FromGrid))
+
+    @property
+    def area_km2(self) -> float:
+        """Area of the square (km^2)."""
+        return (self.side_m / 1000.0) ** 2
+
+    @property
     def n_users(self) -> int:
         """Total users ``U`` (hot spots plus scattered)."""
         return int(sum(self.hotspot_sizes)) + self.n_scattered
@@ -245,10 +310,17 @@ class MUNConfig:
             raise ValueError(f"preset={name!r}: unknown preset, expected one of {sorted(cls.PRESETS)}")
         return cls(**{**cls.PRESETS[name], **overrides})
 
-    def to_dict(self) -> Dict[str, Any]:
-        """Plain-Python dict of every field (tuples as lists, for YAML)."""
-        out = dataclasses.asdict(self)
+    def to_dict(self, resolved: bool = False) -> Dict[str, Any]:
+        """Plain-Python dict of every field (tuples as lists, for YAML).
+
+        :param resolved: write the fields that follow the grid as their values; by default
+            they are ``None`` (so a loaded copy follows its grid too)
+        """
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["hotspot_sizes"] = list(self.hotspot_sizes)
+        for name in ("heatmap_n", "episode_steps"):
+            derived = isinstance(out[name], FromGrid)
+            out[name] = int(out[name]) if resolved or not derived else None
         return out
 
     @classmethod

@@ -23,6 +23,7 @@ from sb3_mun.uds import (
     stream_rng,
 )
 from sb3_mun.uds.registry import IN_STREAM_FAMILIES
+from sb3_mun.uds.stream import stream_users_range
 
 
 def test_held_out_families_are_not_stream_kinds():
@@ -66,10 +67,11 @@ def test_stream_never_draws_a_held_out_family_and_draws_every_kind():
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), side=st.sampled_from([500.0, 1000.0, 2000.0]))
 def test_stream_uds_lie_inside_the_area_with_enough_users(seed, side):
-    users, kind = sample_stream_ud(np.random.default_rng(seed), MUNConfig(cell_m=side / 10))
+    cfg = MUNConfig(cell_m=side / 10)
+    users, kind = sample_stream_ud(np.random.default_rng(seed), cfg)
     assert kind in STREAM_KINDS
-    lo, hi = STREAM_USERS
-    assert lo <= len(users) <= hi
+    lo, hi = STREAM_USERS  # users per km^2, times the area
+    assert round(lo * cfg.area_km2) <= len(users) <= round(hi * cfg.area_km2)
     assert users.shape == (len(users), 2) and np.all(np.isfinite(users))
     assert np.all((users >= 0) & (users <= side))
 
@@ -132,3 +134,12 @@ def test_benchmark_pool_refuses_train_split_and_unknown_family():
 def test_inside_raises_when_the_shape_lies_outside():
     with pytest.raises(ValueError, match="could not draw"):
         shapes._inside(lambda m: np.full((m, 2), -5.0), 3, 100.0)
+
+
+@pytest.mark.parametrize("grid_cells,expected", [(10, (50, 200)), (20, (200, 800)), (50, (1250, 5000))])
+def test_stream_users_scale_with_the_area(grid_cells, expected):
+    cfg = MUNConfig(grid_cells=grid_cells)
+    assert stream_users_range(cfg) == expected
+    users, _ = sample_stream_ud(np.random.default_rng(0), cfg)
+    assert expected[0] <= len(users) <= expected[1]
+    assert np.all((users >= 0) & (users <= cfg.side_m))

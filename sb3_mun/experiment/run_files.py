@@ -162,7 +162,11 @@ def check_resumed_scenario(run_dir: Path, cfgs: List[MUNConfig]) -> None:
         raise ValueError(f"--resume {run_dir}: the run trained {len(recorded)} UAV-count group(s), "
                          f"these settings make {len(cfgs)}; resume with the run's --setting")
     for rec, cfg in zip(recorded, cfgs):
-        now = json.loads(json.dumps(cfg.to_dict()))
+        now = json.loads(json.dumps(cfg.to_dict(resolved=True)))
+        try:  # the fields that follow the grid compare by value, given or not
+            rec = MUNConfig.from_dict(rec).to_dict(resolved=True)
+        except ValueError:
+            pass
         differ = sorted(k for k in set(now) | set(rec) if now.get(k) != rec.get(k))
         if differ:
             detail = ", ".join(f"{k}: run {rec.get(k)!r}, now {now.get(k)!r}" for k in differ)

@@ -15,7 +15,7 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.uds.registry import SPLITS, family
-from sb3_mun.uds.stream import STREAM_USERS, check_users_range
+from sb3_mun.uds.stream import check_users_range, stream_users_range
 
 #: UDs per setting and split of the paper's pools (Table II's columns), and of each benchmark family
 PAPER_POOL_SIZE = 75
@@ -106,8 +106,8 @@ def paper_pool(settings: Tuple[str, ...] | List[str], split: str, n_per_setting:
 
 
 def benchmark_pool(name: str, n: int = PAPER_POOL_SIZE, seed: int = 0, split: str = "test",
-                   cfg: Optional[MUNConfig] = None, users_range: Tuple[int, int] = STREAM_USERS
-                   ) -> List[np.ndarray]:
+                   cfg: Optional[MUNConfig] = None, users_range: Optional[Tuple[int, int]] = None,
+                   min_users: Optional[int] = None) -> List[np.ndarray]:
     """A fixed pool of one benchmark family (prefix-stable: the first ``k`` UDs of a pool of
     ``n`` are the pool of ``k``). User counts vary from UD to UD, so it is a list.
 
@@ -118,7 +118,9 @@ def benchmark_pool(name: str, n: int = PAPER_POOL_SIZE, seed: int = 0, split: st
     :param split: ``"test"`` (the benchmark) or ``"val"`` (model selection); ``"train"`` is
         refused: training draws from the stream, never from a pool
     :param cfg: the scenario whose area the UDs fill (default: the paper's 1 km square)
-    :param users_range: ``(low, high)`` users per UD
+    :param users_range: ``(low, high)`` users per UD (default
+        :func:`~sb3_mun.uds.stream.stream_users_range` of ``cfg``: 50-200 per km^2)
+    :param min_users: the fewest users a UD may have (default the benchmark's largest UAV count)
     :return: ``n`` arrays ``(U_k, 2)`` (m)
     """
     fam = family(name, "family")
@@ -126,8 +128,9 @@ def benchmark_pool(name: str, n: int = PAPER_POOL_SIZE, seed: int = 0, split: st
         raise ValueError(f"split={split!r}: a benchmark pool is 'test' or 'val'")
     if not (isinstance(n, (int, np.integer)) and n >= 1):
         raise ValueError(f"n={n!r}: a pool needs at least one UD")
-    lo, hi = check_users_range(users_range, max(BENCHMARK_N_UAVS))
     cfg = cfg if cfg is not None else MUNConfig()
+    lo, hi = check_users_range(users_range if users_range is not None else stream_users_range(cfg),
+                               max(BENCHMARK_N_UAVS) if min_users is None else min_users)
     key = zlib.crc32(fam.key.encode())
     out = []
     for k in range(int(n)):

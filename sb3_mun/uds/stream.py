@@ -13,8 +13,21 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.uds.registry import SPLITS, STREAM_KINDS, family
 
-#: users of one stream UD (and of one benchmark UD): drawn uniformly from this closed range
+#: users of one stream UD (and of one benchmark UD) on 1 km^2: drawn uniformly from this
+#: closed range, scaled by the area (:func:`stream_users_range`)
 STREAM_USERS = (50, 200)
+
+
+def stream_users_range(cfg: Optional[MUNConfig] = None, per_km2: Tuple[int, int] = STREAM_USERS) -> Tuple[int, int]:
+    """The closed range of users of a UD on ``cfg``'s area: ``per_km2`` times the area (km^2),
+    rounded; ``(50, 200)`` on the paper's 1 km square.
+
+    :param cfg: the scenario (default: the paper's)
+    :param per_km2: ``(low, high)`` users per km^2
+    """
+    area = (cfg if cfg is not None else MUNConfig()).area_km2
+    return int(round(per_km2[0] * area)), int(round(per_km2[1] * area))
+
 
 def check_users_range(users_range: Tuple[int, int], min_users: int) -> Tuple[int, int]:
     """``users_range`` as two ints, checked against the fewest users a UD may have."""
@@ -26,7 +39,7 @@ def check_users_range(users_range: Tuple[int, int], min_users: int) -> Tuple[int
 
 
 def sample_stream_ud(rng: np.random.Generator, cfg: Optional[MUNConfig] = None,
-                     users_range: Tuple[int, int] = STREAM_USERS, min_users: int = 6,
+                     users_range: Optional[Tuple[int, int]] = None, min_users: int = 6,
                      kind: str | None = None) -> Tuple[np.ndarray, str]:
     """One UD of the broad training stream: a kind of
     :data:`~sb3_mun.uds.registry.STREAM_KINDS` drawn uniformly (never a held-out family), with
@@ -34,12 +47,13 @@ def sample_stream_ud(rng: np.random.Generator, cfg: Optional[MUNConfig] = None,
 
     :param rng: random generator (a fresh UD per call)
     :param cfg: the scenario whose area the UD fills (default: the paper's 1 km square)
-    :param users_range: ``(low, high)`` users, both included
+    :param users_range: ``(low, high)`` users, both included (default
+        :func:`stream_users_range` of ``cfg``: 50-200 users per km^2)
     :param min_users: the fewest users a UD may have (the largest UAV count it is flown with)
     :param kind: draw this stream kind instead of a random one
     :return: ``((U, 2) positions (m), kind)``
     """
-    lo, hi = check_users_range(users_range, min_users)
+    lo, hi = check_users_range(users_range if users_range is not None else stream_users_range(cfg), min_users)
     if kind is None:
         kind = STREAM_KINDS[int(rng.integers(len(STREAM_KINDS)))]
     elif kind not in STREAM_KINDS:

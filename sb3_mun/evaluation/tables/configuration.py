@@ -30,7 +30,7 @@ def _param_docs(doc: str) -> Dict[str, str]:
 
 def _fmt_value(v: Any) -> str:
     if isinstance(v, tuple):
-        return "(" + ", ".join(_fmt_value(x) for x in v) + ")"
+        return "(" + ", ".join(_fmt_value(x) for x in v) + ("," if len(v) == 1 else "") + ")"
     if isinstance(v, float):
         return f"{v:g}"
     return str(v)
