@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import apply_moves, random_start_positions
-from sb3_mun.core.observation import position_channels
+from sb3_mun.core.observation import local_windows, position_channels
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.imitation.dagger import LabelledStates, multilabel_loss, rollin_episode
 from sb3_mun.placements.baselines import best_known_positions
@@ -124,7 +124,7 @@ def test_labelled_states_rebuild_the_envs_observations():
     users = benchmark_pool("ring", 1)[0]
     env = MUNParallelEnv(dataclasses.replace(cfg, n_uavs=4))
     obs, _ = env.reset(seed=0, options={"users": users})
-    data = LabelledStates(M, 1000)
+    data = LabelledStates(cfg, 1000, max_uavs=4)
     ud = data.add_map(env._obs_map_f32)
     targets = random_start_positions(np.random.default_rng(1), 4, M)
     pos, lab = rollin_episode(targets, env.uav_positions, 5, M, np.random.default_rng(0), 0.3)
@@ -139,8 +139,41 @@ def test_labelled_states_rebuild_the_envs_observations():
     assert np.array_equal(got[:4], np.stack([obs[a] for a in env.possible_agents]))
 
 
+@pytest.mark.parametrize("grid_cells", [10, 14])
+def test_labelled_states_rebuild_the_envs_local_windows(grid_cells):
+    """Under observation="local" the data set holds UDs of several grids at once and rebuilds
+    each sample's window as the env builds it."""
+    data = LabelledStates(MUNConfig(observation="local"), 10_000, max_uavs=6)
+    other = data.add_map(np.ones((16, 16)))  # a UD of another grid in the same data set
+    cfg = MUNConfig(grid_cells=grid_cells, n_uavs=5, observation="local")
+    env = MUNParallelEnv(cfg)
+    obs, _ = env.reset(seed=3, options={"users": benchmark_pool("ring", 1, cfg=cfg)[0]})
+    ud = data.add_map(env._obs_map_f32)
+    targets = random_start_positions(np.random.default_rng(1), 5, cfg.grid_m)
+    pos, lab = rollin_episode(targets, env.uav_positions, 4, cfg.grid_m, np.random.default_rng(0), 0.3)
+    data.add_episode(ud, pos, lab)
+    data.add_episode(other, pos[:, :2], lab[:, :2])
+    arrays = data._arrays()
+    got = data.observations(*(a[:5 * 5] for a in arrays[:4]))
+    want = np.concatenate([local_windows(env._obs_map_f32, p, cfg.local_radius, cfg.coarse_cells) for p in pos])
+    assert got.shape == (25, 6, 21, 21)
+    assert np.array_equal(got, want)
+    assert np.array_equal(got[:5], np.stack([obs[a] for a in env.possible_agents]))
+    restored = LabelledStates(MUNConfig(observation="local"), 10_000, max_uavs=6)
+    restored.load_state_dict(data.state_dict())
+    assert np.array_equal(restored.observations(*arrays[:4]), data.observations(*arrays[:4]))
+    with pytest.raises(ValueError, match="at most 6"):
+        data.add_episode(ud, np.zeros((2, 7, 2), dtype=np.int64), np.ones((2, 7, 5), dtype=bool))
+
+
+def test_grid_states_refuse_a_map_of_another_grid():
+    data = LabelledStates(MUNConfig(), 100, max_uavs=2)
+    with pytest.raises(ValueError, match="11x11"):
+        data.add_map(np.zeros((15, 15)))
+
+
 def test_labelled_states_keep_the_newest_samples():
-    data = LabelledStates(M, max_samples=10)
+    data = LabelledStates(MUNConfig(), max_samples=10, max_uavs=2)
     ud = data.add_map(np.zeros((M, M)))
     for _ in range(3):
         data.add_episode(ud, np.zeros((2, 2, 2), dtype=np.int64), np.ones((2, 2, 5), dtype=bool))

@@ -99,6 +99,17 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="benchmark families, comma separated (default: all; see "
                         "sb3_mun.uds.registry.BENCHMARK_FAMILIES)")
     p.add_argument("--benchmark-n-uavs", default="2,3,4,5,6", help="UAV counts of the benchmark")
+    p.add_argument("--scale", action="store_true",
+                   help="only the scale benchmark: benchmark families x grids from 11 x 11 (2-10 UAVs) to "
+                        "51 x 51 (64 UAVs), users at 75-125 per km^2 (default model: the shipped general "
+                        "policy; see sb3_mun.evaluation.scale_benchmark)")
+    p.add_argument("--scale-families", default=None,
+                   help="families of the scale benchmark, comma separated (default: "
+                        "sb3_mun.evaluation.scale_benchmark.SCALE_FAMILIES)")
+    p.add_argument("--scale-grids", default=None,
+                   help="grids of the scale benchmark as CELLS:UAVS[+UAVS...], comma separated, e.g. "
+                        "10:2+4+6,50:64 (default: 10:2+3+4+5+6+8+10,20:12,30:24,50:64)")
+    p.add_argument("--scale-n-uds", type=int, default=None, help="UDs per scale-benchmark cell (default 25)")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
@@ -154,6 +165,47 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     return results
 
 
+def _scale_cells(args: argparse.Namespace, rb_model: str):
+    """The scale benchmark's cells from the ``--scale-*`` options."""
+    from sb3_mun.evaluation.scale_benchmark import SCALE_FAMILIES, SCALE_GRIDS, scale_cells
+
+    families = csv_list(args.scale_families) if args.scale_families else list(SCALE_FAMILIES)
+    grids = SCALE_GRIDS
+    if args.scale_grids:
+        try:
+            grids = tuple((int(g), tuple(int(k) for k in ks.split("+")))
+                          for g, ks in (item.split(":") for item in csv_list(args.scale_grids)))
+        except ValueError:
+            raise ValueError(f"--scale-grids={args.scale_grids!r}: expected CELLS:UAVS[+UAVS...] items, "
+                             "comma separated, e.g. 10:2+4,50:64") from None
+        if any(g < 1 or min(ks) < 1 for g, ks in grids):
+            raise ValueError(f"--scale-grids={args.scale_grids!r}: cells and UAV counts must be >= 1")
+    if args.scale_n_uds is not None and args.scale_n_uds < 1:
+        raise ValueError(f"--scale-n-uds={args.scale_n_uds}: must be >= 1")
+    n_uds = None if args.scale_n_uds is None else {g: args.scale_n_uds for g, _ in grids}
+    return scale_cells(families, grids, n_uds, rb_model=rb_model)
+
+
+def _run_scale(args: argparse.Namespace, models, cells, cache):
+    """Score ``models`` on the scale benchmark's cells (plain and ``+ sym``); print the table."""
+    from sb3_mun.evaluation.loop import evaluate
+    from sb3_mun.evaluation.scale_benchmark import format_scale, scale_summary, trained_cells
+
+    print(f"\nscale benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
+    results, _ = evaluate(models, cells, seed=args.seed, symmetrize=not args.no_symmetrize, cache=cache,
+                          budget_s=args.budget_s, verbose=1)
+    trained = {}
+    for m in models:
+        marks = trained_cells(m.run_config, cells)
+        trained[m.name] = marks
+        trained[m.name + " + sym"] = marks
+    results["summary"] = scale_summary(results, trained)
+    results["summary"]["trained_columns"] = {k: sorted(v) for k, v in trained.items()}
+    print()
+    print(format_scale(results))
+    return results
+
+
 def default_out_name(models, shipped: bool, groups: Sequence[str] = ()) -> str:
     """The folder name under ``evaluations/``: ``shipped`` for the shipped set, else the first
     seed sweep's folder name, else the first model's run-folder name.
@@ -193,6 +245,41 @@ def expand_seed_sweeps(paths: Sequence[str]) -> List[Tuple[str, Optional[str]]]:
             raise ValueError(f"seed sweep {p} has no finished run yet (see {Path(p) / 'sweep.json'})")
         out += [(r, name) for r in runs]
     return out
+
+
+def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
+    """``--scale``: the scale benchmark only, into ``<out>/scale``."""
+    from sb3_mun.common.files import claim_free_dir
+    from sb3_mun.evaluation.reports import write_results
+    from sb3_mun.placements.cache import BaselineCache
+
+    if args.benchmark or args.benchmark_only:
+        return _fail(prog, "--scale runs the scale benchmark only: drop --benchmark / --benchmark-only")
+    if not args.model:
+        models = [m for m in models if m.name == "general"]
+        if not models:
+            return _fail(prog, "no shipped general model in models/ for the scale benchmark: pass --model PATH")
+    local = [m.name for m in models if m.cfg.observation == "local"]
+    try:
+        cells = _scale_cells(args, args.rb_model or models[0].cfg.rb_model)
+        if len(local) != len(models):
+            grids = sorted({c.cfg.grid_m for c in cells})
+            if len(grids) > 1:
+                raise ValueError(f"{[m.name for m in models if m.name not in local]}: a model over the whole "
+                                 f"area flies one grid, the scale benchmark has {grids}; pass a model trained "
+                                 "with MUNConfig(observation='local'), or --scale-grids with one grid")
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    cache = BaselineCache(enabled=not args.no_cache)
+    t0 = time.perf_counter()
+    results = _run_scale(args, models, cells, cache)
+    if out is None:
+        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
+        out = base if args.overwrite else claim_free_dir(base)
+    written = list(write_results(results, out / "scale"))
+    print(f"\nwrote {len(written)} files into {out / 'scale'}; {time.perf_counter() - t0:.1f} s, "
+          f"baseline cache {_cache_line(cache)}")
+    return 0
 
 
 def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
@@ -259,6 +346,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
             groups.setdefault(group, []).append(m.name)
     if args.benchmark_only and args.no_benchmark:
         return _fail(prog, "--benchmark-only and --no-benchmark contradict each other")
+    if args.scale:
+        return _scale_main(args, prog, models, groups, out)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
     try:
         rb_model = args.rb_model or models[0].cfg.rb_model

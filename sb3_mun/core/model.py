@@ -44,7 +44,7 @@ from sb3_mun.core import reward as _reward
 from sb3_mun.core.association import AssociationParams, associate_kernel, rb_seed_from
 from sb3_mun.core.channel import PathLossChannel, link
 from sb3_mun.core.geometry import coverage_stencil
-from sb3_mun.core.observation import observation_map, position_channels
+from sb3_mun.core.observation import observation_map, observation_radius, uav_observations
 from sb3_mun.core.records import merge, pack
 from sb3_mun.core.reward import PaperReward, reward_parts
 
@@ -59,7 +59,7 @@ class StepResult(NamedTuple):
     :param covered_density: density covered by any UAV (0 in ``"non_hm"`` mode)
     :param penalty: overlap penalty per UAV ``(I,)``
     :param reward: reward per UAV ``(I,)`` (paper units)
-    :param obs: the UAVs' states ``(I, 3, M, M)`` float32
+    :param obs: the UAVs' states ``(I, 3, M, M)`` (or ``(I, 6, W, W)`` windows) float32
     """
 
     serving: np.ndarray
@@ -90,8 +90,8 @@ class TwoStageAssociation:
 
 
 @nb.njit(cache=True)
-def evaluate_positions(params: np.ndarray, stencil: np.ndarray, users_xy: np.ndarray, positions: np.ndarray,
-                       rb_seed: int, density: np.ndarray, obs_map: np.ndarray):
+def evaluate_positions(params: np.ndarray, stencil: np.ndarray, obs_radius: int, obs_coarse: int, users_xy: np.ndarray,
+                       positions: np.ndarray, rb_seed: int, density: np.ndarray, obs_map: np.ndarray):
     """The default components' step in one compiled call: association, reward parts and
     observations at ``positions``.
 
@@ -101,6 +101,9 @@ def evaluate_positions(params: np.ndarray, stencil: np.ndarray, users_xy: np.nda
         :class:`~sb3_mun.core.association.AssociationParams` and
         :class:`~sb3_mun.core.reward.RewardParams`)
     :param stencil: ``(M, M, M, M)`` coverage stencil
+    :param obs_radius: the states' window radius, -1 for the whole-area state
+        (:func:`~sb3_mun.core.observation.observation_radius`)
+    :param obs_coarse: block side of the windows' coarse channels (``cfg.coarse_cells``)
     :param users_xy: users ``(U, 2)`` (m), float64
     :param positions: UAV grid indices ``(I, 2)``
     :param rb_seed: seed of the random RB order
@@ -112,7 +115,7 @@ def evaluate_positions(params: np.ndarray, stencil: np.ndarray, users_xy: np.nda
     covers, gain, sinr, n_need = link(users_xy, uavs_xy, params)
     serving, rbs = associate_kernel(covers, gain, sinr, n_need, params, params, rb_seed)
     served, total, dens, penalty, reward = reward_parts(serving, positions, density, stencil, params)
-    obs = position_channels(obs_map, positions)
+    obs = uav_observations(obs_map, positions, obs_radius, obs_coarse)
     return serving, rbs, served, total, dens, penalty, reward, obs
 
 
@@ -151,7 +154,7 @@ class MUNModel:
         if self.fused:  # one bound call: the env's hot path pays no Python-level dispatch
             self.evaluate_prepared = functools.partial(
                 evaluate_positions, merge(self.channel_params, self.association_params, self.reward_params),
-                self.stencil)
+                self.stencil, observation_radius(cfg), cfg.coarse_cells)
 
     def rb_seed(self, rng: Optional[np.random.Generator]) -> int:
         """The seed of one step's random RB order (0 under ``rb_model="full_load"``)."""
@@ -191,7 +194,8 @@ class MUNModel:
                                                   self.channel_params, rb_seed)
         served, total, dens, penalty, reward = self.reward.reward(serving, positions, density, self.stencil,
                                                                   self.reward_params)
-        return serving, rbs, served, total, dens, penalty, reward, position_channels(obs_map, positions)
+        return (serving, rbs, served, total, dens, penalty, reward,
+                uav_observations(obs_map, positions, observation_radius(self.cfg), self.cfg.coarse_cells))
 
 
 # evaluate_positions inlines the kernels of these modules: recompile it when one changes

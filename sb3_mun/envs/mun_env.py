@@ -19,15 +19,37 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.model import MUNModel
+from sb3_mun.core.observation import observation_shape
 from sb3_mun.uds import sample_ud, validate_users
+
+
+def observation_space(cfg: MUNConfig) -> gymnasium.spaces.Box:
+    """Each UAV's observation space.
+
+    ``"grid"``: ``Box(0, high, (3, M, M))`` with ``high`` 1 on channels 0-1 and ``n_uavs`` on
+    channel 2. ``"local"``: ``Box(0, high, (6, W, W))`` with ``high`` infinite on the loads and UAV
+    counts (channels 0, 1, 3, 4: unbounded) and 1 on the area shares (2, 5); it is the same
+    space on every grid and for every fleet, so one model flies them all.
+
+    :param cfg: the scenario
+    """
+    shape = observation_shape(cfg)
+    high = np.ones(shape, dtype=np.float32)
+    if cfg.observation == "local":
+        high[[0, 1, 3, 4]] = np.inf
+    else:
+        high[2] = cfg.n_uavs
+    return gymnasium.spaces.Box(0.0, high, dtype=np.float32)
 
 
 class MUNParallelEnv(ParallelEnv):
     """Multi-UAV network user-connectivity environment (PettingZoo parallel API).
 
-    Observation of each UAV: ``Box(0, high, (3, M, M), float32)``, channel-first, index
-    ``[x, y]``: [0] the UD map (see :func:`sb3_mun.core.observation.observation_map`), [1] one-hot of this UAV's
-    position, [2] number of UAVs at each intersection. Action: ``Discrete(5)``,
+    Observation of each UAV (:func:`observation_space`): ``Box(0, high, (3, M, M), float32)``,
+    channel-first, index ``[x, y]``: [0] the UD map (see
+    :func:`sb3_mun.core.observation.observation_map`), [1] one-hot of this UAV's position, [2]
+    number of UAVs at each intersection; with ``cfg.observation="local"`` a ``(6, W, W)``
+    window centred on the UAV instead (:mod:`sb3_mun.core.observation`). Action: ``Discrete(5)``,
     0 +y, 1 -y, 2 -x, 3 +x, 4 hover; a move off the area leaves the UAV in place.
     Episodes truncate after ``cfg.episode_steps`` steps (never terminate).
 
@@ -72,10 +94,7 @@ class MUNParallelEnv(ParallelEnv):
         self.possible_agents = [f"uav_{i}" for i in range(self.cfg.n_uavs)]
         self.agents: list = []
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
-        m = self.cfg.grid_m
-        high = np.ones((3, m, m), dtype=np.float32)
-        high[2] = self.cfg.n_uavs
-        self._observation_space = gymnasium.spaces.Box(0.0, high, dtype=np.float32)
+        self._observation_space = observation_space(self.cfg)
         self._observation_spaces = {a: self._observation_space for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
         self.model = model if model is not None else MUNModel(self.cfg)

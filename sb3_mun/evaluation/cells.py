@@ -25,7 +25,8 @@ ALL_POOLS = ("train", "val", "test")
 #: column prefix of each pool
 _POOL_PREFIX = {"train": "tr", "val": "va", "test": "te"}
 #: MUNConfig fields of a model's observation (taken from its training config)
-_OBSERVATION_FIELDS = ("reward_mode", "heatmap_n", "coh_r_m", "broad_r", "heatmap_iters")
+_OBSERVATION_FIELDS = ("reward_mode", "heatmap_n", "coh_r_m", "broad_r", "heatmap_iters", "observation",
+                       "local_radius", "coarse_cells")
 #: MUNConfig fields of a setting's UDs and UAVs (taken from the evaluated preset)
 _SCENARIO_FIELDS = ("n_uavs", "hotspot_sizes", "n_scattered", "hotspot_std_m",
                     "hotspot_min_sep_m", "hotspot_margin_m", "ud_family")
@@ -114,12 +115,14 @@ def _check_uav_count(cfg: MUNConfig, setting: str) -> None:
 
 def model_cell_cfg(model_cfg: MUNConfig, cell_cfg: MUNConfig) -> MUNConfig:
     """The config a model plays a cell with: the cell's scenario and physics, the model's
-    observation (``reward_mode``, heatmap parameters).
+    observation (``reward_mode``, heatmap parameters, ``observation`` and its window). A
+    ``heatmap_n`` that follows the model's grid follows the cell's.
 
     :param model_cfg: the model's training config
     :param cell_cfg: the cell's scenario
     """
-    if model_cfg.grid_m != cell_cfg.grid_m:
+    if model_cfg.grid_m != cell_cfg.grid_m and model_cfg.observation != "local":
         raise ValueError(f"the model was trained on a {model_cfg.grid_m}x{model_cfg.grid_m} grid, the "
-                         f"cell is {cell_cfg.grid_m}x{cell_cfg.grid_m}: the grid shape must match")
+                         f"cell is {cell_cfg.grid_m}x{cell_cfg.grid_m}: the grid shape must match (a model "
+                         "over the window of its UAV, observation='local', flies any grid)")
     return dataclasses.replace(cell_cfg, **{f: getattr(model_cfg, f) for f in _OBSERVATION_FIELDS})

@@ -15,6 +15,7 @@ import yaml
 from sb3_mun.common.files import PathLike
 from sb3_mun.common.run_folder import latest_checkpoint
 from sb3_mun.config import MUNConfig
+from sb3_mun.core.observation import observation_shape
 from sb3_mun.dqn.dqn import MUNDQN, intended_dqn_warnings
 
 
@@ -138,7 +139,8 @@ def load_model(path: PathLike, cfg: Optional[MUNConfig] = None,
     :param path: the model ``.zip`` (``final_model.zip``, ``best_model.zip``,
         ``checkpoints/model_<t>.zip``) or its run folder
     :param cfg: the scenario it will be evaluated on (default: the presets' grid,
-        ``MUNConfig()``); only its grid shape is checked
+        ``MUNConfig()``); only its grid shape is checked, and not for a model over the window
+        of its UAV (``observation="local"``), which flies every grid
     :param device: torch device
     :return: ``(model, training MUNConfig)``
     :raises FileNotFoundError: ``path`` does not exist
@@ -152,12 +154,12 @@ def _load(path: PathLike, cfg: Optional[MUNConfig], device: str):
     path = check_model_file(_resolve_model_file(Path(path)))  # a missing path: FileNotFoundError
     train_cfg, content, run_dir = _read_run_config(path)
     target = cfg if cfg is not None else MUNConfig()
-    if train_cfg.grid_m != target.grid_m:
+    if train_cfg.grid_m != target.grid_m and train_cfg.observation != "local":
         raise ValueError(f"{path} was trained on a {train_cfg.grid_m}x{train_cfg.grid_m} grid "
                          f"(grid_cells={train_cfg.grid_cells}), not the {target.grid_m}x{target.grid_m} "
                          f"grid evaluated here (grid_cells={target.grid_cells})")
     # the saved observation space must agree with the config (catches a wrong config.yaml)
-    model = load_dqn(path, device=device, expected_shape=(3, train_cfg.grid_m, train_cfg.grid_m))
+    model = load_dqn(path, device=device, expected_shape=observation_shape(train_cfg))
     return model, train_cfg, content, run_dir, path
 
 

@@ -163,7 +163,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         methods = sorted({e.get("method", "?") for e in base["best known"]["entries"]})
         user_counts = sorted({len(u) for u in cell.uds})
         columns[cell.column] = {"setting": cell.setting, "pool": cell.pool, "n_uds": int(len(cell.uds)),
-                                "n_uavs": cell.cfg.n_uavs,
+                                "n_uavs": cell.cfg.n_uavs, "grid_m": cell.cfg.grid_m,
                                 "n_users": user_counts[0] if len(user_counts) == 1 else
                                 [user_counts[0], user_counts[-1]],
                                 "ud_family": cell.ud_family or cell.cfg.ud_family,
@@ -186,7 +186,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
             "kmeans_start": kmeans_start if isinstance(kmeans_start, bool) else sorted(kmeans_start),
             "symmetrize": symmetrize if isinstance(symmetrize, bool) else sorted(symmetrize),
             "ud_family": first.ud_family, "n_uavs": sorted({c.cfg.n_uavs for c in cells}),
-            "rb_model": first.rb_model, "episode_steps": first.episode_steps,
+            "rb_model": first.rb_model,
+            "episode_steps": sorted({int(c.cfg.episode_steps) for c in cells}) if len(
+                {c.cfg.episode_steps for c in cells}) > 1 else first.episode_steps,
             "score": "served users after the last step (final); episode_mean: mean over the steps",
             "ci": "95% t-interval over UDs: t(0.975, n-1) * s / sqrt(n)",
             "pct_best_known": "100 * mean(row) / mean(best known)",

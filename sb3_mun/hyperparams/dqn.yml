@@ -44,7 +44,7 @@ default:
 setting3:
   n_envs: 3                     # 5 UAVs: 15 sub-envs, about the same batch per step
 general:                        # the broad UD stream (--setting general --method dqn)
-  arch: general                 # the general policy's network
+  arch: local                   # the general policy's network (over the window of its UAV)
   n_envs: 1                     # one env copy per UAV count: 2+3+4+5+6 = 20 sub-envs
   n_uavs: [2, 3, 4, 5, 6]       # UAV counts, one env part each
   eval_every_s: 300             # wall seconds between validations on the stream's validation UDs

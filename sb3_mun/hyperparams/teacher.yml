@@ -4,8 +4,9 @@
 # copy of this file with --hyperparams. The keys are sb3_mun.imitation.config.ImitationConfig's
 # fields (tests/test_general.py keeps this file's defaults equal to the dataclass's), plus `arch`.
 default:
-  arch: general                 # the general policy's network (sb3_mun.policies.ARCH_PRESETS)
-  n_uavs: [2, 3, 4, 5, 6]       # UAV counts of the training UDs (each UD: one, uniformly)
+  arch: local                   # the general policy's network (sb3_mun.policies.ARCH_PRESETS)
+  n_uavs: [2, 3, 4, 5, 6]       # UAV counts per km^2 of the training UDs (each UD: one, uniformly, times its area)
+  grid_cells: [10]              # grid sizes (cells per side) of the training UDs (each UD: one, uniformly)
   max_minutes: 60               # wall-time budget of the whole run (labelling included); --max-minutes
   first_round_uds: 1500         # UDs of the roll-in round
   uds_per_round: 400            # fresh UDs of each DAgger round
@@ -22,4 +23,5 @@ default:
   n_val_uds: 100                # stream UDs of the validation set (UAV counts in turn)
   n_jobs: 2                     # processes for the teacher's placements; --n-jobs
   teacher_restarts: 5           # local-search descents of the teacher
-general: {}
+general:
+  grid_cells: [10, 14]          # the paper's 1 km square and a 1.4 km one (fleets of 4-12 UAVs)

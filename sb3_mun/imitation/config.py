@@ -6,15 +6,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-#: the most UAVs a sample of the data set holds (positions are padded to it)
-MAX_UAVS = 8
-
 
 @dataclass
 class ImitationConfig:
     """Settings of :class:`~sb3_mun.imitation.dagger.DAgger` (saved in the run's ``config.yaml``).
 
-    :param n_uavs: UAV counts of the training UDs (each UD: one, uniformly)
+    :param n_uavs: UAV counts per km^2 of the training UDs (each UD: one, uniformly, times the
+        area of its grid, rounded: :meth:`fleet_sizes`); on the paper's 1 km^2 grid, the counts themselves
+    :param grid_cells: grid sizes (cells per side) of the training UDs (each UD: one, uniformly);
+        a grid other than the model's needs ``observation="local"``
     :param max_minutes: wall-time budget of the whole run (labelling included)
     :param first_round_uds: UDs of the roll-in round
     :param uds_per_round: fresh UDs of each DAgger round
@@ -35,6 +35,7 @@ class ImitationConfig:
     """
 
     n_uavs: Tuple[int, ...] = (2, 3, 4, 5, 6)
+    grid_cells: Tuple[int, ...] = (10,)
     max_minutes: float = 60.0
     first_round_uds: int = 1500
     uds_per_round: int = 400
@@ -54,8 +55,11 @@ class ImitationConfig:
 
     def __post_init__(self) -> None:
         self.n_uavs = tuple(int(k) for k in self.n_uavs)
-        if not self.n_uavs or min(self.n_uavs) < 1 or max(self.n_uavs) > MAX_UAVS:
-            raise ValueError(f"n_uavs={self.n_uavs}: UAV counts must lie in 1..{MAX_UAVS}")
+        self.grid_cells = tuple(int(g) for g in self.grid_cells)
+        if not self.n_uavs or min(self.n_uavs) < 1:
+            raise ValueError(f"ImitationConfig.n_uavs={self.n_uavs}: UAV counts must be >= 1")
+        if not self.grid_cells or min(self.grid_cells) < 1:
+            raise ValueError(f"ImitationConfig.grid_cells={self.grid_cells}: grid sizes must be >= 1 cell")
         for name in ("first_round_uds", "uds_per_round", "gradient_steps", "batch_size", "max_samples",
                      "n_val_uds", "n_jobs", "teacher_restarts"):
             v = getattr(self, name)
@@ -68,3 +72,19 @@ class ImitationConfig:
                 raise ValueError(f"ImitationConfig.{name}={getattr(self, name)!r}: must lie in [0, 1]")
         if not self.learning_rate > 0:
             raise ValueError(f"ImitationConfig.learning_rate={self.learning_rate!r}: must be > 0")
+
+    def fleet_sizes(self, grid_cells: int, cell_m: float) -> Tuple[int, ...]:
+        """The UAV counts of training UDs on a grid: :attr:`n_uavs` times its area (km^2), rounded.
+
+        :param grid_cells: cells per side
+        :param cell_m: side of one cell (m)
+        """
+        area_km2 = (grid_cells * cell_m / 1000.0) ** 2
+        return tuple(max(1, int(round(k * area_km2))) for k in self.n_uavs)
+
+    def max_fleet(self, cell_m: float) -> int:
+        """The largest UAV count of any training UD.
+
+        :param cell_m: side of one cell (m)
+        """
+        return max(max(self.fleet_sizes(g, cell_m)) for g in self.grid_cells)

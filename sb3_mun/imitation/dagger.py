@@ -28,6 +28,7 @@ The loop, within a wall-time budget:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pickle
@@ -44,7 +45,7 @@ from sb3_mun.common.run_folder import LATEST_CHECKPOINT, latest_checkpoint
 from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import apply_moves, random_start_positions
-from sb3_mun.core.observation import observation_map
+from sb3_mun.core.observation import observation_map, observation_shape
 from sb3_mun.evaluation.rollout import rollouts_by_uav_count
 from sb3_mun.evaluation.validation import ValidationLog, ValidationSet
 from sb3_mun.imitation.config import ImitationConfig
@@ -166,8 +167,14 @@ class DAgger:
                                                                   cache=cache, n_jobs=icfg.n_jobs)
         self.optimizer = torch.optim.Adam(model.q_net.parameters(), lr=icfg.learning_rate,
                                           weight_decay=icfg.weight_decay)
-        self.gather, self.perm = symmetry_tables(cfg.grid_m, model.device)
-        self.data = LabelledStates(cfg.grid_m, icfg.max_samples)
+        if len(icfg.grid_cells) > 1 or icfg.grid_cells[0] != cfg.grid_cells:
+            if cfg.observation != "local":
+                raise ValueError(f"ImitationConfig.grid_cells={icfg.grid_cells}: training on grids other than the "
+                                 f"model's ({cfg.grid_cells} cells) needs MUNConfig.observation='local' (a state "
+                                 "of one shape on every grid)")
+        self.max_uavs = icfg.max_fleet(cfg.cell_m)
+        self.gather, self.perm = symmetry_tables(observation_shape(cfg)[1], model.device)
+        self.data = LabelledStates(cfg, icfg.max_samples, self.max_uavs)
         self.log = ValidationLog(self.run_dir, logger, verbose)
         self.label_s = 0.0
         self.ud_counter = 0
@@ -231,7 +238,7 @@ class DAgger:
         self.round_no, self.n_updates = int(state["round"]), int(state["n_updates"])
         self.last_eval_s = float(state["last_eval_s"])
         self._elapsed_before, self._t0 = float(state["elapsed_s"]), time.time()
-        self.data = LabelledStates.load(entry["dataset"], self.cfg.grid_m, self.icfg.max_samples)
+        self.data = LabelledStates.load(entry["dataset"], self.cfg, self.icfg.max_samples, self.max_uavs)
         self.log.restore(updates=self.n_updates)
 
     # ------------------------------------------------------------------ the loop
@@ -245,33 +252,40 @@ class DAgger:
         return self.on_eval is None or self.on_eval(row) is not False
 
     def collect(self) -> None:
-        """One round's data: fresh stream UDs, their teacher placements, labelled states."""
+        """One round's data: fresh stream UDs (each on a grid of ``grid_cells`` with a fleet of
+        :meth:`ImitationConfig.fleet_sizes`), their teacher placements, labelled states."""
         cfg, icfg = self.cfg, self.icfg
         t_lab = time.time()
         n_new = icfg.first_round_uds if self.round_no == 0 else icfg.uds_per_round
-        uds, counts, starts = [], [], []
+        groups: Dict[int, Tuple[MUNConfig, List[np.ndarray], List[int], List[np.ndarray]]] = {}
         for _ in range(n_new):
             r = stream_rng(self.seed, "train", self.ud_counter)
             self.ud_counter += 1
-            users, _ = sample_stream_ud(r, cfg, min_users=max(icfg.n_uavs))
+            g = int(icfg.grid_cells[int(r.integers(len(icfg.grid_cells)))]) if len(icfg.grid_cells) > 1 else icfg.grid_cells[0]
+            cfg_g = cfg if g == cfg.grid_cells else dataclasses.replace(cfg, grid_cells=g)
+            fleets = icfg.fleet_sizes(g, cfg.cell_m)
+            cfg_g, uds, counts, starts = groups.setdefault(g, (cfg_g, [], [], []))
+            users, _ = sample_stream_ud(r, cfg_g, min_users=max(fleets))
             uds.append(users)
-            counts.append(int(icfg.n_uavs[int(r.integers(len(icfg.n_uavs)))]))
-            starts.append(random_start_positions(r, counts[-1], cfg.grid_m))
-        targets = teacher_positions_many(uds, counts, cfg, n_jobs=icfg.n_jobs, cache=self.cache,
-                                         max_restarts=icfg.teacher_restarts)
-        maps = [self.data.add_map(observation_map(u, cfg)[0]) for u in uds]
-        if self.round_no == 0:
-            for j in range(n_new):
-                pos, lab = rollin_episode(targets[j], starts[j], cfg.episode_steps, cfg.grid_m, self.rng,
-                                          icfg.epsilon_rollin)
-                self.data.add_episode(maps[j], pos, lab)
-        else:
-            self.model.policy.set_training_mode(False)
-            explorer = EpsilonGreedy(self.model, icfg.epsilon_rollout, self.rng)
-            for idx, eps in rollouts_by_uav_count(explorer, cfg, uds, counts, starts, stop_on_cycle=False):
-                for j, e in zip(idx, eps):
-                    lab = np.stack([move_labels(p, targets[j], cfg.grid_m) for p in e.positions])
-                    self.data.add_episode(maps[j], e.positions, lab)
+            counts.append(int(fleets[int(r.integers(len(fleets)))]))
+            starts.append(random_start_positions(r, counts[-1], cfg_g.grid_m))
+        for g in sorted(groups):
+            cfg_g, uds, counts, starts = groups[g]
+            targets = teacher_positions_many(uds, counts, cfg_g, n_jobs=icfg.n_jobs, cache=self.cache,
+                                             max_restarts=icfg.teacher_restarts)
+            maps = [self.data.add_map(observation_map(u, cfg_g)[0]) for u in uds]
+            if self.round_no == 0:
+                for j in range(len(uds)):
+                    pos, lab = rollin_episode(targets[j], starts[j], cfg_g.episode_steps, cfg_g.grid_m, self.rng,
+                                              icfg.epsilon_rollin)
+                    self.data.add_episode(maps[j], pos, lab)
+            else:
+                self.model.policy.set_training_mode(False)
+                explorer = EpsilonGreedy(self.model, icfg.epsilon_rollout, self.rng)
+                for idx, eps in rollouts_by_uav_count(explorer, cfg_g, uds, counts, starts, stop_on_cycle=False):
+                    for j, e in zip(idx, eps):
+                        lab = np.stack([move_labels(p, targets[j], cfg_g.grid_m) for p in e.positions])
+                        self.data.add_episode(maps[j], e.positions, lab)
         self.label_s += time.time() - t_lab
 
     def learn(self) -> Tuple[float, float]:

@@ -40,6 +40,10 @@ ARCH_PRESETS: Dict[str, Dict[str, Any]] = {
     # two coordinate channels, so that a filter knows where on the area it looks (~2 MB)
     "general": dict(channels=32, layers=1, blocks=3, features_dim=256, head_channels=16,
                     coord_channels=True),
+    # the size-agnostic general policy over the (6, 21, 21) window centred on its UAV
+    # (MUNConfig(observation="local")): the general body without coordinate channels, since
+    # the window is already centred on the UAV (~2 MB; about 1.5 ms per decision on one core)
+    "local": dict(channels=32, layers=1, blocks=3, features_dim=256, head_channels=16),
 }
 
 
