@@ -49,6 +49,10 @@ MAX_EXHAUSTIVE = 2_000_000
 
 BEST_KNOWN_METHODS = ("auto", "exhaustive", "local")
 
+#: user-UAV pairs from which the hill climbing scores by components (below, e.g. the paper's
+#: 100 users and 2-6 UAVs, one full association per candidate is faster; the result is the same)
+LOCAL_CLIMB_MIN_PAIRS = 2_000
+
 #: wall-time cap of the local search's first descent (s): it binds only on large scenarios
 #: (e.g. 64 UAVs on 51 x 51 intersections); the paper's 11 x 11 descents take milliseconds
 DESCENT_BUDGET_S = 30.0
@@ -138,12 +142,14 @@ class _Problem:
 
     def hill_climb(self, start: np.ndarray, deadline: float = math.inf):
         """One descent from ``start`` (flat indices) until no move improves or, under full
-        load, until ``time.perf_counter()`` passes ``deadline`` after a round.
+        load with at least :data:`LOCAL_CLIMB_MIN_PAIRS` user-UAV pairs (component-local
+        rounds), until ``time.perf_counter()`` passes ``deadline`` after a round; smaller
+        problems run the full-association descent (same result, faster there, never cut).
 
         :return: the value and set (ascending) reached, the placements scored and whether
             the descent ended in a local optimum (``False``: cut by ``deadline``)
         """
-        if not self.local:
+        if not self.local or self.users.shape[0] * self.cfg.n_uavs < LOCAL_CLIMB_MIN_PAIRS:
             val, cur, n = _hill_climb_full(self.users, self.grid_xy, self.bits, self.caps, self.cfg.grid_m,
                                            start, self.cp, self.ap, self.rb_seed)
             return int(val), cur, int(n), True
