@@ -1,14 +1,17 @@
 """Place the baselines on every cell of ``evaluate.py``'s default call and commit them.
 
 Writes ``results/baseline_placements/<cell>.npz`` (:mod:`sb3_mun.placements.committed`) for
-Table II's six cells and the UD benchmark's 50: K-means, greedy, best known (complete
-searches: no time budget) and random on each UD, with the parameters ``evaluate.py`` uses
-(seed 0, 20 restarts). ``evaluate.py`` then reads them instead of placing the baselines again.
+Table II's six cells and the UD benchmark's 50 (or, with ``--scale``, the scale benchmark's):
+K-means, greedy, best known (complete searches: no time budget) and random on each UD, with
+the parameters ``evaluate.py`` uses (seed 0, 20 restarts; on the scale benchmark's large fleets
+one descent, :func:`sb3_mun.evaluation.scale_benchmark.scale_restarts`). ``evaluate.py`` then
+reads them instead of placing the baselines again.
 
     python scripts/baseline_placements.py                   # every cell (the disk cache helps)
     python scripts/baseline_placements.py --no-cache        # recompute everything (~25 min, 2 cores)
     python scripts/baseline_placements.py --cells ring_6,table2_teS3
     python scripts/baseline_placements.py --check 2         # recompute 2 UDs per cell, compare
+    python scripts/baseline_placements.py --scale --cells _51_   # the scale benchmark's 51 x 51 cells
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
 from sb3_mun.evaluation.ud_benchmark import default_cells
 from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_cache_names, baseline_placements
 from sb3_mun.placements.committed import COMMITTED_DIR, CommittedPlacements, write_cell
@@ -43,12 +47,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--check", type=int, default=0, metavar="N",
                    help="write nothing: recompute the first N UDs of each cell without any cache and "
                         "compare them with the committed files")
+    p.add_argument("--scale", action="store_true", help="the scale benchmark's cells (evaluate.py --scale)")
     args = p.parse_args(argv)
-    cells = default_cells()
+    cells = default_scale_cells() if args.scale else default_cells()
     if args.cells:
         wanted = [w for w in args.cells.split(",") if w]
         cells = [(stem, c) for stem, c in cells if any(w in stem for w in wanted)]
-    names = baseline_cache_names(BASELINES, SEED, MAX_RESTARTS)
     committed = CommittedPlacements(args.out)
     # never read the committed files being written; an empty cache when --no-cache
     cache = None if (args.no_cache or args.check) else BaselineCache(committed_dir=None)
@@ -57,8 +61,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     for stem, cell in cells:
         t = time.perf_counter()
         uds = cell.uds[:args.check] if args.check else cell.uds
+        restarts = scale_restarts(cell.cfg) if args.scale else MAX_RESTARTS
+        names = baseline_cache_names(BASELINES, SEED, restarts)
         base = baseline_placements(cell.cfg, uds, cache, BASELINES, SEED, budget_s=float("inf"),
-                                   max_restarts=MAX_RESTARTS)
+                                   max_restarts=restarts)
         keys = [BaselineCache.key(u, cell.cfg) for u in uds]
         if args.check:
             for i, key in enumerate(keys):

@@ -245,3 +245,64 @@ def test_scale_summary_per_scenario():
     assert p["pct_greedy"] == pytest.approx(100 * 17 / 18)
     assert p["families_beating_kmeans"] == ["a"] and p["trained"]
     assert not s["rows"]["greedy"]["11x11/2"]["trained"]
+
+
+# ----------------------------------------------------------------------------- one model, every size
+@pytest.fixture(scope="module")
+def window_model(tmp_path_factory):
+    """An (untrained) window model saved as a run would save it: model zip + config.yaml."""
+    from sb3_mun.dqn.dqn import build_dqn
+    from sb3_mun.policies.resnet import arch_kwargs
+
+    run = tmp_path_factory.mktemp("window_run")
+    cfg = MUNConfig.preset("general")
+    model = build_dqn(cfg, dict(arch_kwargs("local"), channels=8, head_channels=4, features_dim=16), seed=0)
+    model.save(run / "best_model.zip")
+    (run / "config.yaml").write_text(yaml.safe_dump({"mun": cfg.to_dict(), "settings": ["general"],
+                                                     "hyperparams": {"grid_cells": [10], "n_uavs": [2, 4]}}))
+    return run
+
+
+@pytest.mark.parametrize("n_uavs,grid_cells", [(2, 10), (12, 20), (64, 50)])
+def test_load_model_and_replace_fly_every_size(window_model, n_uavs, grid_cells):
+    from sb3_mun.evaluation.loading import load_model
+    from sb3_mun.evaluation.rollout import rollout
+
+    model, cfg = load_model(window_model)
+    assert cfg.derived_fields == ("heatmap_n", "episode_steps")
+    scenario = dataclasses.replace(cfg, n_uavs=n_uavs, grid_cells=grid_cells)
+    assert scenario.heatmap_n == 10 * grid_cells + 1 and scenario.episode_steps == 3 * grid_cells
+    users = scale_cells(["spiral"], grids=((grid_cells, (n_uavs,)),), n_uds={grid_cells: 1})[0].uds[0]
+    ep = rollout(model, scenario, users)
+    assert ep.positions.shape == (scenario.episode_steps + 1, n_uavs, 2)
+    assert ep.positions.min() >= 0 and ep.positions.max() <= scenario.grid_m - 1
+    assert 0 <= ep.final_served <= len(users)
+
+
+def test_scale_restarts_one_descent_for_large_fleets():
+    from sb3_mun.evaluation.scale_benchmark import ONE_DESCENT_FROM_UAVS, scale_restarts
+
+    assert scale_restarts(MUNConfig(n_uavs=10)) == 20
+    assert scale_restarts(MUNConfig(grid_cells=30, n_uavs=ONE_DESCENT_FROM_UAVS)) == 1
+
+
+def test_evaluate_scale_cli(window_model, tmp_path, capsys):
+    import json
+
+    from sb3_mun.cli.evaluate import main
+
+    model = str(window_model / "best_model.zip")
+    assert main(["--scale", "--model", model, "--scale-grids", "10:x"]) == 2
+    assert "--scale-grids" in capsys.readouterr().err
+    assert main(["--scale", "--model", model, "--scale-n-uds", "0"]) == 2
+    assert main(["--scale", "--benchmark", "--model", model]) == 2
+    out = tmp_path / "ev"
+    assert main(["--scale", "--model", model, "--scale-grids", "10:2,12:3", "--scale-n-uds", "2",
+                 "--scale-families", "spiral", "--out", str(out), "--no-cache"]) == 0
+    results = json.loads((out / "scale" / "results.json").read_text())
+    assert list(results["columns"]) == ["spiral/11x11/2", "spiral/13x13/3"]
+    assert results["columns"]["spiral/13x13/3"]["grid_m"] == 13
+    assert set(results["summary"]["rows"]) == {"K-means", "greedy", "best known", "random", "window_run0"}
+    assert results["summary"]["rows"]["window_run0"]["11x11/2"]["trained"]
+    assert not results["summary"]["rows"]["window_run0"]["13x13/3"]["trained"]
+    assert "13x13/3" in capsys.readouterr().out

@@ -187,18 +187,15 @@ def _scale_cells(args: argparse.Namespace, rb_model: str):
 
 
 def _run_scale(args: argparse.Namespace, models, cells, cache):
-    """Score ``models`` on the scale benchmark's cells (plain and ``+ sym``); print the table."""
+    """Score ``models`` on the scale benchmark's cells (plain rows); print the table."""
     from sb3_mun.evaluation.loop import evaluate
-    from sb3_mun.evaluation.scale_benchmark import format_scale, scale_summary, trained_cells
+    from sb3_mun.evaluation.scale_benchmark import format_scale, scale_restarts, scale_summary, trained_cells
 
     print(f"\nscale benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
-    results, _ = evaluate(models, cells, seed=args.seed, symmetrize=not args.no_symmetrize, cache=cache,
-                          budget_s=args.budget_s, verbose=1)
-    trained = {}
-    for m in models:
-        marks = trained_cells(m.run_config, cells)
-        trained[m.name] = marks
-        trained[m.name + " + sym"] = marks
+    # plain rows only: "+ sym" takes 8 forward passes per decision, past the decision budget
+    results, _ = evaluate(models, cells, seed=args.seed, symmetrize=False, cache=cache,
+                          budget_s=args.budget_s, max_restarts=scale_restarts, verbose=1)
+    trained = {m.name: trained_cells(m.run_config, cells) for m in models}
     results["summary"] = scale_summary(results, trained)
     results["summary"]["trained_columns"] = {k: sorted(v) for k, v in trained.items()}
     print()

@@ -27,7 +27,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -65,7 +65,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
              kmeans_start: Union[bool, Sequence[str]] = False,
              symmetrize: Union[bool, Sequence[str]] = False,
              cache: Optional[BaselineCache] = None,
-             budget_s: float = 5.0, max_restarts: int = 20, baseline_seed: int = 0,
+             budget_s: float = 5.0, max_restarts: Union[int, Callable[[MUNConfig], int]] = 20,
+             baseline_seed: int = 0,
              verbose: int = 0) -> Tuple[Dict[str, Any], EvalRun]:
     """Roll out every model and place every baseline on every cell's UDs.
 
@@ -82,7 +83,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         (and ``"K-means + <model> + sym"`` with ``kmeans_start``)
     :param cache: baseline cache (``None``: compute everything)
     :param budget_s: wall-time cap of the best-known local search per UD (s)
-    :param max_restarts: descents of the best-known local search
+    :param max_restarts: descents of the best-known local search, or a function of a cell's
+        scenario giving them (e.g. :func:`sb3_mun.evaluation.scale_benchmark.scale_restarts`)
     :param baseline_seed: seed of the baselines
     :param verbose: 1: one line per cell
     :return: the results dict (the ``results.json`` schema, see :func:`write_results`) and
@@ -127,8 +129,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     for cell in cells:
         t0 = time.perf_counter()
         hits0 = cache.hits if cache is not None else 0
-        base = baseline_placements(cell.cfg, cell.uds, cache, BASELINES, baseline_seed, budget_s,
-                                   max_restarts)
+        restarts = max_restarts(cell.cfg) if callable(max_restarts) else max_restarts
+        base = baseline_placements(cell.cfg, cell.uds, cache, BASELINES, baseline_seed, budget_s, restarts)
         t_base = time.perf_counter() - t0
         kmeans = base["K-means"]["served"]
         best = base["best known"]["served"]
@@ -168,6 +170,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
                                 [user_counts[0], user_counts[-1]],
                                 "ud_family": cell.ud_family or cell.cfg.ud_family,
                                 "best_known_method": methods[0] if len(methods) == 1 else methods,
+                                "best_known_restarts": restarts,
                                 "best_known_optimal_uds": n_optimal}
         if cell.held_out is not None:
             columns[cell.column]["held_out"] = bool(cell.held_out)

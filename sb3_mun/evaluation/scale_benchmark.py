@@ -36,8 +36,21 @@ SCALE_GRIDS: Tuple[Tuple[int, Tuple[int, ...]], ...] = (
 SCALE_USERS_PER_KM2 = (75, 125)
 #: UDs per cell on the paper's grid, and on the larger grids
 SCALE_N_UDS = {10: 25, 20: 25, 30: 25, 50: 25}
-#: the families of the scale benchmark: two of the stream's, one more, and the three held out
-SCALE_FAMILIES = ("hotspots", "ring", "uniform", "corner_clusters", "spiral", "street_grid", "campus_blocks")
+#: the families of the scale benchmark: two of the stream's (hot spots, and uniform users, where
+#: K-means is strongest) and two held out from training
+SCALE_FAMILIES = ("hotspots", "uniform", "spiral", "campus_blocks")
+#: fleets from which best known is the greedy placement refined by one complete descent of
+#: the local search (below it: 20 descents, as the UD benchmark's)
+ONE_DESCENT_FROM_UAVS = 24
+
+
+def scale_restarts(cfg: MUNConfig) -> int:
+    """Descents of the best-known local search on a scale cell: 20, or 1 (the descent from the
+    greedy placement, run to its end) from :data:`ONE_DESCENT_FROM_UAVS` UAVs on.
+
+    :param cfg: the cell's scenario
+    """
+    return 1 if cfg.n_uavs >= ONE_DESCENT_FROM_UAVS else 20
 
 
 def scale_column(family: str, cfg: MUNConfig) -> str:

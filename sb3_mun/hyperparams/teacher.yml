@@ -24,4 +24,4 @@ default:
   n_jobs: 2                     # processes for the teacher's placements; --n-jobs
   teacher_restarts: 5           # local-search descents of the teacher
 general:
-  grid_cells: [10, 14]          # the paper's 1 km square and a 1.4 km one (fleets of 4-12 UAVs)
+  grid_cells: [10, 15, 20]      # the paper's 1 km square, 1.5 km and 2 km ones (fleets of 2-6, 4-14 and 8-24 UAVs)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -161,8 +162,9 @@ def _baseline_specs(seed: int, budget_s: float, max_restarts: int, kmeans_start:
         return run
 
     def best(users, cfg, kmeans=None):
+        # the first descent always runs to its end, so max_restarts alone decides a complete entry
         r = best_known_search(users, cfg, budget_s=budget_s, seed=seed, max_restarts=max_restarts,
-                              starts=None if kmeans is None else [kmeans])
+                              starts=None if kmeans is None else [kmeans], descent_budget_s=math.inf)
         return {"positions": r.positions.tolist(), "served": r.served, "method": r.method,
                 "optimal": bool(r.optimal), "upper_bound": r.upper_bound, "restarts": r.restarts,
                 # cut short by budget_s: not reproducible, so not cached
