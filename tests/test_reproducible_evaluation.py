@@ -222,3 +222,26 @@ def test_results_record_repository_relative_model_paths(where, tmp_path, monkeyp
                           cache=BaselineCache(tmp_path / "cache"))
     row = next(r for r in results["rows"] if r["name"] == "setting1_hm")
     assert (row["path"], row["run_dir"]) == ("models/setting1_hm/best_model.zip", "models/setting1_hm")
+
+
+@pytest.mark.skipif(not (ROOT / "models" / "setting1_hm").exists(), reason="no shipped models")
+def test_cells_shared_out_over_processes_give_the_same_results(tmp_path):
+    """evaluate(n_jobs=2) loads the models in two workers and gives exactly the one-process
+    results, episodes and cache counts."""
+    from sb3_mun.evaluation.cells import make_cells
+    from sb3_mun.evaluation.loop import evaluate
+
+    models = load_models([ROOT / "models" / "setting1_hm"])
+    cells = make_cells(["setting1", "setting2"], ["test"], 2) + make_cells(["setting1"], ["train"], 1)
+    runs = {}
+    for n_jobs in (1, 2):
+        cache = BaselineCache(tmp_path / f"cache{n_jobs}")
+        results, raw = evaluate(models, cells, symmetrize=True, kmeans_start=True, cache=cache, n_jobs=n_jobs)
+        runs[n_jobs] = results, raw, (cache.hits, cache.misses)
+    (one, raw1, counts1), (two, raw2, counts2) = runs[1], runs[2]
+    assert one["rows"] == two["rows"] and one["columns"] == two["columns"]
+    assert list(two["columns"]) == ["teS1", "teS2", "trS1"]
+    assert counts1 == counts2 and counts2[0] > 0
+    for col in raw1.episodes:
+        for name, eps in raw1.episodes[col].items():
+            assert all(np.array_equal(a.positions, b.positions) for a, b in zip(eps, raw2.episodes[col][name]))

@@ -110,6 +110,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="grids of the scale benchmark as CELLS:UAVS[+UAVS...], comma separated, e.g. "
                         "10:2+4+6,50:64 (default: 10:2+3+4+5+6+8+10,20:12,30:24,50:64)")
     p.add_argument("--scale-n-uds", type=int, default=None, help="UDs per scale-benchmark cell (default 25)")
+    p.add_argument("--n-jobs", type=int, default=2,
+                   help="processes sharing the cells out (each loads the models and runs one torch "
+                        "thread; the results are those of one process); 1: everything here")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
@@ -158,7 +161,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
           f"({args.benchmark_n_uds} UDs each)", flush=True)
     results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only
                           symmetrize=[] if args.no_symmetrize else general, cache=cache,
-                          budget_s=args.budget_s, verbose=1)
+                          budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
     results["summary"] = benchmark_summary(results)
     print()
     print(format_benchmark(results))
@@ -194,7 +197,7 @@ def _run_scale(args: argparse.Namespace, models, cells, cache):
     print(f"\nscale benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
     # plain rows only: "+ sym" takes 8 forward passes per decision, past the decision budget
     results, _ = evaluate(models, cells, seed=args.seed, symmetrize=False, cache=cache,
-                          budget_s=args.budget_s, max_restarts=scale_restarts, verbose=1)
+                          budget_s=args.budget_s, max_restarts=scale_restarts, n_jobs=args.n_jobs, verbose=1)
     trained = {m.name: trained_cells(m.run_config, cells) for m in models}
     results["summary"] = scale_summary(results, trained)
     results["summary"]["trained_columns"] = {k: sorted(v) for k, v in trained.items()}
@@ -327,6 +330,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, f"--budget-s={args.budget_s}: must be > 0")
     if args.threads is not None and args.threads < 1:
         return _fail(prog, f"--threads={args.threads}: must be >= 1")
+    if args.n_jobs < 1:
+        return _fail(prog, f"--n-jobs={args.n_jobs}: must be >= 1")
     import torch
 
     if args.threads is not None:
@@ -367,7 +372,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
               f"{', '.join(c.column for c in cells)} ({args.n_uds} UDs each)", flush=True)
         results, run = evaluate(models, cells, seed=args.seed, kmeans_start=args.kmeans_start,
                                 symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s,
-                                verbose=1)
+                                n_jobs=args.n_jobs, verbose=1)
         print()
         print(format_table(results))
         if groups:

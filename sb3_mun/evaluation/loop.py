@@ -66,7 +66,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
              symmetrize: Union[bool, Sequence[str]] = False,
              cache: Optional[BaselineCache] = None,
              budget_s: float = 5.0, max_restarts: Union[int, Callable[[MUNConfig], int]] = 20,
-             baseline_seed: int = 0,
+             baseline_seed: int = 0, n_jobs: int = 1,
              verbose: int = 0) -> Tuple[Dict[str, Any], EvalRun]:
     """Roll out every model and place every baseline on every cell's UDs.
 
@@ -86,6 +86,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     :param max_restarts: descents of the best-known local search, or a function of a cell's
         scenario giving them (e.g. :func:`sb3_mun.evaluation.scale_benchmark.scale_restarts`)
     :param baseline_seed: seed of the baselines
+    :param n_jobs: processes sharing the cells out (each loads the models from their files and
+        runs one torch thread); the results are those of one process
     :param verbose: 1: one line per cell
     :return: the results dict (the ``results.json`` schema, see :func:`write_results`) and
         the raw :class:`EvalRun`
@@ -126,60 +128,19 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     raw = EvalRun(list(cells), {}, {})
     columns: Dict[str, Dict[str, Any]] = {}
     timings: Dict[str, Dict[str, float]] = {}
-    for cell in cells:
-        t0 = time.perf_counter()
-        hits0 = cache.hits if cache is not None else 0
-        restarts = max_restarts(cell.cfg) if callable(max_restarts) else max_restarts
-        base = baseline_placements(cell.cfg, cell.uds, cache, BASELINES, baseline_seed, budget_s, restarts)
-        t_base = time.perf_counter() - t0
-        kmeans = base["K-means"]["served"]
-        best = base["best known"]["served"]
-        values: Dict[str, Dict[str, np.ndarray]] = {}
-        for name in BASELINES:
-            values[name] = {"final": base[name]["served"], "episode_mean": None}
-        episodes: Dict[str, List[Episode]] = {}
-        t1 = time.perf_counter()
-        kmeans_starts = list(base["K-means"]["positions"])
-        for m in models:
-            mcfg = model_cell_cfg(m.cfg, cell.cfg)
-            for suffix, sym in variants_of(m):
-                policy = SymmetrizedPolicy(m.model) if sym else m.model
-                episodes[m.name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=seed)
-                if from_kmeans(m, suffix):
-                    episodes[f"K-means + {m.name}{suffix}"] = rollout_many(
-                        policy, mcfg, list(cell.uds), start_positions=kmeans_starts, seed=seed)
-        for name, eps in episodes.items():
-            values[name] = {"final": np.array([e.final_served for e in eps], dtype=np.int64),
-                            "episode_mean": np.array([e.mean_served for e in eps])}
-        t_models = time.perf_counter() - t1
-        for name in row_names:
-            v = values[name]
-            stats = summarize(v["final"], kmeans, best)
-            stats["per_ud"] = v["final"].tolist()
-            if v["episode_mean"] is not None:
-                em = summarize(v["episode_mean"])
-                stats["episode_mean"] = {"mean": em["mean"], "ci95": em["ci95"]}
-                stats["per_ud_episode_mean"] = [round(float(x), 4) for x in v["episode_mean"]]
+    plan = _CellPlan(row_names, [(m.name, m.cfg, variants_of(m), [from_kmeans(m, sx) for sx, _ in variants_of(m)])
+                                 for m in models], seed, budget_s, max_restarts, baseline_seed)
+    if n_jobs > 1 and len(cells) > 1:
+        outcomes = _evaluate_in_processes(plan, models, cells, cache, n_jobs, verbose)
+    else:
+        outcomes = [plan.run(cell, [m.model for m in models], cache, verbose) for cell in cells]
+    for cell, (stats_by_row, column, timing, base, episodes) in zip(cells, outcomes):
+        for name, stats in stats_by_row.items():
             rows[name]["cells"][cell.column] = stats
-        n_optimal = sum(bool(e.get("optimal")) for e in base["best known"]["entries"])
-        methods = sorted({e.get("method", "?") for e in base["best known"]["entries"]})
-        user_counts = sorted({len(u) for u in cell.uds})
-        columns[cell.column] = {"setting": cell.setting, "pool": cell.pool, "n_uds": int(len(cell.uds)),
-                                "n_uavs": cell.cfg.n_uavs, "grid_m": cell.cfg.grid_m,
-                                "n_users": user_counts[0] if len(user_counts) == 1 else
-                                [user_counts[0], user_counts[-1]],
-                                "ud_family": cell.ud_family or cell.cfg.ud_family,
-                                "best_known_method": methods[0] if len(methods) == 1 else methods,
-                                "best_known_restarts": restarts,
-                                "best_known_optimal_uds": n_optimal}
-        if cell.held_out is not None:
-            columns[cell.column]["held_out"] = bool(cell.held_out)
-        timings[cell.column] = {"baselines_s": round(t_base, 3), "models_s": round(t_models, 3),
-                                "cache_hits": (cache.hits - hits0) if cache is not None else 0}
+        columns[cell.column] = column
+        timings[cell.column] = timing
         raw.baselines[cell.column] = base
         raw.episodes[cell.column] = episodes
-        if verbose:
-            print(f"  {cell.column}: baselines {t_base:.1f} s, models {t_models:.1f} s", flush=True)
     first = cells[0].cfg if cells else MUNConfig()
     results = {
         "schema": SCHEMA,
@@ -202,3 +163,129 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         "timings": {"total_s": round(time.perf_counter() - t_start, 3), "cells": timings},
     }
     return results, raw
+
+
+@dataclass
+class _CellPlan:
+    """What :func:`evaluate` does on one cell, with everything it needs but the models' weights
+    (so a worker process can run it with models it loaded itself).
+
+    :param row_names: every row, in order
+    :param models: per model ``(name, training config, [(suffix, symmetrized)], [from K-means])``
+    """
+
+    row_names: List[str]
+    models: List[Tuple[str, MUNConfig, List[Tuple[str, bool]], List[bool]]]
+    seed: int
+    budget_s: float
+    max_restarts: Union[int, Callable[[MUNConfig], int]]
+    baseline_seed: int
+
+    def run(self, cell: Cell, sb3_models: Sequence[Any], cache: Optional[BaselineCache], verbose: int):
+        """``(stats per row, column info, timings, baselines, episodes)`` of one cell."""
+        t0 = time.perf_counter()
+        hits0 = cache.hits if cache is not None else 0
+        restarts = self.max_restarts(cell.cfg) if callable(self.max_restarts) else self.max_restarts
+        base = baseline_placements(cell.cfg, cell.uds, cache, BASELINES, self.baseline_seed, self.budget_s,
+                                   restarts)
+        t_base = time.perf_counter() - t0
+        kmeans = base["K-means"]["served"]
+        best = base["best known"]["served"]
+        values: Dict[str, Dict[str, np.ndarray]] = {}
+        for name in BASELINES:
+            values[name] = {"final": base[name]["served"], "episode_mean": None}
+        episodes: Dict[str, List[Episode]] = {}
+        t1 = time.perf_counter()
+        kmeans_starts = list(base["K-means"]["positions"])
+        for (name, train_cfg, variants, from_kmeans), model in zip(self.models, sb3_models):
+            mcfg = model_cell_cfg(train_cfg, cell.cfg)
+            for (suffix, sym), with_kmeans in zip(variants, from_kmeans):
+                policy = SymmetrizedPolicy(model) if sym else model
+                episodes[name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=self.seed)
+                if with_kmeans:
+                    episodes[f"K-means + {name}{suffix}"] = rollout_many(
+                        policy, mcfg, list(cell.uds), start_positions=kmeans_starts, seed=self.seed)
+        for name, eps in episodes.items():
+            values[name] = {"final": np.array([e.final_served for e in eps], dtype=np.int64),
+                            "episode_mean": np.array([e.mean_served for e in eps])}
+        t_models = time.perf_counter() - t1
+        stats_by_row = {}
+        for name in self.row_names:
+            v = values[name]
+            stats = summarize(v["final"], kmeans, best)
+            stats["per_ud"] = v["final"].tolist()
+            if v["episode_mean"] is not None:
+                em = summarize(v["episode_mean"])
+                stats["episode_mean"] = {"mean": em["mean"], "ci95": em["ci95"]}
+                stats["per_ud_episode_mean"] = [round(float(x), 4) for x in v["episode_mean"]]
+            stats_by_row[name] = stats
+        n_optimal = sum(bool(e.get("optimal")) for e in base["best known"]["entries"])
+        methods = sorted({e.get("method", "?") for e in base["best known"]["entries"]})
+        user_counts = sorted({len(u) for u in cell.uds})
+        column = {"setting": cell.setting, "pool": cell.pool, "n_uds": int(len(cell.uds)),
+                  "n_uavs": cell.cfg.n_uavs, "grid_m": cell.cfg.grid_m,
+                  "n_users": user_counts[0] if len(user_counts) == 1 else [user_counts[0], user_counts[-1]],
+                  "ud_family": cell.ud_family or cell.cfg.ud_family,
+                  "best_known_method": methods[0] if len(methods) == 1 else methods,
+                  "best_known_restarts": restarts,
+                  "best_known_optimal_uds": n_optimal}
+        if cell.held_out is not None:
+            column["held_out"] = bool(cell.held_out)
+        timing = {"baselines_s": round(t_base, 3), "models_s": round(t_models, 3),
+                  "cache_hits": (cache.hits - hits0) if cache is not None else 0}
+        if verbose:
+            print(f"  {cell.column}: baselines {t_base:.1f} s, models {t_models:.1f} s", flush=True)
+        return stats_by_row, column, timing, base, episodes
+
+
+def _cell_cost(cell: Cell, plan: _CellPlan) -> float:
+    """A cell's rollout work: UDs x UAVs x moves x forward passes per decision."""
+    passes = sum((8 if sym else 1) * (2 if k else 1) for _, _, variants, ks in plan.models
+                 for (_, sym), k in zip(variants, ks))
+    return len(cell.uds) * cell.cfg.n_uavs * cell.cfg.episode_steps * max(passes, 1)
+
+
+def _worker(plan: _CellPlan, paths: List[str], device: str, cells: List[Cell], cache_args, verbose: int):
+    import torch
+
+    from sb3_mun.evaluation.loading import load_dqn
+
+    torch.set_num_threads(1)
+    sb3_models = [load_dqn(p, device=device) for p in paths]
+    cache = None if cache_args is None else BaselineCache(**cache_args)
+    out = [plan.run(cell, sb3_models, cache, verbose) for cell in cells]
+    hits = (cache.hits, cache.committed_hits, cache.misses) if cache is not None else (0, 0, 0)
+    return out, hits
+
+
+def _evaluate_in_processes(plan: _CellPlan, models: Sequence[LoadedModel], cells: Sequence[Cell],
+                           cache: Optional[BaselineCache], n_jobs: int, verbose: int):
+    """:meth:`_CellPlan.run` of every cell in ``n_jobs`` processes (each loads the models once
+    and runs one torch thread), cells shared out by their rollout work (longest first); the
+    outcomes in the cells' order, and the workers' cache counts added to ``cache``'s."""
+    from joblib import Parallel, delayed
+
+    order = sorted(range(len(cells)), key=lambda i: -_cell_cost(cells[i], plan))
+    bins: List[List[int]] = [[] for _ in range(n_jobs)]
+    load = [0.0] * n_jobs
+    for i in order:
+        j = min(range(n_jobs), key=load.__getitem__)
+        bins[j].append(i)
+        load[j] += _cell_cost(cells[i], plan)
+    bins = [b for b in bins if b]
+    cache_args = None if cache is None else dict(folder=cache.folder, enabled=cache.enabled,
+                                                 committed_dir=None if cache.committed is None
+                                                 else cache.committed.folder)
+    paths = [str(m.path) for m in models]
+    device = str(models[0].model.device) if models else "cpu"
+    parts = Parallel(n_jobs=len(bins))(
+        delayed(_worker)(plan, paths, device, [cells[i] for i in b], cache_args, verbose) for b in bins)
+    outcomes: List[Any] = [None] * len(cells)
+    for b, (out, hits) in zip(bins, parts):
+        for i, o in zip(b, out):
+            outcomes[i] = o
+        if cache is not None:
+            cache.hits += hits[0]
+            cache.committed_hits += hits[1]
+            cache.misses += hits[2]
+    return outcomes
