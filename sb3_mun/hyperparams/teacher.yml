@@ -25,3 +25,4 @@ default:
   teacher_restarts: 5           # local-search descents of the teacher
 general:
   grid_cells: [10, 15, 20]      # the paper's 1 km square, 1.5 km and 2 km ones (fleets of 2-6, 4-14 and 8-24 UAVs)
+  teacher_restarts: 1           # the descent from greedy only: 5-10x faster on 21 x 21 with 24 UAVs, same placements there
