@@ -71,3 +71,70 @@ def scale_cells_table(path: Path) -> str:
             for c, v in results["columns"].items()]
     return (f"{md_table(head, body)}\n\nFinal served users, mean ± 95 % t-interval over the cell's UDs (% of best "
             f"known); * a family held out from training.{created_note(results)}")
+
+
+def _row(results: Dict[str, Any], name: str) -> Dict[str, Any]:
+    rows = {r["name"]: r for r in results["rows"]}
+    if name not in rows:
+        raise ValueError(f"no row {name!r} in the results (rows: {sorted(rows)})")
+    return rows[name]
+
+
+def _pooled(results: Dict[str, Any], name: str, columns: List[str]):
+    import numpy as np
+
+    cells = _row(results, name)["cells"]
+    return np.concatenate([np.asarray(cells[c]["per_ud"], dtype=float) for c in columns])
+
+
+@register("scale_targets", SOURCE, "results/ud_benchmark.json", "results/table2.json",
+          "results/grid_general/ud_benchmark.json", "results/grid_general/table2.json", optional=True)
+def scale_targets_table(scale: Path, bench: Path, table2: Path, old_bench: Path, old_table2: Path) -> str:
+    """The scale targets of the shipped general policy (plain rows), measured: on the paper's
+    grid (the UD benchmark), on the scale cells it never trained on, and against the
+    whole-area general policy (``results/grid_general/``) on Table II and the UD benchmark."""
+    from sb3_mun.common.statistics import paired_difference
+    from sb3_mun.evaluation.ud_benchmark import benchmark_summary
+
+    res_scale, res_bench, res_t2 = read_json(scale), read_json(bench), read_json(table2)
+    old_bench_res, old_t2 = read_json(old_bench), read_json(old_table2)
+    summary = _summary(res_scale, scale)
+    name = "general"
+    bsum = benchmark_summary(res_bench)["rows"]
+    per_count = bsum[name]["pct_best_known_per_n_uavs"]
+    body = [["paper's grid, UD benchmark: at least greedy's served users on average",
+             f"{bsum[name]['mean_served']:.2f} vs greedy {bsum['greedy']['mean_served']:.2f}",
+             "met" if bsum[name]["mean_served"] >= bsum["greedy"]["mean_served"] else "missed"],
+            ["paper's grid, UD benchmark: at least 97 % of best known at every UAV count",
+             ", ".join(f"{k}: {v:.1f} %" for k, v in per_count.items()),
+             "met" if min(per_count.values()) >= 97.0 else "missed"]]
+    untrained = [sc for sc in summary["scenarios"] if not summary["rows"][name][sc]["trained"]
+                 and int(sc.split("/")[1]) >= 24]
+    for sc in untrained:
+        s, k = summary["rows"][name][sc], summary["rows"]["K-means"][sc]
+        n_fam = len(summary["families"])
+        gap = s["pct_best_known"] - k["pct_best_known"]
+        body.append([f"{sc} (never trained on): at least 97 % of greedy's served users",
+                     f"{s['pct_greedy']:.1f} %", "met" if s["pct_greedy"] >= 97.0 else "missed"])
+        body.append([f"{sc}: more than K-means beyond the paired 95 % interval on every family",
+                     f"{len(s['families_beating_kmeans'])} of {n_fam}",
+                     "met" if len(s["families_beating_kmeans"]) == n_fam else "missed"])
+        body.append([f"{sc}: at least 8 points of best known above K-means",
+                     f"{s['pct_best_known']:.1f} % vs {k['pct_best_known']:.1f} % ({gap:+.1f})",
+                     "met" if gap >= 8.0 else "missed"])
+    for col in ("teS1", "teS2", "teS3"):
+        new = _row(res_t2, name)["cells"][col]
+        old = _row(old_t2, name)["cells"][col]
+        d = paired_difference(new["per_ud"], old["per_ud"])
+        body.append([f"Table II {col}: not below the whole-area general policy (paired 95 % interval)",
+                     f"{new['mean']:.2f} vs {old['mean']:.2f} ({d['mean']:+.2f} ± {d['ci95']:.2f})",
+                     "missed" if d["beyond"] == -1 else "met"])
+    cols = [c for c in res_bench["columns"] if c in old_bench_res["columns"]]
+    d = paired_difference(_pooled(res_bench, name, cols), _pooled(old_bench_res, name, cols))
+    old_pct = benchmark_summary(old_bench_res)["rows"][name]["pct_best_known"]
+    body.append(["UD benchmark: not below the whole-area general policy (paired 95 % interval, all cells' UDs)",
+                 f"{bsum[name]['pct_best_known']:.1f} % vs {old_pct:.1f} % of best known "
+                 f"({d['mean']:+.2f} ± {d['ci95']:.2f} users)", "missed" if d["beyond"] == -1 else "met"])
+    note = ("Plain greedy execution from seeded random starts. The whole-area general policy is the "
+            "one over the paper's (3, 11, 11) state (`results/grid_general/`).")
+    return f"{md_table(['target', 'measured', ''], body)}\n\n{note}{created_note(res_scale)}"
