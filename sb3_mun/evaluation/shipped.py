@@ -23,13 +23,16 @@ from sb3_mun.uds import PAPER_POOL_SIZE, benchmark_pool, paper_pool
 
 #: benchmark families of a general model's expected episodes (one of them held out from training)
 GENERAL_CHECK_FAMILIES = ("hotspots", "uniform", "spiral")
+#: (cells per side, UAVs) of a window model's scale check (2 UDs of the scale benchmark's spiral)
+SCALE_CHECK = (20, 12)
 
 
 def expected_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
                      ) -> Iterator[Tuple[str, MUNConfig, List[np.ndarray]]]:
     """``(name, scenario, UDs)`` of a model's expected episodes: the first ``n_uds`` test UDs of
     each setting it was trained on; for the general policy (``settings: [general]``), the first
-    ``n_uds`` benchmark UDs of :data:`GENERAL_CHECK_FAMILIES` with each of its UAV counts.
+    ``n_uds`` benchmark UDs of :data:`GENERAL_CHECK_FAMILIES` with each of its UAV counts, and for
+    a window model (``observation="local"``) two UDs of the scale benchmark on :data:`SCALE_CHECK`.
 
     :param conf: the model's ``config.yaml`` content
     :param cfg: its training scenario
@@ -40,6 +43,12 @@ def expected_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
             uds = benchmark_pool(family, n_uds)
             for k in conf["n_uavs"]:
                 yield f"{family}/{k}", dataclasses.replace(cfg, n_uavs=int(k)), uds
+        if cfg.observation == "local":  # a window model flies other grids: one scale cell too
+            from sb3_mun.evaluation.scale_benchmark import scale_pool
+
+            g, k = SCALE_CHECK
+            yield (f"scale/spiral/{g + 1}x{g + 1}/{k}", dataclasses.replace(cfg, grid_cells=g, n_uavs=k),
+                   scale_pool("spiral", g, min(n_uds, 2), max_uavs=k))
         return
     for s in conf["settings"]:
         yield s, build_config([s], cfg.reward_mode, cfg.rb_model), list(paper_pool([s], "test", PAPER_POOL_SIZE, seed=0)[:n_uds])

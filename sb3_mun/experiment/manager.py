@@ -618,14 +618,18 @@ class ExperimentManager:
     def banner(self, model: MUNDQN) -> str:
         """The line printed when a run starts: where it goes and what it trains."""
         c = self.config
-        uavs = "/".join(str(k) for k in (self.n_uavs or [cfg.n_uavs for cfg in self.cfgs]))
+        uavs = "/".join(str(k) for k in (self.n_uavs or [cfg.n_uavs for cfg in self.cfgs])) + " UAVs"
         if self.method == "teacher":
+            grids = self.icfg.grid_cells
+            if grids != (self.cfgs[0].grid_cells,):
+                sides = ", ".join(f"{g + 1}x{g + 1}" for g in grids)
+                uavs = f"{uavs} per km^2 on {sides}"
             budget = f"{self.max_minutes:g} min" + (f" (resumed at round {self.resume_entry['round']})"
                                                      if self.resume_entry is not None else "")
         else:
             done = model.num_timesteps
             budget = f"{self.total} timesteps" + (f" (resumed at {done})" if done else "")
-        return (f"run {self.run_dir}: {','.join(self.settings)} ({uavs} UAVs, {c.reward_mode}), method "
+        return (f"run {self.run_dir}: {','.join(self.settings)} ({uavs}, {c.reward_mode}), method "
                 f"{self.method}, device {self.device}, {torch.get_num_threads()} torch thread(s), {budget}; "
                 f"TensorBoard logs in {self.run_dir} (tensorboard --logdir {self.run_dir.parent})")
 
