@@ -6,7 +6,6 @@ Every field is validated on construction, so ``dataclasses.replace`` validates t
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 from dataclasses import dataclass, fields

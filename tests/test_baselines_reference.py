@@ -1,5 +1,5 @@
 """The component-local placement searches of sb3_mun.placements.baselines return exactly what
-the full-association reference of sb3_mun.testing.reference_baselines returns."""
+the full-association reference of sb3_mun.placements.full_search returns."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from sb3_mun.config import MUNConfig
 from sb3_mun.placements import baselines
 from sb3_mun.placements.baselines import best_known_search, greedy_positions
-from sb3_mun.testing.reference_baselines import (
+from sb3_mun.placements.full_search import (
     reference_best_known_search,
     reference_greedy_positions,
     reference_hill_climb,

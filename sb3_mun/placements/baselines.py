@@ -41,6 +41,15 @@ from sb3_mun.core.association import FULL_LOAD, AssociationParams, associate_pos
 from sb3_mun.core.channel import ChannelParams
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.core.records import pack
+from sb3_mun.placements.full_search import (
+    _coverage_bits,
+    _exhaustive_kernel,
+    _popcount_rows,
+    _score,
+    _score_set,
+)
+from sb3_mun.placements.full_search import _greedy_kernel as _greedy_full
+from sb3_mun.placements.full_search import _hill_climb as _hill_climb_full
 from sb3_mun.uds import validate_users
 
 #: placements up to which ``best_known_positions(method="auto")`` enumerates all of them
@@ -182,251 +191,6 @@ class _Problem:
         k = self.cfg.n_uavs
         covered_any = int(_popcount_rows(np.bitwise_or.reduce(self.bits, axis=0)[None, :])[0])
         return min(covered_any, int(np.sort(self.caps)[::-1][:k].sum()))
-
-
-@nb.njit(cache=True)
-def _coverage_bits(users: np.ndarray, grid_xy: np.ndarray, radius_m: float):
-    """Per intersection, the users it covers as a bit set ``(P, W)`` uint64, and their count."""
-    n_users, n_points = users.shape[0], grid_xy.shape[0]
-    n_words = (n_users + 63) // 64
-    bits = np.zeros((n_points, n_words), dtype=np.uint64)
-    n_cov = np.zeros(n_points, dtype=np.int64)
-    r2 = radius_m * radius_m
-    for p in range(n_points):
-        for u in range(n_users):
-            dx = users[u, 0] - grid_xy[p, 0]
-            dy = users[u, 1] - grid_xy[p, 1]
-            if dx * dx + dy * dy <= r2:  # the coverage test of sb3_mun.core.channel.link
-                bits[p, u // 64] |= np.uint64(1) << np.uint64(u % 64)
-                n_cov[p] += 1
-    return bits, n_cov
-
-
-@nb.njit(cache=True)
-def _popcount64(x):
-    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
-    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
-    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
-    return int((x * np.uint64(0x0101010101010101)) >> np.uint64(56))
-
-
-@nb.njit(cache=True)
-def _popcount_rows(bits: np.ndarray) -> np.ndarray:
-    out = np.zeros(bits.shape[0], dtype=np.int64)
-    for p in range(bits.shape[0]):
-        for w in range(bits.shape[1]):
-            out[p] += _popcount64(bits[p, w])
-    return out
-
-
-@nb.njit(cache=True)
-def _score(users: np.ndarray, flat: np.ndarray, grid_xy: np.ndarray, cp: np.ndarray,
-           ap: np.ndarray, rb_seed: int) -> int:
-    """Served users with UAV ``j`` at intersection ``flat[j]`` (in the given order)."""
-    uavs = np.empty((flat.shape[0], 2))
-    for j in range(flat.shape[0]):
-        uavs[j, 0] = grid_xy[flat[j], 0]
-        uavs[j, 1] = grid_xy[flat[j], 1]
-    serving, _ = associate_positions(users, uavs, cp, ap, rb_seed)
-    n = 0
-    for u in range(serving.shape[0]):
-        if serving[u] >= 0:
-            n += 1
-    return n
-
-
-@nb.njit(cache=True)
-def _score_set(users, chosen, grid_xy, cp, ap, rb_seed) -> int:
-    """Served users of a set of intersections, UAVs in ascending flat index."""
-    return _score(users, np.sort(chosen), grid_xy, cp, ap, rb_seed)
-
-
-@nb.njit(cache=True)
-def _set_bound(chosen, bits, caps) -> int:
-    """``min(users covered by the union, sum_i min(n_rb, users covered by i))``."""
-    n_words = bits.shape[1]
-    cap = 0
-    covered = 0
-    for w in range(n_words):
-        acc = np.uint64(0)
-        for j in range(chosen.shape[0]):
-            acc |= bits[chosen[j], w]
-        covered += _popcount64(acc)
-    for j in range(chosen.shape[0]):
-        cap += caps[chosen[j]]
-    return min(covered, cap)
-
-
-@nb.njit(cache=True)
-def _exhaustive_kernel(users, grid_xy, bits, caps, n_uavs, cp, ap, rb_seed,
-                       best_init, best_init_flat):
-    """Branch and bound over all sets of ``n_uavs`` distinct intersections.
-
-    Intersections are visited by descending capacity ``min(n_rb, covered)``; a partial set
-    ``S`` followed by candidates from position ``j`` on is cut when
-    ``min(|cover(S)|, cap(S)) + (sum of the next n_uavs - |S| capacities) <= best`` (later
-    ``j`` only lower the bound, so the whole level is done); a full set is scored only if
-    ``min(|cover(S)|, cap(S)) > best``. Both bounds hold because only covering UAVs serve and
-    every served user takes at least one RB. Returns the best value, its set and the number
-    of placements scored.
-    """
-    n_points = caps.shape[0]
-    n_words = bits.shape[1]
-    k = n_uavs
-    order = np.argsort(-caps, kind="mergesort")
-    csum = np.zeros(n_points + 1, dtype=np.int64)
-    for j in range(n_points):
-        csum[j + 1] = csum[j] + caps[order[j]]
-    best = best_init
-    best_flat = best_init_flat.copy()
-    idx = np.full(k, -1, dtype=np.int64)
-    pcap = np.zeros(k + 1, dtype=np.int64)
-    union = np.zeros((k + 1, n_words), dtype=np.uint64)
-    ucount = np.zeros(k + 1, dtype=np.int64)
-    chosen = np.empty(k, dtype=np.int64)
-    n_scored = 0
-    d = 0
-    while d >= 0:
-        idx[d] += 1
-        j = idx[d]
-        r = k - d
-        if j > n_points - r:
-            d -= 1
-            continue
-        done = min(ucount[d], pcap[d])
-        if done + csum[j + r] - csum[j] <= best:
-            d -= 1
-            continue
-        p = order[j]
-        pcap[d + 1] = pcap[d] + caps[p]
-        cnt = 0
-        for w in range(n_words):
-            union[d + 1, w] = union[d, w] | bits[p, w]
-            cnt += _popcount64(union[d + 1, w])
-        ucount[d + 1] = cnt
-        if d == k - 1:
-            if min(cnt, pcap[d + 1]) > best:
-                for t in range(k):
-                    chosen[t] = order[idx[t]]
-                val = _score_set(users, chosen, grid_xy, cp, ap, rb_seed)
-                n_scored += 1
-                if val > best:
-                    best = val
-                    best_flat[:] = np.sort(chosen)
-        else:
-            d += 1
-            idx[d] = j
-    return best, best_flat, n_scored
-
-
-@nb.njit(cache=True)
-def _hill_climb_full(users, grid_xy, bits, caps, grid_m, start, cp, ap, rb_seed):
-    """Hill climbing from ``start`` (a set of distinct intersections) until no move improves.
-
-    Moves, tried in this order each round: (1) relocate one UAV to any free intersection,
-    best improvement over all UAVs and intersections; (2) if none improves, shift two UAVs at
-    once, each by at most one cell in x and y (81 combinations per pair), first improvement.
-    Candidates whose :func:`_set_bound` cannot beat the incumbent are not scored.
-    Returns the local optimum's value and set, and the number of placements scored.
-    """
-    k = start.shape[0]
-    n_points = caps.shape[0]
-    cur = np.sort(start.copy())
-    val = _score_set(users, cur, grid_xy, cp, ap, rb_seed)
-    n_scored = 1
-    used = np.zeros(n_points, dtype=np.bool_)
-    cand = np.empty(k, dtype=np.int64)
-    while True:
-        for p in range(n_points):
-            used[p] = False
-        for t in range(k):
-            used[cur[t]] = True
-        best_val = val
-        best_s = -1
-        best_p = -1
-        for s in range(k):
-            cand[:] = cur
-            for p in range(n_points):
-                if used[p]:
-                    continue
-                cand[s] = p
-                if _set_bound(cand, bits, caps) <= best_val:
-                    continue
-                v = _score_set(users, cand, grid_xy, cp, ap, rb_seed)
-                n_scored += 1
-                if v > best_val:
-                    best_val = v
-                    best_s = s
-                    best_p = p
-        if best_s >= 0:
-            cur[best_s] = best_p
-            cur = np.sort(cur)
-            val = best_val
-            continue
-        improved = False
-        for a in range(k - 1):
-            for b in range(a + 1, k):
-                xa, ya = cur[a] // grid_m, cur[a] % grid_m
-                xb, yb = cur[b] // grid_m, cur[b] % grid_m
-                for da in range(9):
-                    nxa, nya = xa + da // 3 - 1, ya + da % 3 - 1
-                    if nxa < 0 or nya < 0 or nxa >= grid_m or nya >= grid_m:
-                        continue
-                    pa = nxa * grid_m + nya
-                    if pa != cur[a] and used[pa]:
-                        continue
-                    for db in range(9):
-                        if da == 4 and db == 4:
-                            continue
-                        nxb, nyb = xb + db // 3 - 1, yb + db % 3 - 1
-                        if nxb < 0 or nyb < 0 or nxb >= grid_m or nyb >= grid_m:
-                            continue
-                        pb = nxb * grid_m + nyb
-                        if pb == pa or (pb != cur[b] and used[pb]):
-                            continue
-                        cand[:] = cur
-                        cand[a] = pa
-                        cand[b] = pb
-                        if _set_bound(cand, bits, caps) <= val:
-                            continue
-                        v = _score_set(users, cand, grid_xy, cp, ap, rb_seed)
-                        n_scored += 1
-                        if v > val:
-                            cur[:] = np.sort(cand)
-                            val = v
-                            improved = True
-                            break
-                    if improved:
-                        break
-                if improved:
-                    break
-            if improved:
-                break
-        if not improved:
-            return val, cur, n_scored
-
-
-@nb.njit(cache=True)
-def _greedy_full(users, grid_xy, n_uavs, cp, ap, rb_seed):
-    """Add UAVs one at a time, each at the free intersection that maximises the served count
-    of the placement so far (UAVs in order of addition; ties: lowest flat index)."""
-    n_points = grid_xy.shape[0]
-    chosen = np.empty(n_uavs, dtype=np.int64)
-    used = np.zeros(n_points, dtype=np.bool_)
-    for k in range(n_uavs):
-        best_val = -1
-        best_p = -1
-        for p in range(n_points):
-            if used[p]:
-                continue
-            chosen[k] = p
-            v = _score(users, chosen[:k + 1], grid_xy, cp, ap, rb_seed)
-            if v > best_val:
-                best_val = v
-                best_p = p
-        chosen[k] = best_p
-        used[best_p] = True
-    return chosen
 
 
 # --------------------------------------------------------------------------- local scoring
@@ -726,7 +490,7 @@ def _greedy_local(users, grid_xy, n_uavs, cov_ptr, cov_users, pu_ptr, pu_pts, ca
         comps = _components(chosen[:k + 1], keys[:k + 1], users, grid_xy, cov_ptr, cov_users,
                             caps, cp, ap)
         total = best_val
-        uav_comp, user_comp, cu_ptr, cu = comps[0], comps[1], comps[2], comps[3]
+        uav_comp, cu_ptr, cu = comps[0], comps[2], comps[3]
         c = uav_comp[k]
         for t in range(cu_ptr[c], cu_ptr[c + 1]):
             u = cu[t]

@@ -1,11 +1,12 @@
-"""The straightforward placement searches, kept as the reference of the tests: greedy, branch
-and bound and hill climbing that score every candidate placement by one full association
+"""The straightforward placement searches: greedy, branch and bound and hill climbing that
+score every candidate placement by one full association
 (:func:`sb3_mun.core.association.associate_positions` over all users and UAVs).
 
-``sb3_mun.placements.baselines`` computes the same placements with component-local scoring;
-``tests/test_baselines_reference.py`` checks that both return identical positions and served
-counts, and ``bench/bench_baselines.py`` times one against the other. This module imports
-only the model layers (no ``sb3_mun.placements``).
+:mod:`sb3_mun.placements.baselines` runs these kernels where component-local scoring does not
+apply (``rb_model="random"``, the branch and bound, small problems) and computes the same
+placements with component-local scoring elsewhere; ``tests/test_baselines_reference.py``
+checks that both return identical positions and served counts, with the ``reference_*``
+functions here as the reference, and ``bench/bench_baselines.py`` times one against the other.
 """
 
 from __future__ import annotations
