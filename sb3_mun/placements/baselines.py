@@ -41,6 +41,7 @@ from sb3_mun.core.association import FULL_LOAD, AssociationParams, associate_pos
 from sb3_mun.core.channel import ChannelParams
 from sb3_mun.core.geometry import grid_to_xy
 from sb3_mun.core.records import pack
+from sb3_mun.placements import full_search as _full_search_module
 from sb3_mun.placements.full_search import (
     _coverage_bits,
     _exhaustive_kernel,
@@ -916,4 +917,4 @@ def best_known_positions(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float =
 # recompile them when those modules change (see sb3_mun.common.numba_cache)
 flush_if_dependencies_changed((_score, _score_set, _exhaustive_kernel, _hill_climb_full, _greedy_full,
                                _sub_served, _components, _eval_move, _greedy_local, _climb_round),
-                              (_channel_module, _association_module), "baselines")
+                              (_channel_module, _association_module, _full_search_module), "baselines")
