@@ -19,11 +19,14 @@ TINY = dict(first_round_uds=8, uds_per_round=4, gradient_steps=3, n_val_uds=5, e
 
 def test_every_method_has_a_hyperparameter_file_and_the_teacher_file_matches_the_dataclass():
     assert set(HYPERPARAMS) == {"dqn", "teacher"}
-    hp = load_hyperparams(["general"], method="teacher")
+    hp = load_hyperparams(["setting1"], method="teacher")  # teacher.yml's default entry alone
     defaults = dataclasses.asdict(ImitationConfig())
     assert {k: (list(v) if isinstance(v, tuple) else v) for k, v in defaults.items()} == \
         {k: hp[k] for k in defaults}
     assert set(hp) - set(defaults) == {"arch"}
+    general = load_hyperparams(["general"], method="teacher")
+    assert {k for k in general if general[k] != hp[k]} == {"grid_cells", "teacher_restarts"}
+    assert general["grid_cells"] == [10, 15, 20] and general["arch"] == "local"
     assert load_hyperparams(["general"])["n_uavs"] == [2, 3, 4, 5, 6]  # dqn.yml's general entry
 
 
