@@ -41,12 +41,13 @@ SCALE_N_UDS = {10: 25, 20: 25, 30: 25, 50: 25}
 SCALE_FAMILIES = ("hotspots", "uniform", "spiral", "campus_blocks")
 #: fleets from which best known is the greedy placement refined by one complete descent of
 #: the local search (below it: 20 descents, as the UD benchmark's)
-ONE_DESCENT_FROM_UAVS = 24
+ONE_DESCENT_FROM_UAVS = 12
 
 
 def scale_restarts(cfg: MUNConfig) -> int:
     """Descents of the best-known local search on a scale cell: 20, or 1 (the descent from the
-    greedy placement, run to its end) from :data:`ONE_DESCENT_FROM_UAVS` UAVs on.
+    greedy placement, run to its end) from :data:`ONE_DESCENT_FROM_UAVS` UAVs on (20 descents
+    took 22 s per UD on 21 x 21 with 12 UAVs, one about 1 s).
 
     :param cfg: the cell's scenario
     """
