@@ -6,8 +6,8 @@ Reads each run folder's ``evaluations.jsonl`` (``wall_s``, ``frac_best_known``) 
 ``config.yaml`` (method, state) and writes the figure (``docs/general_curves.png``) and a CSV
 of the points (``results/general_curves.csv``, the data of the docs' table).
 
-Run: ``python scripts/general_curves.py models/general results/general_runs/general_dqn_hm_0
-results/general_runs/general_teacher_non_hm_0``
+Run: ``python scripts/general_curves.py models/general results/grid_general
+results/general_runs/general_dqn_hm_0 results/general_runs/general_teacher_non_hm_0``
 """
 
 from __future__ import annotations
@@ -32,6 +32,9 @@ def run_label(run_dir: Path) -> str:
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())
     method = {"teacher": "teacher-guided (DAgger)", "dqn": "plain MA-CDQL (DQN)"}[conf["method"]]
     state = "heatmap state" if conf["mun"]["reward_mode"] == "heatmap" else "raw user counts"
+    if conf["mun"].get("observation") == "local":
+        grids = (conf.get("hyperparams") or {}).get("grid_cells", [10])
+        state = f"window state, {', '.join(f'{g + 1}x{g + 1}' for g in grids)}"
     return f"{method}, {state}"
 
 
@@ -56,7 +59,7 @@ def main(argv: List[str] | None = None) -> int:
         rows += [{"run": run.name, "label": label, "wall_min": f"{r['wall_s'] / 60:.2f}",
                   "pct_best_known": f"{100 * r['frac_best_known']:.2f}",
                   "label_min": f"{r.get('label_s', 0.0) / 60:.2f}"} for r in curve]
-    ax.set_xlabel("wall time (min, one CPU core)")
+    ax.set_xlabel("wall time (min)")
     ax.set_ylabel("served users, % of best known")
     ax.set_title("General policy: validation UDs of the broad stream, 2-6 UAVs")
     ax.grid(alpha=0.3)
