@@ -217,6 +217,9 @@ def test_scale_cells_cover_the_grids_and_scale_the_users():
     assert [g for g, _ in SCALE_GRIDS] == [10, 20, 30, 50]
     with pytest.raises(ValueError, match="families"):
         scale_cells(["nope"])
+    fewer = scale_cells(["ring", "spiral"], grids=((10, (2,)), (50, (64,))), n_uds={10: 1, 50: 1},
+                        grid_families={50: ("spiral",)})
+    assert [c.column for c in fewer] == ["ring/11x11/2", "spiral/11x11/2", "spiral/51x51/64"]
     with pytest.raises(ValueError, match="more UAVs than intersections"):
         scale_cells(["ring"], grids=((4, (30,)),), n_uds={4: 1})
 

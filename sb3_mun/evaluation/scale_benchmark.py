@@ -39,6 +39,8 @@ SCALE_N_UDS = {10: 25, 20: 25, 30: 25, 50: 25}
 #: the families of the scale benchmark: two of the stream's (hot spots, and uniform users, where
 #: K-means is strongest) and two held out from training
 SCALE_FAMILIES = ("hotspots", "uniform", "spiral", "campus_blocks")
+#: grids flown on fewer families than :data:`SCALE_FAMILIES` (cells per side -> families)
+SCALE_GRID_FAMILIES: Dict[int, Tuple[str, ...]] = {}
 #: fleets from which best known is the greedy placement refined by one complete descent of
 #: the local search (below it: 20 descents, as the UD benchmark's)
 ONE_DESCENT_FROM_UAVS = 12
@@ -82,11 +84,14 @@ def scale_pool(family: str, grid_cells: int, n_uds: int, split: str = "test", ma
 def scale_cells(families: Sequence[str] = SCALE_FAMILIES,
                 grids: Sequence[Tuple[int, Sequence[int]]] = SCALE_GRIDS,
                 n_uds: Optional[Dict[int, int]] = None, split: str = "test",
-                rb_model: str = "full_load") -> List[Cell]:
+                rb_model: str = "full_load", grid_families: Optional[Dict[int, Sequence[str]]] = None
+                ) -> List[Cell]:
     """The scale benchmark's cells: families outer, grids, then fleets.
 
     :param families: names of :data:`~sb3_mun.uds.registry.BENCHMARK_FAMILIES`
     :param grids: ``(cells per side, UAV counts)`` pairs
+    :param grid_families: per cells per side, the only families flown on that grid (default
+        :data:`SCALE_GRID_FAMILIES`; ``{}``: every family on every grid)
     :param n_uds: UDs per cell by cells per side (default :data:`SCALE_N_UDS`; 25 for a grid
         it does not name)
     :param split: ``"test"`` (the benchmark) or ``"val"``
@@ -96,9 +101,12 @@ def scale_cells(families: Sequence[str] = SCALE_FAMILIES,
     if unknown or not families:
         raise ValueError(f"families={list(families)}: expected names from {BENCHMARK_FAMILIES}")
     n_uds = dict(SCALE_N_UDS if n_uds is None else n_uds)
+    grid_families = SCALE_GRID_FAMILIES if grid_families is None else grid_families
     cells = []
     for family in families:
         for g, fleets in grids:
+            if family not in grid_families.get(g, families):
+                continue
             if not fleets:
                 raise ValueError(f"grids: the {g}-cell grid has no UAV count")
             cfgs = [MUNConfig(grid_cells=int(g), n_uavs=int(k), rb_model=rb_model) for k in fleets]
