@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -28,15 +29,36 @@ from sb3_mun.evaluation.shipped import expected_episodes
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def slim_copy(src: Path, dst: Path) -> None:
-    """Save the model at ``src`` to ``dst`` without Adam's moment estimates.
+def slim_copy(src: Path, dst: Path, half: bool = False) -> None:
+    """Save the model at ``src`` to ``dst`` without Adam's moment estimates and with the
+    target network's weights as zeros.
 
-    They are half of an SB3 zip and only matter to continue training (which then restarts
-    Adam's moments); the weights, and so every action, are unchanged.
+    Adam's moments are half of an SB3 zip and only matter to continue training (which then
+    restarts them); the target network is not used to act, zeros compress to almost nothing,
+    and :func:`sb3_mun.evaluation.loading.load_dqn` copies the Q-network into a zero target
+    network on load. With ``half``, the Q-network's weights are stored in float16 (it runs in
+    float32 after loading): the shipped model is then the rounded one, and every number
+    reported for it comes from the shipped file.
     """
+    import torch
+
     model = load_dqn(src, device="cpu")
     model.policy.optimizer.state.clear()
-    atomic_write_with(dst, lambda p: model.save(p), suffix=".zip")
+    with torch.no_grad():
+        for t in list(model.q_net_target.parameters()) + list(model.q_net_target.buffers()):
+            t.zero_()
+    if half:
+        model.policy.half()
+
+    def write(path: Path) -> None:  # SB3 stores its zip members uncompressed: deflate them
+        raw = path.with_name(path.stem + "_raw.zip")
+        model.save(raw)
+        with zipfile.ZipFile(raw) as zin, zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zout:
+            for item in zin.infolist():
+                zout.writestr(item.filename, zin.read(item.filename))
+        raw.unlink()
+
+    atomic_write_with(dst, write, suffix=".zip")
 
 
 def main() -> None:
@@ -45,11 +67,12 @@ def main() -> None:
     parser.add_argument("name", help="folder name under models/")
     parser.add_argument("--model-file", default="best_model.zip")
     parser.add_argument("--n-uds", type=int, default=8)
+    parser.add_argument("--half", action="store_true", help="store the Q-network's weights in float16")
     args = parser.parse_args()
     dest = ROOT / "models" / args.name
     dest.mkdir(parents=True, exist_ok=True)
     if args.run.resolve() != dest.resolve():  # else: only refresh expected_episodes.json of a shipped model
-        slim_copy(args.run / args.model_file, dest / "best_model.zip")
+        slim_copy(args.run / args.model_file, dest / "best_model.zip", half=args.half)
         shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
         if (args.run / "evaluations.jsonl").exists():
             shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
+import torch
 import yaml
 
 from sb3_mun.common.files import PathLike
@@ -54,6 +55,10 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
     except Exception as exc:  # corrupt archive members, foreign pickles, ...
         raise ValueError(f"{path} could not be loaded as a DQN model of this package: "
                          f"{type(exc).__name__}: {exc}") from None
+    with torch.no_grad():  # a shipped zip stores the target network as zeros: it follows the Q-network
+        target = list(model.q_net_target.parameters())
+        if target and all(not t.any() for t in target):
+            model.q_net_target.load_state_dict(model.q_net.state_dict())
     shape = tuple(model.observation_space.shape or ())
     if env is not None:
         expected_shape = tuple(env.observation_space.shape)

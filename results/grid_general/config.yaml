@@ -1,0 +1,81 @@
+settings:
+- general
+method: teacher
+seed: 0
+arch: general
+extractor:
+  channels: 32
+  layers: 1
+  blocks: 3
+  features_dim: 256
+  head_channels: 16
+  coord_channels: true
+n_uavs:
+- 2
+- 3
+- 4
+- 5
+- 6
+max_minutes: 100.0
+eval_pool: stream-val
+ud_stream: sb3_mun.envs.distributions.sample_stream_ud
+mun:
+  grid_cells: 10
+  cell_m: 100.0
+  n_uavs: 6
+  altitude_m: 350.0
+  aperture_deg: 60.0
+  carrier_mhz: 2000.0
+  eta_db: 1.0
+  tx_psd_dbm_hz: -49.5
+  noise_psd_dbm_hz: -174.0
+  rb_bandwidth_hz: 180000.0
+  n_rb: 20
+  r_min_bps: 250000.0
+  rb_model: full_load
+  hotspot_sizes:
+  - 15
+  - 35
+  - 40
+  n_scattered: 10
+  hotspot_std_m: 320.0
+  hotspot_min_sep_m: 250.0
+  hotspot_margin_m: 150.0
+  ud_family: paper_hotspots
+  heatmap_n: 101
+  coh_r_m: 100.0
+  broad_r: 5
+  heatmap_iters: 3
+  episode_steps: 30
+  alpha1: 1.0
+  alpha2: 0.5
+  alpha3: 1.0
+  d_p: 3.0
+  reward_mode: heatmap
+imitation:
+  n_uavs:
+  - 2
+  - 3
+  - 4
+  - 5
+  - 6
+  max_minutes: 100.0
+  first_round_uds: 1500
+  uds_per_round: 400
+  gradient_steps: 600
+  batch_size: 256
+  learning_rate: 0.001
+  final_lr_fraction: 0.05
+  weight_decay: 1.0e-05
+  epsilon_rollin: 0.3
+  epsilon_rollout: 0.1
+  max_samples: 1500000
+  symmetry_augment: true
+  eval_every_s: 300.0
+  n_val_uds: 100
+  n_jobs: 1
+  teacher_restarts: 5
+versions:
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  numpy: 2.4.6
