@@ -202,7 +202,8 @@ def test_the_load_of_a_crowd_is_the_same_on_every_area():
 
 # ----------------------------------------------------------------------------- the benchmark
 def test_scale_cells_cover_the_grids_and_scale_the_users():
-    cells = scale_cells(["ring", "spiral"], grids=((10, (2, 4)), (50, (64,))), n_uds={10: 3, 50: 2})
+    cells = scale_cells(["ring", "spiral"], grids=((10, (2, 4)), (50, (64,))), n_uds={10: 3, 50: 2},
+                        grid_families={})
     assert [c.column for c in cells] == ["ring/11x11/2", "ring/11x11/4", "ring/51x51/64",
                                          "spiral/11x11/2", "spiral/11x11/4", "spiral/51x51/64"]
     big = cells[2]
@@ -215,6 +216,8 @@ def test_scale_cells_cover_the_grids_and_scale_the_users():
     assert all(np.array_equal(a, b) for a, b in zip(cells[0].uds, cells[1].uds))
     assert cells[3].held_out and not cells[0].held_out
     assert [g for g, _ in SCALE_GRIDS] == [10, 20, 30, 50]
+    assert [c.column for c in scale_cells(grids=((50, (64,)),), n_uds={50: 1})] == [
+        "hotspots/51x51/64", "campus_blocks/51x51/64"]  # SCALE_GRID_FAMILIES
     with pytest.raises(ValueError, match="families"):
         scale_cells(["nope"])
     fewer = scale_cells(["ring", "spiral"], grids=((10, (2,)), (50, (64,))), n_uds={10: 1, 50: 1},
