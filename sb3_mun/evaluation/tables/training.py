@@ -173,7 +173,7 @@ def general_curves(path: Path) -> str:
                     + [f"{max(float(p['pct_best_known']) for p in pts):.1f} % ({total:.0f} min)",
                        f"{label_min:.0f} min" if label_min else "-"])
     note = ("Served users over the best known on the 100 validation UDs of the stream (20 per UAV "
-            "count), best validation so far at each wall time (one CPU core per run); runs shorter "
+            "count), best validation so far at each wall time (the cores of each run: see the text); runs shorter "
             "than a mark show their best up to their end. Last column: the part of the wall time "
             "spent collecting data (the rounds' rollouts, the teacher's placements and labels; "
             "one process).")
