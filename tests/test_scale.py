@@ -217,7 +217,7 @@ def test_scale_cells_cover_the_grids_and_scale_the_users():
     assert cells[3].held_out and not cells[0].held_out
     assert [g for g, _ in SCALE_GRIDS] == [10, 20, 30, 50]
     assert [c.column for c in scale_cells(grids=((50, (64,)),), n_uds={50: 1})] == [
-        "hotspots/51x51/64", "campus_blocks/51x51/64"]  # SCALE_GRID_FAMILIES
+        "hotspots/51x51/64", "uniform/51x51/64", "campus_blocks/51x51/64"]  # SCALE_GRID_FAMILIES
     with pytest.raises(ValueError, match="families"):
         scale_cells(["nope"])
     fewer = scale_cells(["ring", "spiral"], grids=((10, (2,)), (50, (64,))), n_uds={10: 1, 50: 1},

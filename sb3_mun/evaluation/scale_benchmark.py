@@ -40,8 +40,8 @@ SCALE_N_UDS = {10: 25, 20: 25, 30: 25, 50: 25}
 #: K-means is strongest) and two held out from training
 SCALE_FAMILIES = ("hotspots", "uniform", "spiral", "campus_blocks")
 #: grids flown on fewer families than :data:`SCALE_FAMILIES` (cells per side -> families): 51 x 51
-#: on one family of the stream and one held out, since its baselines take about 35 s per UD
-SCALE_GRID_FAMILIES: Dict[int, Tuple[str, ...]] = {50: ("hotspots", "campus_blocks")}
+#: without spiral, since its baselines take about 35 s per UD
+SCALE_GRID_FAMILIES: Dict[int, Tuple[str, ...]] = {50: ("hotspots", "uniform", "campus_blocks")}
 #: fleets from which best known is the greedy placement refined by one complete descent of
 #: the local search (below it: 20 descents, as the UD benchmark's)
 ONE_DESCENT_FROM_UAVS = 12
