@@ -37,7 +37,7 @@ def scale_summary_table(path: Path) -> str:
     n_fam = len(summary["families"])
     head = (["grid / UAVs", "users"] + [f"{n if n not in models else '`' + n + '`'}" for n in shown]
             + [f"`{m}` % of greedy" for m in models]
-            + [f"`{m}` above K-means (of {n_fam} families)" for m in models])
+            + [f"`{m}` families above K-means" for m in models])
     body = []
     for sc in summary["scenarios"]:
         cols = [c for c, v in results["columns"].items() if f"{v['grid_m']}x{v['grid_m']}/{v['n_uavs']}" == sc]
@@ -47,13 +47,14 @@ def scale_summary_table(path: Path) -> str:
         cells = [f"{summary['rows'][n][sc]['pct_best_known']:.1f} %"
                  + (" (t)" if summary["rows"][n][sc].get("trained") else "") for n in shown]
         greedy_pct = [f"{summary['rows'][m][sc]['pct_greedy']:.1f} %" for m in models]
-        above = [str(len(summary["rows"][m][sc]["families_beating_kmeans"]))
+        above = [f"{len(summary['rows'][m][sc]['families_beating_kmeans'])} of "
+                 f"{len(summary['rows'][m][sc]['paired_diff_kmeans_per_family'])}"
                  + (f" (below: {', '.join(summary['rows'][m][sc]['families_below_kmeans'])})"
                     if summary["rows"][m][sc]["families_below_kmeans"] else "") for m in models]
         body.append([sc.replace("/", " / "), f"{users[0]}-{users[-1]}", *cells, *greedy_pct, *above])
     n_uds = sorted({v.get("n_uds") for v in results["columns"].values()} - {None})
     held = sorted({v["ud_family"] for v in results["columns"].values() if v.get("held_out")})
-    note = (f"% of best known: mean over {n_fam} families ({', '.join(summary['families'])}; held out from "
+    note = (f"% of best known: mean over the cell's families ({', '.join(summary['families'])}; held out from "
             f"training: {', '.join(held) or 'none'}) of each cell's ratio of means, {', '.join(map(str, n_uds))} "
             "UDs per cell; (t): a (grid, fleet) the model trained on (on other UDs). Above K-means: families "
             "where the model serves more than K-means beyond the paired 95 % interval (below: fewer, beyond "
@@ -112,7 +113,7 @@ def scale_targets_table(scale: Path, bench: Path, table2: Path, old_bench: Path,
                  and int(sc.split("/")[1]) >= 24]
     for sc in untrained:
         s, k = summary["rows"][name][sc], summary["rows"]["K-means"][sc]
-        n_fam = len(summary["families"])
+        n_fam = len(s["paired_diff_kmeans_per_family"])  # the families flown on this grid
         gap = s["pct_best_known"] - k["pct_best_known"]
         body.append([f"{sc} (never trained on): at least 97 % of greedy's served users",
                      f"{s['pct_greedy']:.1f} %", "met" if s["pct_greedy"] >= 97.0 else "missed"])
