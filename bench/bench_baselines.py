@@ -1,6 +1,6 @@
 """Speed of the placement baselines ``greedy_positions`` and ``best_known_search`` of
 ``sb3_mun.placements.baselines`` against the full-association reference of
-``sb3_mun.placements.full_search.py``.
+``sb3_mun.placements.full_search``.
 
 Sizes (users: 60 % in eight Gaussian clusters, 40 % uniform over the area): 11 x 11 with 6 UAVs
 and 100 users (the paper's grid), 21 x 21 / 12 UAVs / 400 users, 31 x 31 / 24 / 900 and

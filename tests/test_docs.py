@@ -118,7 +118,8 @@ def test_readme_python_example_runs(tmp_path):
     assert "mun_v0.parallel_env" in code and "ResNetExtractor" in code
     script = tmp_path / "example.py"
     script.write_text("import torch\ntorch.set_num_threads(1)\n" + code)
-    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True,
+    # from the repository's root, as the README's commands (models/ is there)
+    proc = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
 
