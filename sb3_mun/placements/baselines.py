@@ -37,15 +37,12 @@ from sb3_mun.common.numba_cache import flush_if_dependencies_changed
 from sb3_mun.config import MUNConfig
 from sb3_mun.core import association as _association_module
 from sb3_mun.core import channel as _channel_module
-from sb3_mun.core.association import FULL_LOAD, AssociationParams, associate_positions, rb_seed_from, served_count
-from sb3_mun.core.channel import ChannelParams
+from sb3_mun.core.association import FULL_LOAD, AssociationParams, associate_positions, served_count
 from sb3_mun.core.geometry import grid_to_xy
-from sb3_mun.core.records import pack
 from sb3_mun.placements import full_search as _full_search_module
+from sb3_mun.placements.full_search import _Problem as _FullProblem
 from sb3_mun.placements.full_search import (
-    _coverage_bits,
     _exhaustive_kernel,
-    _popcount_rows,
     _score,
     _score_set,
 )
@@ -122,23 +119,13 @@ def placement_served(users_xy: np.ndarray, positions: np.ndarray, cfg: MUNConfig
     return served_count(users_xy, grid_to_xy(positions, cfg), cfg, np.random.default_rng(seed))
 
 
-class _Problem:
-    """The compiled kernels' view of one (UD, config): users, intersections, coverage bits."""
+class _Problem(_FullProblem):
+    """The compiled kernels' view of one (UD, config): users, intersections, coverage bits,
+    and under full load the coverage lists of component-local scoring."""
 
     def __init__(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int) -> None:
-        self.cfg = cfg
-        self.users = validate_users(users_xy, cfg)
-        self.cp = pack(ChannelParams.from_config(cfg))
-        ap = AssociationParams.from_config(cfg)
-        self.ap = pack(ap)
-        self.rb_seed = rb_seed_from(np.random.default_rng(seed), ap.rb_mode)
-        m = cfg.grid_m
-        gx, gy = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-        self.grid = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(np.int64)  # flat = x*M + y
-        self.grid_xy = self.grid.astype(np.float64) * cfg.cell_m
-        self.bits, self.n_cov = _coverage_bits(self.users, self.grid_xy, cfg.coverage_radius_m)
-        self.caps = np.minimum(self.n_cov, cfg.n_rb).astype(np.int64)
-        self.local = ap.rb_mode == FULL_LOAD  # component-local scoring (see _eval_move)
+        super().__init__(users_xy, cfg, seed)
+        self.local = AssociationParams.from_config(cfg).rb_mode == FULL_LOAD  # component-local scoring (see _eval_move)
         if self.local:
             self.cov_ptr, self.cov_users, self.pu_ptr, self.pu_pts = _cover_lists(
                 self.users, self.grid_xy, cfg.coverage_radius_m)
@@ -174,24 +161,6 @@ class _Problem:
                 return int(val), cur, n_scored, True
             if time.perf_counter() >= deadline:
                 return int(val), cur, n_scored, False
-
-    @property
-    def n_points(self) -> int:
-        return self.grid.shape[0]
-
-    def flat(self, positions: np.ndarray) -> np.ndarray:
-        pos = np.asarray(positions, dtype=np.int64).reshape(-1, 2)
-        return pos[:, 0] * self.cfg.grid_m + pos[:, 1]
-
-    def score(self, flat: np.ndarray) -> int:
-        return int(_score(self.users, np.asarray(flat, dtype=np.int64), self.grid_xy, self.cp, self.ap, self.rb_seed))
-
-    def upper_bound(self) -> int:
-        """No placement of ``n_uavs`` UAVs serves more: users covered by any intersection,
-        and the ``n_uavs`` largest per-intersection capacities."""
-        k = self.cfg.n_uavs
-        covered_any = int(_popcount_rows(np.bitwise_or.reduce(self.bits, axis=0)[None, :])[0])
-        return min(covered_any, int(np.sort(self.caps)[::-1][:k].sum()))
 
 
 # --------------------------------------------------------------------------- local scoring
