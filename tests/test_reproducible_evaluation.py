@@ -107,12 +107,15 @@ def test_symmetrised_episodes_do_not_depend_on_threads_or_batch(torch_threads):
 
 
 # ------------------------------------------------------------------ committed placements
-def test_committed_placements_cover_the_default_evaluation():
+def test_committed_placements_cover_the_default_evaluation_and_the_scale_benchmark():
+    from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
+
     committed = CommittedPlacements()
-    names = baseline_cache_names()
-    cells = default_cells()
-    assert {p.stem for p in COMMITTED_DIR.glob("*.npz")} == {stem for stem, _ in cells}
-    for _, cell in cells:
+    cells = [(stem, cell, 20) for stem, cell in default_cells()]
+    cells += [(stem, cell, scale_restarts(cell.cfg)) for stem, cell in default_scale_cells()]
+    assert {p.stem for p in COMMITTED_DIR.glob("*.npz")} == {stem for stem, _, _ in cells}
+    for _, cell, restarts in cells:
+        names = baseline_cache_names(max_restarts=restarts)
         for users in cell.uds:
             key = BaselineCache.key(users, cell.cfg)
             for row in BASELINES:
@@ -245,3 +248,20 @@ def test_cells_shared_out_over_processes_give_the_same_results(tmp_path):
     for col in raw1.episodes:
         for name, eps in raw1.episodes[col].items():
             assert all(np.array_equal(a.positions, b.positions) for a, b in zip(eps, raw2.episodes[col][name]))
+
+
+@pytest.mark.parametrize("stem,uds", [("scale_uniform_11_8", [0]), ("scale_spiral_21_12", [3])])
+def test_committed_scale_placements_equal_a_recomputation(stem, uds):
+    from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
+
+    cell = dict(default_scale_cells())[stem]
+    restarts = scale_restarts(cell.cfg)
+    names = baseline_cache_names(max_restarts=restarts)
+    committed = CommittedPlacements()
+    base = baseline_placements(cell.cfg, [cell.uds[i] for i in uds], None, budget_s=float("inf"),
+                               max_restarts=restarts)
+    for j, i in enumerate(uds):
+        key = BaselineCache.key(cell.uds[i], cell.cfg)
+        for row in BASELINES:
+            entry, new = committed.get(key, names[row]), base[row]["entries"][j]
+            assert entry["served"] == new["served"] and entry["positions"] == new["positions"], (row, i)

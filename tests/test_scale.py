@@ -278,7 +278,8 @@ def test_load_model_and_replace_fly_every_size(window_model, n_uavs, grid_cells)
     assert cfg.derived_fields == ("heatmap_n", "episode_steps")
     scenario = dataclasses.replace(cfg, n_uavs=n_uavs, grid_cells=grid_cells)
     assert scenario.heatmap_n == 10 * grid_cells + 1 and scenario.episode_steps == 3 * grid_cells
-    users = scale_cells(["spiral"], grids=((grid_cells, (n_uavs,)),), n_uds={grid_cells: 1})[0].uds[0]
+    users = scale_cells(["spiral"], grids=((grid_cells, (n_uavs,)),), n_uds={grid_cells: 1},
+                        grid_families={})[0].uds[0]
     ep = rollout(model, scenario, users)
     assert ep.positions.shape == (scenario.episode_steps + 1, n_uavs, 2)
     assert ep.positions.min() >= 0 and ep.positions.max() <= scenario.grid_m - 1
