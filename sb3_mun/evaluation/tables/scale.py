@@ -34,7 +34,6 @@ def scale_summary_table(path: Path) -> str:
     summary = _summary(results, path)
     models = _models(results)
     shown = ["K-means", *models, "greedy"]
-    n_fam = len(summary["families"])
     head = (["grid / UAVs", "users"] + [f"{n if n not in models else '`' + n + '`'}" for n in shown]
             + [f"`{m}` % of greedy" for m in models]
             + [f"`{m}` families above K-means" for m in models])
