@@ -26,9 +26,8 @@ HEATMAP_PX_PER_CELL = 10
 #: moves per cell of the area's side when ``episode_steps`` follows the grid (the paper's
 #: 30 moves on a side of 10 cells)
 STEPS_PER_CELL = 3
-#: users per km^2 of the UD stream and of the scale benchmark (the paper's pools hold 100
-#: users on its 1 km^2 area)
-USERS_PER_KM2 = 100.0
+#: the fields that follow the grid when not given: field -> (per cell of side, offset)
+GRID_FIELDS = {"heatmap_n": (HEATMAP_PX_PER_CELL, 1), "episode_steps": (STEPS_PER_CELL, 0)}
 
 
 class FromGrid(int):
@@ -196,7 +195,7 @@ class MUNConfig:
             object.__setattr__(self, "hotspot_sizes", tuple(self.hotspot_sizes))
         # fields not given follow the grid (derived again when dataclasses.replace changes it)
         grid_ok = isinstance(self.grid_cells, int) and not isinstance(self.grid_cells, bool) and self.grid_cells >= 1
-        for name, per_cell, offset in (("heatmap_n", HEATMAP_PX_PER_CELL, 1), ("episode_steps", STEPS_PER_CELL, 0)):
+        for name, (per_cell, offset) in GRID_FIELDS.items():
             value = getattr(self, name)
             if grid_ok and (value is None or isinstance(value, FromGrid)):
                 object.__setattr__(self, name, FromGrid(per_cell * self.grid_cells + offset))
@@ -285,7 +284,7 @@ class MUNConfig:
     @property
     def derived_fields(self) -> Tuple[str, ...]:
         """The fields that follow the grid (not given): a subset of ``heatmap_n``, ``episode_steps``."""
-        return tuple(name for name in ("heatmap_n", "episode_steps") if isinstance(getattr(self, name), FromGrid))
+        return tuple(name for name in GRID_FIELDS if isinstance(getattr(self, name), FromGrid))
 
     @property
     def area_km2(self) -> float:
@@ -317,9 +316,8 @@ class MUNConfig:
         """
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["hotspot_sizes"] = list(self.hotspot_sizes)
-        for name in ("heatmap_n", "episode_steps"):
-            derived = isinstance(out[name], FromGrid)
-            out[name] = int(out[name]) if resolved or not derived else None
+        for name in GRID_FIELDS:
+            out[name] = None if name in self.derived_fields and not resolved else int(out[name])
         return out
 
     @classmethod
@@ -361,6 +359,18 @@ class MUNConfig:
             text = Path(source).read_text()
         data = yaml.safe_load(text)
         return cls.from_dict(data)
+
+
+def fleet_sizes(uavs_per_km2: Sequence[int], grid_cells: int, cell_m: float) -> Tuple[int, ...]:
+    """UAV counts on a square of ``grid_cells`` cells of ``cell_m``: each density times the
+    area (km^2), rounded, at least 1.
+
+    :param uavs_per_km2: UAVs per km^2
+    :param grid_cells: cells per side
+    :param cell_m: side of one cell (m)
+    """
+    area_km2 = (grid_cells * cell_m / 1000.0) ** 2
+    return tuple(max(1, int(round(k * area_km2))) for k in uavs_per_km2)
 
 
 def build_config(settings: Sequence[str], reward_mode: str = "heatmap",

@@ -80,9 +80,7 @@ def position_channels(obs_map: np.ndarray, positions: np.ndarray) -> np.ndarray:
     n = positions.shape[0]
     m = obs_map.shape[0]
     obs = np.zeros((n, 3, m, m), dtype=np.float32)
-    counts = np.zeros((m, m), dtype=np.float32)
-    for i in range(n):
-        counts[positions[i, 0], positions[i, 1]] += 1.0
+    counts = uav_counts(positions, m)
     for i in range(n):
         obs[i, 0] = obs_map
         obs[i, 1, positions[i, 0], positions[i, 1]] = 1.0
@@ -216,9 +214,7 @@ def local_window_batch(maps_flat: np.ndarray, map_offsets: np.ndarray, map_sides
         k = ud[s]
         m = map_sides[k]
         obs_map = maps_flat[map_offsets[k]:map_offsets[k] + m * m].reshape((m, m))
-        counts = np.zeros((m, m), dtype=np.float32)
-        for j in range(n_uavs[s]):
-            counts[positions[s, j, 0], positions[s, j, 1]] += 1.0
+        counts = uav_counts(positions[s, :n_uavs[s]], m)
         i = agent[s]
         window_into(out[s], obs_map, counts, positions[s, i, 0], positions[s, i, 1], radius, coarse)
     return out

@@ -142,6 +142,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         raw.baselines[cell.column] = base
         raw.episodes[cell.column] = episodes
     first = cells[0].cfg if cells else MUNConfig()
+    steps = sorted({int(c.cfg.episode_steps) for c in cells})
     results = {
         "schema": SCHEMA,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -151,8 +152,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
             "symmetrize": symmetrize if isinstance(symmetrize, bool) else sorted(symmetrize),
             "ud_family": first.ud_family, "n_uavs": sorted({c.cfg.n_uavs for c in cells}),
             "rb_model": first.rb_model,
-            "episode_steps": sorted({int(c.cfg.episode_steps) for c in cells}) if len(
-                {c.cfg.episode_steps for c in cells}) > 1 else first.episode_steps,
+            "episode_steps": steps if len(steps) > 1 else first.episode_steps,
             "score": "served users after the last step (final); episode_mean: mean over the steps",
             "ci": "95% t-interval over UDs: t(0.975, n-1) * s / sqrt(n)",
             "pct_best_known": "100 * mean(row) / mean(best known)",
@@ -265,13 +265,13 @@ def _evaluate_in_processes(plan: _CellPlan, models: Sequence[LoadedModel], cells
     outcomes in the cells' order, and the workers' cache counts added to ``cache``'s."""
     from joblib import Parallel, delayed
 
-    order = sorted(range(len(cells)), key=lambda i: -_cell_cost(cells[i], plan))
+    cost = [_cell_cost(c, plan) for c in cells]
     bins: List[List[int]] = [[] for _ in range(n_jobs)]
     load = [0.0] * n_jobs
-    for i in order:
+    for i in sorted(range(len(cells)), key=lambda i: -cost[i]):
         j = min(range(n_jobs), key=load.__getitem__)
         bins[j].append(i)
-        load[j] += _cell_cost(cells[i], plan)
+        load[j] += cost[i]
     bins = [b for b in bins if b]
     cache_args = None if cache is None else dict(folder=cache.folder, enabled=cache.enabled,
                                                  committed_dir=None if cache.committed is None

@@ -21,9 +21,9 @@ from typing import Any, Dict, List, Optional, Sequence, Set, Tuple
 import numpy as np
 
 from sb3_mun.common.statistics import paired_difference
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import MUNConfig, fleet_sizes
 from sb3_mun.evaluation.cells import Cell
-from sb3_mun.uds import BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, benchmark_pool
+from sb3_mun.uds import BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, benchmark_pool, stream_users_range
 
 #: (cells per side, UAV counts) of the scale benchmark
 SCALE_GRIDS: Tuple[Tuple[int, Tuple[int, ...]], ...] = (
@@ -64,8 +64,7 @@ def scale_column(family: str, cfg: MUNConfig) -> str:
 
 def scale_users_range(cfg: MUNConfig) -> Tuple[int, int]:
     """Users of a scale-benchmark UD on ``cfg``'s area: :data:`SCALE_USERS_PER_KM2` times it."""
-    area = cfg.area_km2
-    return int(round(SCALE_USERS_PER_KM2[0] * area)), int(round(SCALE_USERS_PER_KM2[1] * area))
+    return stream_users_range(cfg, SCALE_USERS_PER_KM2)
 
 
 def scale_pool(family: str, grid_cells: int, n_uds: int, split: str = "test", max_uavs: int = 1) -> List[np.ndarray]:
@@ -135,7 +134,8 @@ def trained_cells(run_config: Dict[str, Any], cells: Sequence[Cell]) -> Set[str]
     """The columns of ``cells`` whose (grid, fleet) a teacher-guided run trained on.
 
     A run trains on the grids of its hyperparameters' ``grid_cells`` (default the paper's)
-    with the fleets of :meth:`sb3_mun.imitation.config.ImitationConfig.fleet_sizes`; the UDs of
+    with the fleets of :func:`sb3_mun.config.fleet_sizes` (as
+    :meth:`sb3_mun.imitation.config.ImitationConfig.fleet_sizes`); the UDs of
     a cell are never training UDs (the benchmark's pools are not the stream's).
 
     :param run_config: the model's ``config.yaml`` content
@@ -146,9 +146,7 @@ def trained_cells(run_config: Dict[str, Any], cells: Sequence[Cell]) -> Set[str]
     per_km2 = [int(k) for k in hp.get("n_uavs", [])]
     out = set()
     for c in cells:
-        area = (c.cfg.grid_cells * c.cfg.cell_m / 1000.0) ** 2
-        fleets = {max(1, int(round(k * area))) for k in per_km2}
-        if c.cfg.grid_cells in grids and c.cfg.n_uavs in fleets:
+        if c.cfg.grid_cells in grids and c.cfg.n_uavs in fleet_sizes(per_km2, c.cfg.grid_cells, c.cfg.cell_m):
             out.add(c.column)
     return out
 

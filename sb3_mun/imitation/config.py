@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
+from sb3_mun.config import fleet_sizes
+
 
 @dataclass
 class ImitationConfig:
@@ -79,8 +81,7 @@ class ImitationConfig:
         :param grid_cells: cells per side
         :param cell_m: side of one cell (m)
         """
-        area_km2 = (grid_cells * cell_m / 1000.0) ** 2
-        return tuple(max(1, int(round(k * area_km2))) for k in self.n_uavs)
+        return fleet_sizes(self.n_uavs, grid_cells, cell_m)
 
     def max_fleet(self, cell_m: float) -> int:
         """The largest UAV count of any training UD.

@@ -262,9 +262,10 @@ class DAgger:
             r = stream_rng(self.seed, "train", self.ud_counter)
             self.ud_counter += 1
             g = int(icfg.grid_cells[int(r.integers(len(icfg.grid_cells)))]) if len(icfg.grid_cells) > 1 else icfg.grid_cells[0]
-            cfg_g = cfg if g == cfg.grid_cells else dataclasses.replace(cfg, grid_cells=g)
+            if g not in groups:
+                groups[g] = (cfg if g == cfg.grid_cells else dataclasses.replace(cfg, grid_cells=g), [], [], [])
+            cfg_g, uds, counts, starts = groups[g]
             fleets = icfg.fleet_sizes(g, cfg.cell_m)
-            cfg_g, uds, counts, starts = groups.setdefault(g, (cfg_g, [], [], []))
             users, _ = sample_stream_ud(r, cfg_g, min_users=max(fleets))
             uds.append(users)
             counts.append(int(fleets[int(r.integers(len(fleets)))]))
