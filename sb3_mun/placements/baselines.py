@@ -773,19 +773,11 @@ def best_known_search(users_xy: np.ndarray, cfg: MUNConfig, budget_s: float = 5.
     greedy = np.sort(prob.greedy())
     best_val = prob.score(greedy)
     best_flat = greedy
-    queued = []
-    for pos in starts or ():
-        pos = np.asarray(pos, dtype=np.int64)
-        if pos.shape != (k, 2):
-            raise ValueError(f"starts: a placement has shape {pos.shape}, expected ({k}, 2)")
-        if np.any((pos < 0) | (pos >= cfg.grid_m)):
-            raise ValueError(f"starts: {pos.tolist()} has indices outside [0, {cfg.grid_m - 1}]")
-        flat = np.unique(prob.flat(pos))
-        if flat.size == k:
-            queued.append(flat)
-            val = prob.score(flat)
-            if val > best_val:
-                best_val, best_flat = val, flat
+    queued = prob.start_sets(starts)
+    for flat in queued:
+        val = prob.score(flat)
+        if val > best_val:
+            best_val, best_flat = val, flat
     if method == "auto":
         method = "exhaustive" if n_placements(cfg) <= max_exhaustive else "local"
     if method == "exhaustive":

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Dict, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import numba as nb
 import numpy as np
@@ -55,6 +55,26 @@ class _Problem:
 
     def score(self, flat: np.ndarray) -> int:
         return int(_score(self.users, np.asarray(flat, dtype=np.int64), self.grid_xy, self.cp, self.ap, self.rb_seed))
+
+    def start_sets(self, starts: Optional[Sequence[np.ndarray]]) -> List[np.ndarray]:
+        """The flat index sets (ascending) of the given start placements (``(I, 2)`` grid
+        indices); placements that repeat an intersection are skipped (not in the search space).
+
+        :param starts: placements, or ``None``
+        :raises ValueError: a placement of another shape or with indices outside the grid
+        """
+        k, m = self.cfg.n_uavs, self.cfg.grid_m
+        out = []
+        for pos in starts or ():
+            pos = np.asarray(pos, dtype=np.int64)
+            if pos.shape != (k, 2):
+                raise ValueError(f"starts: a placement has shape {pos.shape}, expected ({k}, 2)")
+            if np.any((pos < 0) | (pos >= m)):
+                raise ValueError(f"starts: {pos.tolist()} has indices outside [0, {m - 1}]")
+            flat = np.unique(self.flat(pos))
+            if flat.size == k:
+                out.append(flat)
+        return out
 
     def upper_bound(self) -> int:
         k = self.cfg.n_uavs
@@ -360,19 +380,11 @@ def reference_best_known_search(users_xy: np.ndarray, cfg: MUNConfig, budget_s: 
     greedy = np.sort(greedy)
     best_val = prob.score(greedy)
     best_flat = greedy
-    queued = []
-    for pos in starts or ():
-        pos = np.asarray(pos, dtype=np.int64)
-        if pos.shape != (k, 2):
-            raise ValueError(f"starts: a placement has shape {pos.shape}, expected ({k}, 2)")
-        if np.any((pos < 0) | (pos >= cfg.grid_m)):
-            raise ValueError(f"starts: {pos.tolist()} has indices outside [0, {cfg.grid_m - 1}]")
-        flat = np.unique(prob.flat(pos))
-        if flat.size == k:
-            queued.append(flat)
-            val = prob.score(flat)
-            if val > best_val:
-                best_val, best_flat = val, flat
+    queued = prob.start_sets(starts)
+    for flat in queued:
+        val = prob.score(flat)
+        if val > best_val:
+            best_val, best_flat = val, flat
     if method == "auto":
         method = "exhaustive" if math.comb(cfg.grid_m ** 2, cfg.n_uavs) <= max_exhaustive else "local"
     if method == "exhaustive":
