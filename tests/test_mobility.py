@@ -256,6 +256,7 @@ def test_group_members_stay_near_their_reference_and_groups_drift():
     model.reset(xy, SIDE, np.random.default_rng(1))
     start = np.array([xy[model.groups == g].mean(axis=0) for g in range(3)])
     bound = np.hypot(*model.anchors.T) + 30.0
+    farthest = np.zeros(3)
     for _ in range(200):
         before = model.positions
         model.step(DT)
@@ -268,8 +269,9 @@ def test_group_members_stay_near_their_reference_and_groups_drift():
         np.testing.assert_allclose(model.positions[free], raw[free], atol=1e-9)
         moved = np.hypot(*(model.positions - before).T) / DT
         assert np.all(moved <= model.speeds_mps + 1e-9)
-    end = np.array([model.positions[model.groups == g].mean(axis=0) for g in range(3)])
-    assert np.all(np.hypot(*(end - start).T) > 50.0)
+        centroids = np.array([model.positions[model.groups == g].mean(axis=0) for g in range(3)])
+        farthest = np.maximum(farthest, np.hypot(*(centroids - start).T))
+    assert np.all(farthest > 200.0)
     # the hot spots stay hot spots: members remain close to each other
     for g in range(3):
         members = model.positions[model.groups == g]
