@@ -99,6 +99,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="benchmark families, comma separated (default: all; see "
                         "sb3_mun.uds.registry.BENCHMARK_FAMILIES)")
     p.add_argument("--benchmark-n-uavs", default="2,3,4,5,6", help="UAV counts of the benchmark")
+    p.add_argument("--benchmark-symmetrize", action="store_true",
+                   help="also the general policies' '+ sym' rows on the UD benchmark (eight forward "
+                        "passes per decision: about 4x the benchmark's time; the committed "
+                        "results/ud_benchmark.json has them)")
     p.add_argument("--scale", action="store_true",
                    help="only the scale benchmark: benchmark families x grids from 11 x 11 (2-10 UAVs) to "
                         "51 x 51 (64 UAVs), users at 75-125 per km^2 (default model: the shipped general "
@@ -151,7 +155,8 @@ def _benchmark_cells(args: argparse.Namespace, rb_model: str):
 
 def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     """Score ``models`` on the benchmark cells: every model plain, the general policies also
-    ``+ sym`` and from the K-means start; print the summary table."""
+    from the K-means start (and ``+ sym`` with ``--benchmark-symmetrize``); print the summary
+    table."""
     from sb3_mun.config import trained_on_stream
     from sb3_mun.evaluation.loop import evaluate
     from sb3_mun.evaluation.ud_benchmark import benchmark_summary, format_benchmark
@@ -160,7 +165,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
           f"({args.benchmark_n_uds} UDs each)", flush=True)
     results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only
-                          symmetrize=[] if args.no_symmetrize else general, cache=cache,
+                          symmetrize=general if args.benchmark_symmetrize else [], cache=cache,
                           budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
     results["summary"] = benchmark_summary(results)
     print()
@@ -348,6 +353,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
             groups.setdefault(group, []).append(m.name)
     if args.benchmark_only and args.no_benchmark:
         return _fail(prog, "--benchmark-only and --no-benchmark contradict each other")
+    if args.benchmark_symmetrize and args.no_symmetrize:
+        return _fail(prog, "--benchmark-symmetrize and --no-symmetrize contradict each other")
     if args.scale:
         return _scale_main(args, prog, models, groups, out)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)

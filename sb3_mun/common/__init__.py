@@ -1,5 +1,6 @@
 """Utilities with numpy only, for every layer: atomic file writes and run-folder numbering
 (:mod:`~sb3_mun.common.files`), numba's on-disk cache guard
 (:mod:`~sb3_mun.common.numba_cache`), the statistics of every table
-(:mod:`~sb3_mun.common.statistics`) and SIGTERM handled as Ctrl-C
-(:mod:`~sb3_mun.common.signals`)."""
+(:mod:`~sb3_mun.common.statistics`), SIGTERM handled as Ctrl-C
+(:mod:`~sb3_mun.common.signals`) and the allocator setting of long rollouts
+(:mod:`~sb3_mun.common.memory`)."""

@@ -32,6 +32,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from sb3_mun.common.files import portable_path
+from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell, model_cell_cfg
@@ -93,6 +94,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         the raw :class:`EvalRun`
     """
     t_start = time.perf_counter()
+    retain_freed_memory()  # the rollouts' large batches reuse freed memory (sb3_mun.common.memory)
     row_names = ["K-means"]
 
     def wants(flag: Union[bool, Sequence[str]], m: LoadedModel) -> bool:
@@ -251,6 +253,7 @@ def _worker(plan: _CellPlan, paths: List[str], device: str, cells: List[Cell], c
     from sb3_mun.evaluation.loading import load_dqn
 
     torch.set_num_threads(1)
+    retain_freed_memory()
     sb3_models = [load_dqn(p, device=device) for p in paths]
     cache = None if cache_args is None else BaselineCache(**cache_args)
     out = [plan.run(cell, sb3_models, cache, verbose) for cell in cells]
