@@ -267,3 +267,39 @@ def test_user_counts_sum_random(preset_cfg):
 
 def test_pixel_coordinates():
     assert np.allclose(hm.pixel_coordinates(1000.0, 101), np.arange(101) * 10.0)
+
+
+# ----------------------------------------------------------------------------- per-move kernels
+@given(heatmap_cases())
+def test_per_move_heatmap_matches_literal_algorithm1(case):
+    users, side, n, coh_r, broad_r, iterations = case
+    arr = np.array(users, dtype=float).reshape(-1, 2)
+    got = hm.ud_heatmap_per_move(arr, side, n, coh_r, broad_r, iterations)
+    expected = literal_algorithm1(users, side, n, coh_r, broad_r, iterations)
+    assert got.shape == (n, n)
+    assert np.allclose(got, expected, rtol=1e-9, atol=1e-9)
+    if iterations == 0:
+        assert np.array_equal(got, expected)  # the same pixels count each user
+
+
+@given(st.integers(4, 12), st.integers(2, 4), st.integers(0, 120), st.integers(0, 2**31 - 1),
+       st.sampled_from([0, 1, 3]), st.sampled_from([0, 2, 5]))
+def test_per_move_density_equals_density_map(grid_cells, px_per_cell, n_users, seed, iterations, broad_r):
+    cfg = MUNConfig(grid_cells=grid_cells, heatmap_n=px_per_cell * grid_cells + 1, heatmap_iters=iterations,
+                    broad_r=broad_r)
+    g = np.random.default_rng(seed)
+    users = g.uniform(0, cfg.side_m, (n_users, 2))
+    users[: n_users // 4] = np.rint(users[: n_users // 4] / 50.0) * 50.0  # on pixels and borders
+    expected = density_map(users, cfg)
+    got = hm.density_map_per_move(users, cfg)
+    assert got.shape == expected.shape == (cfg.grid_m, cfg.grid_m)
+    assert np.allclose(got, expected, rtol=1e-10, atol=1e-10 * max(1.0, expected.max()))
+    assert got.min() >= 0.0
+    assert got.sum() == pytest.approx(n_users if expected.sum() > 0 else 0.0, rel=1e-9, abs=1e-9)
+
+
+def test_per_move_density_on_a_5km_area():
+    cfg = MUNConfig(grid_cells=50)
+    users = np.random.default_rng(3).uniform(0, cfg.side_m, (2500, 2))
+    assert np.allclose(hm.density_map_per_move(users, cfg), density_map(users, cfg), rtol=1e-10, atol=1e-12)
+

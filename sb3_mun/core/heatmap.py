@@ -191,3 +191,182 @@ def user_counts(users_xy: np.ndarray, cfg) -> np.ndarray:
     counts = np.zeros((cfg.grid_m, cfg.grid_m))
     np.add.at(counts, (idx[:, 0], idx[:, 1]), 1.0)
     return counts
+
+
+# --------------------------------------------------------------------------- per-move maps
+# density_map computes Algorithm 1 with numpy's summed-area tables and two matrix products,
+# about 50-200 ms on a 501 x 501 heatmap: fine once per UD, too slow for a map per move. The
+# compiled kernels below compute the same map in one pass over the users and three over the
+# pixels: each user adds 1 to the span of pixels its disk covers in each pixel row (the span's
+# ends tested with the cohesion kernel's own predicate, so the counts are identical), the
+# broadening passes are separable running sums, and the downsampling pools each pixel onto its
+# nearest intersection. Only the order of the floating-point sums differs from density_map
+# (``tests/test_heatmap.py`` checks both against the literal algorithm).
+
+
+@nb.njit(cache=True)
+def _disk_span_counts(users: np.ndarray, pixel: np.ndarray, coh_r_m: float) -> np.ndarray:
+    n = pixel.shape[0]
+    diff = np.zeros((n, n + 1))
+    step = pixel[n - 1] / (n - 1)
+    r2 = coh_r_m * coh_r_m
+    for u in range(users.shape[0]):
+        xu, yu = users[u, 0], users[u, 1]
+        i_lo = max(int(math.floor((xu - coh_r_m) / step)) - 1, 0)
+        i_hi = min(int(math.ceil((xu + coh_r_m) / step)) + 1, n - 1)
+        for i in range(i_lo, i_hi + 1):
+            dx2 = (pixel[i] - xu) ** 2
+            if dx2 > r2:
+                continue
+            half = math.sqrt(r2 - dx2)
+            # the disk's pixels in row i are one span (the predicate is monotone in |y_j - y_u|):
+            # start from a span one pixel wider than the square root says, shrink to the predicate
+            a = max(int(math.floor((yu - half) / step)) - 1, 0)
+            b = min(int(math.ceil((yu + half) / step)) + 1, n - 1)
+            while a <= b and dx2 + (pixel[a] - yu) ** 2 > r2:
+                a += 1
+            while b >= a and dx2 + (pixel[b] - yu) ** 2 > r2:
+                b -= 1
+            if a <= b:
+                diff[i, a] += 1.0
+                diff[i, b + 1] -= 1.0
+    out = np.empty((n, n))
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += diff[i, j]
+            out[i, j] = acc
+    return out
+
+
+@nb.njit(cache=True)
+def _window_sums(prefix: np.ndarray, n: int, r: int, out: np.ndarray) -> None:
+    """``out[j] = prefix[min(j + r + 1, n)] - prefix[max(j - r, 0)]``, the clipped window sums
+    of a row from its prefix sums, without a min or max in the interior."""
+    for j in range(n):
+        if j - r >= 0 and j + r + 1 <= n:
+            out[j] = prefix[j + r + 1] - prefix[j - r]
+        else:
+            out[j] = prefix[min(j + r + 1, n)] - prefix[max(j - r, 0)]
+
+
+@nb.njit(cache=True)
+def _box_mean_pass(h: np.ndarray, broad_r: int) -> np.ndarray:
+    n_x, n_y = h.shape
+    # running sums over x of the rows' window sums along y, row-major throughout
+    acc = np.zeros((n_x + 1, n_y))
+    prefix = np.empty(n_y + 1)
+    window = np.empty(n_y)
+    count_y = np.empty(n_y)
+    for j in range(n_y):
+        count_y[j] = min(j + broad_r + 1, n_y) - max(j - broad_r, 0)
+    for i in range(n_x):
+        prefix[0] = 0.0
+        for j in range(n_y):
+            prefix[j + 1] = prefix[j] + h[i, j]
+        _window_sums(prefix, n_y, broad_r, window)
+        for j in range(n_y):
+            acc[i + 1, j] = acc[i, j] + window[j]
+    out = np.empty((n_x, n_y))
+    for i in range(n_x):
+        hi, lo = min(i + broad_r + 1, n_x), max(i - broad_r, 0)
+        count_x = float(hi - lo)
+        for j in range(n_y):
+            out[i, j] = max((acc[hi, j] - acc[lo, j]) / (count_x * count_y[j]), 0.0)
+    return out
+
+
+@nb.njit(cache=True)
+def _pool_onto_grid(h: np.ndarray, grid_cells: int) -> np.ndarray:
+    """:func:`downsample` as one pass: pixel ``p`` to its nearest intersection ``p // s`` or
+    ``p // s + 1``, half to each when exactly between, each intersection's weights summing to 1."""
+    n = h.shape[0]
+    s = (n - 1) // grid_cells
+    m = grid_cells + 1
+    first = np.empty(n, dtype=np.int64)
+    second = np.empty(n, dtype=np.int64)
+    share = np.empty(n)  # weight of `first` (the rest goes to `second`)
+    norm = np.zeros(m)
+    for p in range(n):
+        k, r = p // s, p % s
+        if 2 * r < s:
+            first[p], second[p], share[p] = k, k, 1.0
+        elif 2 * r == s:
+            first[p], second[p], share[p] = k, k + 1, 0.5
+        else:
+            first[p], second[p], share[p] = k + 1, k + 1, 1.0
+        norm[first[p]] += share[p]
+        if share[p] < 1.0:
+            norm[second[p]] += 1.0 - share[p]
+    cols = np.zeros((n, m))
+    for i in range(n):
+        for q in range(n):
+            v = h[i, q]
+            if share[q] == 1.0:
+                cols[i, first[q]] += v
+            else:
+                cols[i, first[q]] += 0.5 * v
+                cols[i, second[q]] += 0.5 * v
+    out = np.zeros((m, m))
+    for p in range(n):
+        for b in range(m):
+            v = cols[p, b]
+            if share[p] == 1.0:
+                out[first[p], b] += v
+            else:
+                out[first[p], b] += 0.5 * v
+                out[second[p], b] += 0.5 * v
+    for a in range(m):
+        for b in range(m):
+            out[a, b] /= norm[a] * norm[b]
+    return out
+
+
+@nb.njit(cache=True)
+def _density_map_kernel(users: np.ndarray, pixel: np.ndarray, coh_r_m: float, broad_r: int, iterations: int,
+                        grid_cells: int) -> np.ndarray:
+    h = _disk_span_counts(users, pixel, coh_r_m)
+    for _ in range(iterations):
+        h = _box_mean_pass(h, broad_r)
+    h2 = _pool_onto_grid(h, grid_cells)
+    total = h2.sum()
+    if total > 0:
+        h2 *= users.shape[0] / total
+    return h2
+
+
+def ud_heatmap_per_move(users_xy: np.ndarray, side_m: float, n: int, coh_r_m: float, broad_r: int,
+                        iterations: int) -> np.ndarray:
+    """:func:`ud_heatmap` computed by the per-move kernels (equal up to the order of the sums).
+
+    :param users_xy: user positions ``(U, 2)`` (m)
+    :param side_m: side of the square area (m)
+    :param n: pixels per side
+    :param coh_r_m: cohesion radius (m)
+    :param broad_r: broadening radius (pixels)
+    :param iterations: broadening iterations
+    :return: ``(n, n)`` float64 heatmap, index ``[x, y]``
+    """
+    _check_heatmap_args(side_m, n, coh_r_m, broad_r, iterations)
+    users = np.ascontiguousarray(users_xy, dtype=np.float64).reshape(-1, 2)
+    h = _disk_span_counts(users, pixel_coordinates(side_m, n), float(coh_r_m))
+    for _ in range(iterations):
+        h = _box_mean_pass(h, int(broad_r))
+    return h
+
+
+def density_map_per_move(users_xy: np.ndarray, cfg) -> np.ndarray:
+    """:func:`density_map` by the compiled per-move kernels: the same ``H2`` up to the order
+    of the floating-point sums (about 1e-15 relative), about 1 ms for 2,500 users on a
+    501 x 501 heatmap (``bench/bench_heatmap.py``). What the dynamic environment recomputes
+    at every move.
+
+    :param users_xy: user positions ``(U, 2)`` (m)
+    :param cfg: a :class:`sb3_mun.config.MUNConfig`
+    """
+    users = np.ascontiguousarray(users_xy, dtype=np.float64).reshape(-1, 2)
+    _check_heatmap_args(cfg.side_m, cfg.heatmap_n, cfg.coh_r_m, cfg.broad_r, cfg.heatmap_iters)
+    if (cfg.heatmap_n - 1) % cfg.grid_cells != 0:
+        raise ValueError(f"heatmap_n={cfg.heatmap_n}: heatmap_n - 1 must be a multiple of grid_cells={cfg.grid_cells}")
+    return _density_map_kernel(users, pixel_coordinates(cfg.side_m, cfg.heatmap_n), float(cfg.coh_r_m),
+                               int(cfg.broad_r), int(cfg.heatmap_iters), int(cfg.grid_cells))
