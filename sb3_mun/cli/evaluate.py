@@ -114,6 +114,16 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="grids of the scale benchmark as CELLS:UAVS[+UAVS...], comma separated, e.g. "
                         "10:2+4+6,50:64 (default: 10:2+3+4+5+6+8+10,20:12,30:24,50:64)")
     p.add_argument("--scale-n-uds", type=int, default=None, help="UDs per scale-benchmark cell (default 25)")
+    p.add_argument("--dynamic", action="store_true",
+                   help="only the dynamic benchmark: missions of moving users (static, pedestrians, vehicles, "
+                        "Gauss-Markov, drifting groups, roads) x fleets 2-6 on 11 x 11 and 12 on 21 x 21 x fleet "
+                        "schedules (none, a loss, a loss and an arrival), the policy against tracking baselines "
+                        "(default model: the shipped general policy; see sb3_mun.evaluation.dynamic_benchmark)")
+    p.add_argument("--dynamic-mobility", default=None,
+                   help="mobility of the dynamic benchmark, comma separated (default: all of "
+                        "sb3_mun.evaluation.dynamic_benchmark.DYNAMIC_MOBILITY)")
+    p.add_argument("--dynamic-missions", type=int, default=None, help="missions per dynamic cell (default 25)")
+    p.add_argument("--dynamic-moves", type=int, default=None, help="moves per mission (default 45)")
     p.add_argument("--n-jobs", type=int, default=2,
                    help="processes sharing the cells out (each loads the models and runs one torch "
                         "thread; the results are those of one process); 1: everything here")
@@ -287,6 +297,46 @@ def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Option
     return 0
 
 
+def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Path]) -> int:
+    """``--dynamic``: the dynamic benchmark only, into ``<out>/dynamic/results.json``."""
+    import json
+
+    from sb3_mun.common.files import atomic_write_text, claim_free_dir
+    from sb3_mun.evaluation.dynamic_benchmark import N_MISSIONS, N_MOVES, dynamic_cells, dynamic_evaluate, \
+        format_dynamic
+
+    if args.benchmark or args.benchmark_only or args.scale:
+        return _fail(prog, "--dynamic runs the dynamic benchmark only: drop --benchmark / --benchmark-only / --scale")
+    if not args.model:
+        models = [m for m in models if m.name == "general"]
+        if not models:
+            return _fail(prog, "no shipped general model in models/ for the dynamic benchmark: pass --model PATH")
+    flat = [m.name for m in models if m.cfg.observation != "local"]
+    if flat:
+        return _fail(prog, f"{flat}: the dynamic benchmark's fleets change size; pass models trained with "
+                           "MUNConfig(observation='local')")
+    try:
+        cells = dynamic_cells(n_missions=args.dynamic_missions or N_MISSIONS, n_moves=args.dynamic_moves or N_MOVES,
+                              mobility=csv_list(args.dynamic_mobility) if args.dynamic_mobility else None)
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    t0 = time.perf_counter()
+    print(f"dynamic benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
+    results = dynamic_evaluate([(m.name, str(m.path)) for m in models], cells,
+                               symmetrize=[] if args.no_symmetrize else [m.name for m in models],
+                               n_jobs=args.n_jobs, verbose=1)
+    print()
+    print(format_dynamic(results))
+    if out is None:
+        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model)
+        out = base if args.overwrite else claim_free_dir(base)
+    path = out / "dynamic" / "results.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(results, indent=1))
+    print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
          models_root: Optional[Path] = None) -> int:
     """Run ``sb3-mun-evaluate``; returns the exit code (2: bad input).
@@ -355,6 +405,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, "--benchmark-only and --no-benchmark contradict each other")
     if args.benchmark_symmetrize and args.no_symmetrize:
         return _fail(prog, "--benchmark-symmetrize and --no-symmetrize contradict each other")
+    if args.dynamic:
+        return _dynamic_main(args, prog, models, out)
     if args.scale:
         return _scale_main(args, prog, models, groups, out)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)

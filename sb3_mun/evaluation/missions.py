@@ -1,0 +1,217 @@
+"""Missions: users that move over many moves, a fleet that changes, and a policy flown
+through them closed loop.
+
+A :class:`Mission` is everything a flight needs and nothing of the policy: the users at the
+start and after every move (with persistent ids, so handoffs can be counted), the fleet
+events (:mod:`sb3_mun.core.fleet`) and the initial fleet's start intersections.
+:func:`make_mission` draws one from a UD and a mobility model (:mod:`sb3_mun.core.mobility`);
+a user's own traces make one directly. :func:`fly_missions` flies a policy through missions
+in lockstep (one batch of every live UAV's state per move) on the dynamic env
+(:mod:`sb3_mun.envs.mun_dynamic_v0`), and returns a :class:`DynamicEpisode` per mission; the
+tracking baselines (:mod:`sb3_mun.evaluation.tracking`) fly the same missions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+from sb3_mun.config import MUNConfig
+from sb3_mun.core.fleet import FleetEvent, fleet_events
+from sb3_mun.core.geometry import random_start_positions
+from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility
+from sb3_mun.envs.dynamic_env import MUNDynamicParallelEnv
+from sb3_mun.uds import validate_users
+
+
+@dataclass
+class Mission:
+    """The world of one flight.
+
+    :param users_per_move: users ``(U_t, 2)`` (m) at the start (index 0) and after each move
+    :param user_ids_per_move: a persistent id per user of each snapshot ``(U_t,)``
+    :param fleet_events: checked fleet events (arrivals at given intersections)
+    :param start_positions: the initial fleet's start intersections ``(I0, 2)``
+    :param move_s: seconds per move
+    """
+
+    users_per_move: List[np.ndarray]
+    user_ids_per_move: List[np.ndarray]
+    fleet_events: List[FleetEvent]
+    start_positions: np.ndarray
+    move_s: float = 10.0
+
+    @property
+    def n_moves(self) -> int:
+        """Moves of the mission."""
+        return len(self.users_per_move) - 1
+
+
+@dataclass
+class DynamicEpisode:
+    """One flight through a mission.
+
+    :param positions: per move ``t = 0..T`` the fleet's positions ``(I_t, 2)`` after move
+        ``t`` (index 0: at the start), before the events of move ``t + 1``
+    :param uav_numbers: per move the fleet's UAV numbers ``(I_t,)`` in ``positions`` order
+    :param served_total: users served after each move ``(T + 1,)`` (index 0: at the start)
+    :param serving: per move the serving UAV's number of each user ``(U_t,)`` (-1 unserved)
+    :param user_ids: per move the users' ids ``(U_t,)``
+    """
+
+    positions: List[np.ndarray]
+    uav_numbers: List[np.ndarray]
+    served_total: np.ndarray
+    serving: List[np.ndarray] = field(default_factory=list)
+    user_ids: List[np.ndarray] = field(default_factory=list)
+
+    @property
+    def mean_served(self) -> float:
+        """Users served, averaged over the moves (the start excluded)."""
+        return float(self.served_total[1:].mean())
+
+    @property
+    def final_served(self) -> int:
+        """Users served after the last move."""
+        return int(self.served_total[-1])
+
+
+def _check_mobility(mobility: Union[str, UserMobility], params: Optional[Dict[str, Any]]) -> UserMobility:
+    if isinstance(mobility, UserMobility):
+        if params:
+            raise ValueError("mobility_params go with a mobility name, not a UserMobility instance")
+        return mobility
+    return make_mobility(mobility, **dict(params or {}))
+
+
+def make_mission(cfg: MUNConfig, users_xy: np.ndarray, mobility: Union[str, UserMobility] = "static",
+                 n_moves: int = 60, seed: int = 0, events: Optional[Sequence[Sequence]] = None,
+                 mobility_params: Optional[Dict[str, Any]] = None,
+                 uav_speed_mps: float = UAV_SPEED_MPS) -> Mission:
+    """A mission from a UD: the users move by ``mobility`` for ``n_moves`` moves of
+    ``cfg.cell_m / uav_speed_mps`` seconds; arrivals without an intersection get one drawn here,
+    so every flight of the mission sees the same fleet.
+
+    :param cfg: the scenario (``n_uavs``: the initial fleet)
+    :param users_xy: the users at the start ``(U, 2)`` (m)
+    :param mobility: a mobility name (:data:`sb3_mun.core.mobility.MOBILITY_MODELS`) or model
+    :param n_moves: moves of the mission
+    :param seed: seed of the mobility model, the start intersections and random arrivals
+    :param events: fleet events ``(move, "lose", uav)`` / ``(move, "arrive", (x, y) or None)``
+    :param mobility_params: keyword arguments of :func:`~sb3_mun.core.mobility.make_mobility`
+    :param uav_speed_mps: UAV speed (m/s)
+    """
+    if not (isinstance(n_moves, int) and n_moves >= 1):
+        raise ValueError(f"n_moves={n_moves!r}: must be an int >= 1")
+    if not uav_speed_mps > 0:
+        raise ValueError(f"uav_speed_mps={uav_speed_mps!r}: must be > 0 (m/s)")
+    model = _check_mobility(mobility, mobility_params)
+    rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(22,)))
+    start = random_start_positions(rng, cfg.n_uavs, cfg.grid_m)
+    checked = fleet_events(events, cfg.n_uavs, cfg.grid_m, n_moves)
+    checked = [FleetEvent(e.move, e.kind, tuple(int(v) for v in rng.integers(0, cfg.grid_m, 2)))
+               if e.kind == "arrive" and e.target is None else e for e in checked]
+    move_s = cfg.cell_m / uav_speed_mps
+    model.reset(validate_users(users_xy, cfg), cfg.side_m, rng)
+    users, ids = [model.positions], [model.ids]
+    for _ in range(n_moves):
+        model.step(move_s)
+        users.append(model.positions)
+        ids.append(model.ids)
+    return Mission(users, ids, checked, start, move_s)
+
+
+def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
+                  user_ids_per_move: Optional[Sequence[np.ndarray]] = None,
+                  events: Optional[Sequence[Sequence]] = None, start_positions: Optional[np.ndarray] = None,
+                  seed: int = 0, uav_speed_mps: float = UAV_SPEED_MPS) -> Mission:
+    """A mission from given user positions per move (a user's own mobility traces).
+
+    :param cfg: the scenario
+    :param users_per_move: users ``(U_t, 2)`` (m) at the start and after each move
+    :param user_ids_per_move: their persistent ids (default ``arange(U_t)`` per snapshot)
+    :param events: fleet events; arrivals without an intersection get one drawn from ``seed``
+    :param start_positions: the initial fleet's intersections ``(I0, 2)`` (default: seeded random)
+    :param seed: seed of the default start intersections and random arrivals
+    :param uav_speed_mps: UAV speed (m/s)
+    """
+    users = [validate_users(u, cfg) for u in users_per_move]
+    if len(users) < 2:
+        raise ValueError(f"users_per_move has {len(users)} snapshot(s): expected the start and at least one move")
+    if user_ids_per_move is None:
+        ids = [np.arange(len(u), dtype=np.int64) for u in users]
+    else:
+        ids = [np.asarray(i, dtype=np.int64) for i in user_ids_per_move]
+        if len(ids) != len(users) or any(i.shape != (len(u),) for i, u in zip(ids, users)):
+            raise ValueError("user_ids_per_move must hold one (U_t,) id array per snapshot of users_per_move")
+    rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(22,)))
+    start = random_start_positions(rng, cfg.n_uavs, cfg.grid_m)
+    if start_positions is not None:
+        start = np.asarray(start_positions)
+        if start.shape != (cfg.n_uavs, 2) or not np.issubdtype(start.dtype, np.integer) or np.any(
+                (start < 0) | (start >= cfg.grid_m)):
+            raise ValueError(f"start_positions must be ({cfg.n_uavs}, 2) int grid indices in [0, {cfg.grid_m - 1}]")
+        start = start.astype(np.int64)
+    checked = fleet_events(events, cfg.n_uavs, cfg.grid_m, len(users) - 1)
+    checked = [FleetEvent(e.move, e.kind, tuple(int(v) for v in rng.integers(0, cfg.grid_m, 2)))
+               if e.kind == "arrive" and e.target is None else e for e in checked]
+    return Mission(users, ids, checked, start, cfg.cell_m / uav_speed_mps)
+
+
+def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission]) -> List[DynamicEpisode]:
+    """Fly a policy closed loop through missions, in lockstep (one ``predict`` per move on the
+    states of every live UAV of every mission).
+
+    :param policy: an SB3 model or a wrapper with ``predict`` (e.g.
+        :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`); its observation space must be
+        the env's (``MUNConfig(observation="local")`` for any fleet)
+    :param cfg: the scenario (``n_uavs``: the initial fleet of every mission)
+    :param missions: the missions
+    """
+    envs, obs, episodes = [], [], []
+    expected = policy.observation_space.shape
+    for mission in missions:
+        if mission.start_positions.shape[0] != cfg.n_uavs:
+            raise ValueError(f"a mission starts {mission.start_positions.shape[0]} UAVs, cfg.n_uavs={cfg.n_uavs}")
+        env = MUNDynamicParallelEnv(cfg, horizon=mission.n_moves, uav_speed_mps=cfg.cell_m / mission.move_s)
+        o, _ = env.reset(options={"users_per_move": mission.users_per_move,
+                                  "user_ids_per_move": mission.user_ids_per_move,
+                                  "fleet_events": mission.fleet_events,
+                                  "uav_positions": mission.start_positions})
+        if env.observation_space(env.possible_agents[0]).shape != expected:
+            raise ValueError(f"the env's observations are {env.observation_space(env.possible_agents[0]).shape}, "
+                             f"the policy's {expected}: fly a policy of MUNConfig(observation='local'), or one "
+                             "trained on this grid")
+        envs.append(env)
+        obs.append(o)
+        episodes.append(_record(DynamicEpisode([], [], np.zeros(0)), env, first=True))
+    for _ in range(max((m.n_moves for m in missions), default=0)):
+        live = [k for k, env in enumerate(envs) if env.agents]
+        if not live:
+            break
+        batch = np.stack([obs[k][a] for k in live for a in envs[k].agents])
+        actions, _ = policy.predict(batch, deterministic=True)
+        j = 0
+        for k in live:
+            env = envs[k]
+            acts = {a: int(actions[j + n]) for n, a in enumerate(env.agents)}
+            j += len(env.agents)
+            obs[k], _, _, _, _ = env.step(acts)
+            _record(episodes[k], env)
+    for ep in episodes:
+        ep.served_total = np.asarray(ep.served_total, dtype=np.int64)
+    return episodes
+
+
+def _record(ep: DynamicEpisode, env: MUNDynamicParallelEnv, first: bool = False) -> DynamicEpisode:
+    """Append the env's last move (the positions it was scored at) to ``ep``."""
+    served = list(ep.served_total) if not first else []
+    ep.positions.append(env.scored_positions)
+    ep.uav_numbers.append(env.scored_uavs)
+    ep.serving.append(env.scored_serving)
+    ep.user_ids.append(env.user_ids.copy())
+    served.append(env.scored_served_total)
+    ep.served_total = served  # type: ignore[assignment]
+    return ep
