@@ -333,7 +333,8 @@ class MUNDynamicParallelEnv(ParallelEnv):
     def _apply_events(self, move: int):
         """Apply the fleet events of ``move``; the lost and the arrived agents."""
         lost, arrived = [], []
-        self._last_obs = {a: self._obs[j] for j, a in enumerate(self.agents)} if hasattr(self, "_obs") else {}
+        # the lost agents' last observations (after their last move); none at the start
+        self._last_obs = {a: self._obs[j] for j, a in enumerate(self.agents)} if move > 1 else {}
         for event in self.fleet_events:
             if event.move != move:
                 continue

@@ -31,6 +31,7 @@ import torch
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.evaluation.missions import fly_missions, trace_mission
 
 
 @dataclass
@@ -183,18 +184,39 @@ def _fill_cycle(*histories: List, first: int, repeat: int, n_steps: int) -> None
         hist.extend(hist[first + (i - first) % period] for i in range(repeat + 1, n_steps + 1))
 
 
-def rollout(model, cfg: MUNConfig, users_xy: np.ndarray, start_positions: Optional[np.ndarray] = None,
-            seed: int = 0) -> Episode:
-    """One deterministic greedy episode of ``model`` on one UD.
+def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarray] = None,
+            seed: int = 0, fleet_events: Optional[Sequence[Sequence]] = None,
+            user_ids_per_move: Optional[Sequence[np.ndarray]] = None):
+    """One deterministic greedy episode of ``model``: on one UD, or through given user
+    positions per move and fleet events (a mission, :mod:`sb3_mun.evaluation.missions`).
 
     :param model: an SB3 model
-    :param cfg: the scenario
-    :param users_xy: the UD ``(U, 2)`` (m)
+    :param cfg: the scenario (``n_uavs``: the initial fleet)
+    :param users_xy: the UD ``(U, 2)`` (m); or users per move, a sequence of ``(U_t, 2)``
+        arrays (index 0: at the start, then after each move; counts may change), which flies
+        ``len - 1`` moves on the dynamic env (``mun_dynamic_v0``; the model needs the window
+        state of ``MUNConfig(observation="local")`` when the fleet changes)
     :param start_positions: ``(I, 2)`` grid indices; default seeded random
-    :param seed: seed of the default start positions
+    :param seed: seed of the default start positions (and of arrivals without an intersection)
+    :param fleet_events: ``[(move, "lose", uav), (move, "arrive", (x, y) or None)]``: UAV ``uav``
+        (numbered ``0 .. I - 1``, then arrivals in order) lost before move ``move``, a UAV
+        arriving at intersection ``(x, y)`` before it (:mod:`sb3_mun.core.fleet`); with a UD
+        it flies ``cfg.episode_steps`` moves over the unchanging users
+    :param user_ids_per_move: persistent user ids per move (default ``arange(U_t)``), for
+        handoff counts
+    :return: an :class:`Episode` (one UD, no events), else a
+        :class:`~sb3_mun.evaluation.missions.DynamicEpisode`: the positions, UAV numbers,
+        served users and serving UAVs per move
     """
-    starts = None if start_positions is None else [np.asarray(start_positions)]
-    return rollout_many(model, cfg, [users_xy], starts, seed=seed)[0]
+    users = users_xy if isinstance(users_xy, (list, tuple)) else np.asarray(users_xy)
+    if isinstance(users, np.ndarray) and users.ndim == 2 and not fleet_events:
+        starts = None if start_positions is None else [np.asarray(start_positions)]
+        return rollout_many(model, cfg, [users], starts, seed=seed)[0]
+    trace = [users] * (cfg.episode_steps + 1) if isinstance(users, np.ndarray) and users.ndim == 2 else list(users)
+    if start_positions is None:
+        start_positions = start_positions_for(cfg, seed)
+    mission = trace_mission(cfg, trace, user_ids_per_move, fleet_events, start_positions, seed=seed)
+    return fly_missions(model, cfg, [mission])[0]
 
 
 def rollouts_by_uav_count(policy, cfg: MUNConfig, uds: Sequence[np.ndarray], counts: Sequence[int],
