@@ -17,6 +17,25 @@ import yaml
 from sb3_mun.common.files import PathLike, atomic_write_text
 
 RB_MODELS = ("full_load", "random")
+#: the radio channels (``MUNConfig.channel``): the paper's, Al-Hourani et al.'s and TR 36.777's
+#: aerial models (docs/model.md, "Channels")
+CHANNELS = ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av")
+#: Al-Hourani, Kandeepan and Lardner (IEEE WCL 3(6), 2014): each environment's
+#: ``(a, b, eta_LoS dB, eta_NLoS dB)`` (``MUNConfig.channel_env``)
+AL_HOURANI_ENVS = {
+    "suburban": (4.88, 0.43, 0.1, 21.0),
+    "urban": (9.61, 0.16, 1.0, 20.0),
+    "dense_urban": (12.08, 0.11, 1.6, 23.0),
+    "high_rise": (27.23, 0.08, 2.3, 34.0),
+}
+#: ``MUNConfig.channel_form``: the mean loss in dB of a link, or each link LoS or NLoS drawn
+#: with its LoS probability
+CHANNEL_FORMS = ("expected", "sampled")
+#: UAV altitudes the aerial rows of 3GPP TR 36.777 Annex B cover, ``(low, high]`` (m); below
+#: them the report refers to TR 38.901's terrestrial models, not implemented here
+TR36777_ALTITUDES_M = {"3gpp_uma_av": (22.5, 300.0), "3gpp_umi_av": (22.5, 300.0), "3gpp_rma_av": (10.0, 300.0)}
+#: largest horizontal distance of their path-loss rows (m)
+TR36777_MAX_D2D_M = {"3gpp_uma_av": 4000.0, "3gpp_umi_av": 4000.0, "3gpp_rma_av": 10000.0}
 REWARD_MODES = ("heatmap", "non_hm")
 #: what each UAV observes: the paper's whole-area state, or a window centred on the UAV
 OBSERVATIONS = ("grid", "local")
@@ -100,6 +119,20 @@ class MUNConfig:
     :param r_min_bps: minimum throughput of a served user (bit/s)
     :param rb_model: ``"full_load"`` (every covering UAV interferes on every RB) or
         ``"random"`` (the paper's random RB assignment, interference only on used RBs)
+    :param channel: the path-loss model, a name of :data:`CHANNELS`: ``"paper"`` (free-space
+        loss plus ``eta_db``, always line of sight), ``"al_hourani"`` (Al-Hourani et al. 2014,
+        in ``channel_env``), ``"3gpp_uma_av"``, ``"3gpp_umi_av"``, ``"3gpp_rma_av"`` (TR 36.777
+        Annex B, for ``altitude_m`` in their height ranges, :data:`TR36777_ALTITUDES_M`)
+    :param channel_env: the Al-Hourani environment, a name of :data:`AL_HOURANI_ENVS`
+        (``"suburban"``, ``"urban"``, ``"dense_urban"``, ``"high_rise"``); required with
+        ``channel="al_hourani"``, ``None`` with the others
+    :param channel_form: ``"expected"`` (a link's loss is its mean in dB over LoS and NLoS) or
+        ``"sampled"`` (each link LoS or NLoS, drawn with its LoS probability; the 3GPP models
+        also draw their shadow fading); ``"paper"`` is always line of sight: ``"expected"``
+    :param shadowing_db: standard deviation of log-normal shadowing added to every link's loss
+        (dB; 0: none); with a 3GPP model in the ``"sampled"`` form, 0 (the model draws its own)
+    :param channel_seed: seed of the channel's random draws (sampled LoS, shadowing): a link's
+        draw is a function of the seed and of the user's and the UAV's positions
     :param hotspot_sizes: users in each hot spot
     :param n_scattered: users scattered uniformly over the area
     :param hotspot_std_m: standard deviation of a hot spot's Gaussian (m)
@@ -149,6 +182,11 @@ class MUNConfig:
     n_rb: int = 20
     r_min_bps: float = 250e3
     rb_model: str = "full_load"
+    channel: str = "paper"
+    channel_env: Optional[str] = None
+    channel_form: str = "expected"
+    shadowing_db: float = 0.0
+    channel_seed: int = 0
     # users
     hotspot_sizes: Tuple[int, ...] = (15, 35, 40)
     n_scattered: int = 10
@@ -213,13 +251,13 @@ class MUNConfig:
             return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
         for name in ("grid_cells", "n_uavs", "n_rb", "heatmap_n", "broad_r", "heatmap_iters",
-                     "episode_steps", "n_scattered", "local_radius", "coarse_cells"):
+                     "episode_steps", "n_scattered", "local_radius", "coarse_cells", "channel_seed"):
             if not is_int(getattr(self, name)):
                 bad(name, "must be an int")
         for name in ("cell_m", "altitude_m", "aperture_deg", "carrier_mhz", "eta_db",
                      "tx_psd_dbm_hz", "noise_psd_dbm_hz", "rb_bandwidth_hz", "r_min_bps",
                      "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m",
-                     "alpha1", "alpha2", "alpha3", "d_p"):
+                     "alpha1", "alpha2", "alpha3", "d_p", "shadowing_db"):
             if not is_num(getattr(self, name)):
                 bad(name, "must be a finite number")
         for name in ("grid_cells", "n_uavs", "n_rb", "episode_steps"):
@@ -230,7 +268,7 @@ class MUNConfig:
                 bad(name, "must be > 0")
         for name in ("n_scattered", "broad_r", "heatmap_iters", "hotspot_std_m",
                      "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m", "d_p",
-                     "alpha1", "alpha2", "alpha3"):
+                     "alpha1", "alpha2", "alpha3", "shadowing_db", "channel_seed"):
             if getattr(self, name) < 0:
                 bad(name, "must be >= 0")
         if not 0.0 < self.aperture_deg < 180.0:
@@ -251,6 +289,7 @@ class MUNConfig:
                              f"intersections (e.g. {10 * self.grid_cells + 1})")
         if self.rb_model not in RB_MODELS:
             bad("rb_model", f"must be one of {RB_MODELS}")
+        self._validate_channel(bad)
         if self.reward_mode not in REWARD_MODES:
             bad("reward_mode", f"must be one of {REWARD_MODES}")
         if self.observation not in OBSERVATIONS:
@@ -264,6 +303,36 @@ class MUNConfig:
 
         if self.ud_family not in FAMILIES:
             bad("ud_family", f"must be one of {tuple(FAMILIES)}")
+
+    def _validate_channel(self, bad) -> None:
+        if self.channel not in CHANNELS:
+            bad("channel", f"must be one of {CHANNELS}")
+        if self.channel == "al_hourani":
+            if not isinstance(self.channel_env, str) or self.channel_env not in AL_HOURANI_ENVS:
+                bad("channel_env", f"channel='al_hourani' needs an environment, one of {tuple(AL_HOURANI_ENVS)}")
+        elif self.channel_env is not None:
+            bad("channel_env", f"only channel='al_hourani' has environments (channel={self.channel!r}): "
+                               "leave it None")
+        if self.channel_form not in CHANNEL_FORMS:
+            bad("channel_form", f"must be one of {CHANNEL_FORMS}")
+        if self.channel == "paper" and self.channel_form != "expected":
+            bad("channel_form", "channel='paper' is always line of sight: only 'expected'")
+        if self.channel_seed >= 2**63:
+            bad("channel_seed", "must be < 2**63")
+        if self.channel in TR36777_ALTITUDES_M:
+            low, high = TR36777_ALTITUDES_M[self.channel]
+            if not low < self.altitude_m <= high:
+                bad("altitude_m", f"channel={self.channel!r} (TR 36.777 Annex B's aerial rows) covers UAV "
+                                  f"altitudes in ({low:g}, {high:g}] m: the report gives no model above "
+                                  f"{high:g} m, and below {low:g} m refers to TR 38.901's terrestrial "
+                                  "models (not implemented here)")
+            limit = TR36777_MAX_D2D_M[self.channel]
+            if self.coverage_radius_m > limit:
+                bad("aperture_deg", f"the coverage radius {self.coverage_radius_m:.0f} m exceeds the "
+                                    f"{limit:g} m horizontal range of channel={self.channel!r}")
+            if self.channel_form == "sampled" and self.shadowing_db != 0:
+                bad("shadowing_db", f"channel={self.channel!r} in the 'sampled' form draws TR 36.777's own "
+                                    "shadow fading: leave it 0")
 
     # ------------------------------------------------------------------ derived
     @property

@@ -14,7 +14,9 @@ from typing import NamedTuple, Optional, Tuple
 import numba as nb
 import numpy as np
 
+from sb3_mun.common.numba_cache import flush_if_dependencies_changed
 from sb3_mun.config import MUNConfig
+from sb3_mun.core import channel as _channel
 from sb3_mun.core.channel import ChannelParams, link
 from sb3_mun.core.records import pack
 
@@ -228,3 +230,7 @@ def served_count(users_xy: np.ndarray, uavs_xy: np.ndarray, cfg: MUNConfig,
     """
     serving, _ = associate(users_xy, uavs_xy, cfg, rng)
     return int((serving >= 0).sum())
+
+
+# associate_positions inlines sb3_mun.core.channel.link: recompile it when that module changes
+flush_if_dependencies_changed((associate_positions,), (_channel,), "association")

@@ -6,6 +6,19 @@ computes them all in one compiled pass (the hot path), with the constants of a
 :class:`ChannelParams` record. A channel component (:class:`PathLossChannel`, or your own
 with the same two members) is what :class:`sb3_mun.core.model.MUNModel` takes.
 
+The path loss is the scenario's ``channel`` (:data:`~sb3_mun.config.CHANNELS`), read by
+:func:`link` from its record: the paper's (free space plus ``eta_db``), Al-Hourani et al.'s
+four environments and 3GPP TR 36.777's aerial models, each in an expected-loss and a sampled
+form, with optional log-normal shadowing. The formulas are the scalar kernels
+:func:`al_hourani_p_los`, :func:`tr36777_p_los`, :func:`tr36777_loss_db` and
+:func:`tr36777_shadow_std_db`; :func:`link_loss_db` gives every link's loss in dB.
+
+Random draws (a sampled LoS state, shadowing) are not stored: a link's draws are a hash
+(splitmix64) of ``channel_seed`` and of the user's and the UAV's positions rounded to the
+millimetre, so a link keeps its draw for as long as both ends stay where they are, gets it
+back when a UAV returns to an intersection, and is the same whichever UAV index, subset of
+users or caller (env, association, baselines) computes it.
+
 Units: positions and distances in meters, PSDs in mW/Hz (linear) unless a name says dB,
 rates in bit/s.
 """
@@ -18,11 +31,16 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import AL_HOURANI_ENVS, MUNConfig
 from sb3_mun.core.records import pack
 
 #: RB count that stands for "cannot be served by this UAV" (not covered, zero SINR)
 RB_INFEASIBLE = 2**30
+
+#: ``ChannelParams.channel_kind`` of each ``MUNConfig.channel``
+PAPER, AL_HOURANI, UMA_AV, UMI_AV, RMA_AV = 0, 1, 2, 3, 4
+CHANNEL_KINDS = {"paper": PAPER, "al_hourani": AL_HOURANI, "3gpp_uma_av": UMA_AV, "3gpp_umi_av": UMI_AV,
+                 "3gpp_rma_av": RMA_AV}
 
 
 class ChannelParams(NamedTuple):
@@ -32,11 +50,20 @@ class ChannelParams(NamedTuple):
     :param coverage_radius_m: coverage radius ``r = H tan(theta / 2)`` (m)
     :param altitude_m: UAV altitude ``H`` (m)
     :param carrier_mhz: carrier frequency (MHz)
-    :param eta_db: excess path loss (dB)
+    :param eta_db: excess path loss of the paper's channel (dB)
     :param tx_psd_mw_hz: transmit PSD ``P`` (mW/Hz)
     :param noise_psd_mw_hz: noise PSD ``n0`` (mW/Hz)
     :param r_min_bps: minimum user throughput (bit/s)
     :param rb_bandwidth_hz: bandwidth of one RB (Hz)
+    :param channel_kind: :data:`PAPER`, :data:`AL_HOURANI`, :data:`UMA_AV`, :data:`UMI_AV` or
+        :data:`RMA_AV`
+    :param los_sampled: each link LoS or NLoS drawn with its LoS probability (else the mean loss)
+    :param los_a: Al-Hourani's ``a``
+    :param los_b: Al-Hourani's ``b``
+    :param eta_los_db: Al-Hourani's excess loss of a LoS link (dB)
+    :param eta_nlos_db: Al-Hourani's excess loss of an NLoS link (dB)
+    :param shadowing_db: standard deviation of the log-normal shadowing (dB; 0: none)
+    :param channel_seed: seed of the links' random draws
     """
 
     coverage_radius_m: float
@@ -47,16 +74,28 @@ class ChannelParams(NamedTuple):
     noise_psd_mw_hz: float
     r_min_bps: float
     rb_bandwidth_hz: float
+    channel_kind: int = PAPER
+    los_sampled: bool = False
+    los_a: float = 0.0
+    los_b: float = 0.0
+    eta_los_db: float = 0.0
+    eta_nlos_db: float = 0.0
+    shadowing_db: float = 0.0
+    channel_seed: int = 0
 
     @classmethod
     def from_config(cls, cfg: MUNConfig) -> "ChannelParams":
-        """The record of a scenario (linear PSDs from its dBm/Hz values).
+        """The record of a scenario (linear PSDs from its dBm/Hz values, the channel's
+        constants from its name).
 
         :param cfg: the scenario
         """
+        a, b, eta_los, eta_nlos = AL_HOURANI_ENVS[cfg.channel_env] if cfg.channel == "al_hourani" else (0.0,) * 4
         return cls(float(cfg.coverage_radius_m), float(cfg.altitude_m), float(cfg.carrier_mhz),
                    float(cfg.eta_db), dbm_to_mw(cfg.tx_psd_dbm_hz), dbm_to_mw(cfg.noise_psd_dbm_hz),
-                   float(cfg.r_min_bps), float(cfg.rb_bandwidth_hz))
+                   float(cfg.r_min_bps), float(cfg.rb_bandwidth_hz), CHANNEL_KINDS[cfg.channel],
+                   cfg.channel_form == "sampled", float(a), float(b), float(eta_los), float(eta_nlos),
+                   float(cfg.shadowing_db), int(cfg.channel_seed))
 
 
 def dbm_to_mw(value_dbm: float) -> float:
@@ -181,14 +220,221 @@ def _rbs_needed_scalar(sinr: float, r_min_bps: float, rb_bandwidth_hz: float) ->
     return min(need, RB_INFEASIBLE)
 
 
+# --------------------------------------------------------------------------- channel models
+@nb.njit(cache=True)
+def elevation_deg(horizontal_m: float, altitude_m: float) -> float:
+    """Elevation angle of the UAV seen from the user, ``degrees(atan2(H, d_h))`` (90 at nadir).
+
+    :param horizontal_m: horizontal user-UAV distance (m)
+    :param altitude_m: UAV altitude (m)
+    """
+    return math.degrees(math.atan2(altitude_m, horizontal_m))
+
+
+@nb.njit(cache=True)
+def al_hourani_p_los(elevation: float, a: float, b: float) -> float:
+    """Al-Hourani et al.'s LoS probability ``1 / (1 + a exp(-b (theta - a)))``.
+
+    :param elevation: elevation angle ``theta`` (degrees)
+    :param a: the environment's ``a``
+    :param b: the environment's ``b``
+    """
+    return 1.0 / (1.0 + a * math.exp(-b * (elevation - a)))
+
+
+@nb.njit(cache=True)
+def tr36777_p_los(kind: int, horizontal_m: float, altitude_m: float) -> float:
+    """LoS probability of TR 36.777 Table B-1's aerial rows, ``h_UT`` the UAV altitude: 1 within
+    ``d1``, else ``d1 / d + exp(-d / p1) (1 - d1 / d)`` (``d`` the horizontal distance); 1 above
+    100 m (UMa-AV) and 40 m (RMa-AV).
+
+    :param kind: :data:`UMA_AV`, :data:`UMI_AV` or :data:`RMA_AV`
+    :param horizontal_m: horizontal user-UAV distance (m)
+    :param altitude_m: UAV altitude (m), in the model's range (not checked here)
+    """
+    lg = math.log10(altitude_m)
+    if kind == UMA_AV:
+        if altitude_m > 100.0:
+            return 1.0
+        d1 = max(460.0 * lg - 700.0, 18.0)
+        p1 = 4300.0 * lg - 3800.0
+    elif kind == UMI_AV:
+        d1 = max(294.05 * lg - 432.94, 18.0)
+        p1 = 233.98 * lg - 0.95
+    else:
+        if altitude_m > 40.0:
+            return 1.0
+        d1 = max(1350.8 * lg - 1602.0, 18.0)
+        p1 = max(15021.0 * lg - 16053.0, 1000.0)
+    if horizontal_m <= d1:
+        return 1.0
+    return d1 / horizontal_m + math.exp(-horizontal_m / p1) * (1.0 - d1 / horizontal_m)
+
+
+@nb.njit(cache=True)
+def tr36777_loss_db(kind: int, los: bool, distance_3d_m: float, altitude_m: float, carrier_mhz: float) -> float:
+    """Path loss of TR 36.777 Table B-2's aerial rows (dB), ``h_UT`` the UAV altitude, ``f_c`` in
+    GHz, ``d`` the 3-D distance (m):
+
+    - UMa-AV: LoS ``28 + 22 log10 d + 20 log10 f_c``; NLoS
+      ``-17.5 + (46 - 7 log10 h) log10 d + 20 log10(40 pi f_c / 3)`` (its row covers
+      ``h <= 100`` m, where the LoS probability is below 1);
+    - UMi-AV: LoS ``max(FSPL, 30.9 + (22.25 - 0.5 log10 h) log10 d + 20 log10 f_c)``, FSPL
+      ``= 20 log10(40 pi d f_c / 3)``; NLoS ``max(LoS, 32.4 + (43.2 - 7.6 log10 h) log10 d +
+      20 log10 f_c)``;
+    - RMa-AV: LoS ``max(23.9 - 1.8 log10 h, 20) log10 d + 20 log10(40 pi f_c / 3)``; NLoS
+      ``max(LoS, -12 + (35 - 5.3 log10 h) log10 d + 20 log10(40 pi f_c / 3))``.
+
+    :param kind: :data:`UMA_AV`, :data:`UMI_AV` or :data:`RMA_AV`
+    :param los: the LoS row (else NLoS)
+    :param distance_3d_m: 3-D user-UAV distance (m)
+    :param altitude_m: UAV altitude (m)
+    :param carrier_mhz: carrier frequency (MHz)
+    """
+    fc = carrier_mhz / 1000.0
+    lg_d = math.log10(distance_3d_m)
+    lg_h = math.log10(altitude_m)
+    lg_f = 20.0 * math.log10(fc)
+    f40 = 20.0 * math.log10(40.0 * math.pi * fc / 3.0)
+    if kind == UMA_AV:
+        if los:
+            return 28.0 + 22.0 * lg_d + lg_f
+        return -17.5 + (46.0 - 7.0 * lg_h) * lg_d + f40
+    if kind == UMI_AV:
+        pl_los = max(20.0 * lg_d + f40, 30.9 + (22.25 - 0.5 * lg_h) * lg_d + lg_f)
+        if los:
+            return pl_los
+        return max(pl_los, 32.4 + (43.2 - 7.6 * lg_h) * lg_d + lg_f)
+    pl_los = max(23.9 - 1.8 * lg_h, 20.0) * lg_d + f40
+    if los:
+        return pl_los
+    return max(pl_los, -12.0 + (35.0 - 5.3 * lg_h) * lg_d + f40)
+
+
+@nb.njit(cache=True)
+def tr36777_shadow_std_db(kind: int, los: bool, altitude_m: float) -> float:
+    """Shadow-fading standard deviation of TR 36.777 Table B-2's aerial rows (dB): UMa-AV LoS
+    ``4.64 exp(-0.0066 h)``, NLoS 6; UMi-AV LoS ``max(5 exp(-0.01 h), 2)``, NLoS 8; RMa-AV LoS
+    ``4.2 exp(-0.0046 h)``, NLoS 6.
+
+    :param kind: :data:`UMA_AV`, :data:`UMI_AV` or :data:`RMA_AV`
+    :param los: the LoS row (else NLoS)
+    :param altitude_m: UAV altitude (m)
+    """
+    if kind == UMA_AV:
+        return 4.64 * math.exp(-0.0066 * altitude_m) if los else 6.0
+    if kind == UMI_AV:
+        return max(5.0 * math.exp(-0.01 * altitude_m), 2.0) if los else 8.0
+    return 4.2 * math.exp(-0.0046 * altitude_m) if los else 6.0
+
+
+_LN10_OVER_10 = math.log(10.0) / 10.0
+_DEG_PER_RAD = 180.0 / math.pi
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+@nb.njit(cache=True)
+def _mix64(z):
+    """splitmix64's finaliser (a bijection of uint64 with full avalanche)."""
+    z = (z ^ (z >> np.uint64(30))) * _MIX1
+    z = (z ^ (z >> np.uint64(27))) * _MIX2
+    return z ^ (z >> np.uint64(31))
+
+
+@nb.njit(cache=True)
+def _mm(x: float):
+    """A coordinate rounded to the millimetre, as the uint64 of its int64 (two's complement)."""
+    return np.uint64(math.floor(x * 1000.0 + 0.5))
+
+
+@nb.njit(cache=True)
+def link_key(seed: int, ux: float, uy: float, vx: float, vy: float):
+    """The hash of one link: ``seed`` and the user's ``(ux, uy)`` and UAV's ``(vx, vy)``
+    positions (m) rounded to the millimetre, chained through splitmix64."""
+    h = _mix64(np.uint64(seed) + _GOLDEN)
+    h = _mix64((h ^ _mm(ux)) + _GOLDEN)
+    h = _mix64((h ^ _mm(uy)) + _GOLDEN)
+    h = _mix64((h ^ _mm(vx)) + _GOLDEN)
+    return _mix64((h ^ _mm(vy)) + _GOLDEN)
+
+
+@nb.njit(cache=True)
+def link_uniform(key, stream: int) -> float:
+    """Uniform draw in ``[0, 1)`` number ``stream`` of a link (53 bits of its hash)."""
+    return float(_mix64(key + np.uint64(stream) * _GOLDEN) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@nb.njit(cache=True)
+def link_normal(key) -> float:
+    """Standard normal draw of a link (Box-Muller on its uniforms 1 and 2)."""
+    u1 = 1.0 - link_uniform(key, 1)  # in (0, 1]
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * link_uniform(key, 2))
+
+
+@nb.njit(cache=True)
+def _pair_loss_db(kind: int, sampled: bool, d2: float, altitude_m: float, carrier_mhz: float, eta_db: float,
+                  los_a: float, los_b: float, eta_los_db: float, eta_nlos_db: float, shadowing_db: float,
+                  seed: int, ux: float, uy: float, vx: float, vy: float) -> float:
+    """Path loss of one link (dB) under a record's channel, ``d2`` the squared horizontal distance."""
+    d_3d = math.sqrt(d2 + altitude_m * altitude_m)
+    key = link_key(seed, ux, uy, vx, vy) if (sampled or shadowing_db > 0.0) else np.uint64(0)
+    sigma = shadowing_db
+    if kind == PAPER:
+        loss = _path_loss_db_scalar(d_3d, carrier_mhz, eta_db)
+    elif kind == AL_HOURANI:
+        p_los = al_hourani_p_los(elevation_deg(math.sqrt(d2), altitude_m), los_a, los_b)
+        if sampled:
+            excess = eta_los_db if link_uniform(key, 0) < p_los else eta_nlos_db
+        else:
+            excess = eta_los_db * p_los + eta_nlos_db * (1.0 - p_los)
+        loss = _path_loss_db_scalar(d_3d, carrier_mhz, excess)
+    else:
+        p_los = tr36777_p_los(kind, math.sqrt(d2), altitude_m)
+        if sampled:
+            los = link_uniform(key, 0) < p_los
+            loss = tr36777_loss_db(kind, los, d_3d, altitude_m, carrier_mhz)
+            sigma = tr36777_shadow_std_db(kind, los, altitude_m)
+        else:
+            loss = (p_los * tr36777_loss_db(kind, True, d_3d, altitude_m, carrier_mhz)
+                    + (1.0 - p_los) * tr36777_loss_db(kind, False, d_3d, altitude_m, carrier_mhz))
+    if sigma > 0.0:
+        loss += sigma * link_normal(key)
+    return loss
+
+
+@nb.njit(cache=True)
+def link_loss_db(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray) -> np.ndarray:
+    """Path loss ``(U, I)`` (dB) of every user-UAV link under the record's channel (with its
+    draws), the loss whose ``10^(-PL/10)`` is :func:`link`'s gain.
+
+    :param users_xy: user positions ``(U, 2)`` (m), float64
+    :param uavs_xy: UAV horizontal positions ``(I, 2)`` (m), float64
+    :param cp: the channel constants, a packed :class:`ChannelParams`
+    """
+    p = cp[0]
+    out = np.empty((users_xy.shape[0], uavs_xy.shape[0]))
+    for u in range(users_xy.shape[0]):
+        for i in range(uavs_xy.shape[0]):
+            dx = users_xy[u, 0] - uavs_xy[i, 0]
+            dy = users_xy[u, 1] - uavs_xy[i, 1]
+            out[u, i] = _pair_loss_db(p.channel_kind, p.los_sampled, dx * dx + dy * dy, p.altitude_m, p.carrier_mhz,
+                                      p.eta_db, p.los_a, p.los_b, p.eta_los_db, p.eta_nlos_db, p.shadowing_db,
+                                      p.channel_seed, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1])
+    return out
+
+
 @nb.njit(cache=True)
 def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
     """Coverage, gains, full-load SINR and RBs needed in one pass (the hot path).
 
-    Same model as :func:`channel_gain`, :func:`sinr_full_load` and :func:`rbs_needed`, with
-    the transcendentals hoisted: ``10^(-PL/10) = d^-2 10^(-(20 log10 f - 27.55 + eta)/10)``,
-    and coverage tested on squared distances (UAV ``i`` covers user ``u`` iff their horizontal
-    distance is at most the coverage radius).
+    Under the paper's channel (without shadowing) the same model as :func:`channel_gain`,
+    :func:`sinr_full_load` and :func:`rbs_needed`, with the transcendentals hoisted:
+    ``10^(-PL/10) = d^-2 10^(-(20 log10 f - 27.55 + eta)/10)``; under the other channels the
+    gain is ``10^(-PL/10)`` of :func:`link_loss_db`'s loss. Coverage is tested on squared
+    distances (UAV ``i`` covers user ``u`` iff their horizontal distance is at most the coverage
+    radius), whatever the channel.
 
     :param users_xy: user positions ``(U, 2)`` (m), float64
     :param uavs_xy: UAV horizontal positions ``(I, 2)`` (m), float64
@@ -199,6 +445,16 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
     p = cp[0]
     coverage_radius_m, altitude_m, carrier_mhz, eta_db = p.coverage_radius_m, p.altitude_m, p.carrier_mhz, p.eta_db
     tx_psd, noise_psd, r_min_bps, rb_bandwidth_hz = p.tx_psd_mw_hz, p.noise_psd_mw_hz, p.r_min_bps, p.rb_bandwidth_hz
+    kind, sampled, los_a, los_b = p.channel_kind, p.los_sampled, p.los_a, p.los_b
+    eta_los_db, eta_nlos_db, shadowing_db, seed = p.eta_los_db, p.eta_nlos_db, p.shadowing_db, p.channel_seed
+    # the paper's channel without shadowing: the hoisted gain (every committed result uses it)
+    hoisted = kind == PAPER and shadowing_db == 0.0
+    # Al-Hourani's expected loss without shadowing: the free-space gain hoisted as the paper's,
+    # times 10^(-excess/10) = exp(c0 + c1 P) with the mean excess eta_LoS P + eta_NLoS (1 - P)
+    mean_excess = kind == AL_HOURANI and not sampled and shadowing_db == 0.0
+    free_space_at_1m = 10.0 ** (-(20.0 * math.log10(carrier_mhz) - 27.55) / 10.0)
+    c0 = -_LN10_OVER_10 * eta_nlos_db
+    c1 = -_LN10_OVER_10 * (eta_los_db - eta_nlos_db)
     n_users, n_uavs = users_xy.shape[0], uavs_xy.shape[0]
     gain_at_1m = 10.0 ** (-(20.0 * math.log10(carrier_mhz) - 27.55 + eta_db) / 10.0)
     r2 = coverage_radius_m * coverage_radius_m
@@ -214,7 +470,16 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
             dx = users_xy[u, 0] - uavs_xy[i, 0]
             dy = users_xy[u, 1] - uavs_xy[i, 1]
             d2 = dx * dx + dy * dy
-            gain[u, i] = gain_at_1m / (d2 + h2)
+            if hoisted:
+                gain[u, i] = gain_at_1m / (d2 + h2)
+            elif mean_excess:
+                elevation = _DEG_PER_RAD * math.atan2(altitude_m, math.sqrt(d2))
+                p_los = 1.0 / (1.0 + los_a * math.exp(-los_b * (elevation - los_a)))
+                gain[u, i] = free_space_at_1m / (d2 + h2) * math.exp(c0 + c1 * p_los)
+            else:
+                gain[u, i] = 10.0 ** (-_pair_loss_db(kind, sampled, d2, altitude_m, carrier_mhz, eta_db, los_a, los_b,
+                                                     eta_los_db, eta_nlos_db, shadowing_db, seed, users_xy[u, 0],
+                                                     users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1]) / 10.0)
             if d2 <= r2:
                 covers[u, i] = True
                 p_rx = tx_psd * gain[u, i]
@@ -239,8 +504,9 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
 
 
 class PathLossChannel:
-    """The paper's channel (Table I): free-space-like air-to-ground path loss with an excess
-    loss, full-load interference from every other covering UAV.
+    """The channel of a scenario: the path loss of its ``channel`` (the paper's, Table I, by
+    default: free-space-like air-to-ground loss with an excess loss; Al-Hourani's or TR
+    36.777's), optional shadowing, full-load interference from every other covering UAV.
 
     A channel component has ``params(cfg) -> record`` (a packed record,
     :func:`~sb3_mun.core.records.pack`) and ``link``, a numba function

@@ -39,6 +39,10 @@ SCHEMA = "sb3_mun.evaluation/1"
 _BASELINE_FIELDS = ("grid_cells", "cell_m", "n_uavs", "altitude_m", "aperture_deg", "carrier_mhz",
                     "eta_db", "tx_psd_dbm_hz", "noise_psd_dbm_hz", "rb_bandwidth_hz", "n_rb",
                     "r_min_bps", "rb_model")
+#: the channel's fields, keyed only where one differs from the paper's channel (so that the
+#: paper's keys, and the committed placements under them, stay as they are)
+_CHANNEL_FIELDS = {"channel": "paper", "channel_env": None, "channel_form": "expected", "shadowing_db": 0.0,
+                   "channel_seed": 0}
 
 
 def cache_dir() -> Path:
@@ -52,7 +56,8 @@ class BaselineCache:
     """Placements of the baselines on disk, one JSON file per (UD, scenario).
 
     The key is the SHA-256 of the UD's float64 bytes, the MUNConfig fields a placement depends
-    on (grid, UAV count, radio, ``rb_model``) and :data:`CACHE_VERSION`. A file maps a
+    on (grid, UAV count, radio, ``rb_model``, and the channel's fields when they are not the
+    paper's channel) and :data:`CACHE_VERSION`. A file maps a
     baseline's name with its parameters (e.g.
     ``"best_known(seed=0,method=auto,restarts=20,starts=kmeans)"``)
     to ``{"positions": [[x, y], ...], "served": n}``. Files are written atomically; an
@@ -91,6 +96,9 @@ class BaselineCache:
         h.update(str(users.shape).encode())
         h.update(users.tobytes())
         fields = {name: getattr(cfg, name) for name in _BASELINE_FIELDS}
+        channel = {name: getattr(cfg, name) for name in _CHANNEL_FIELDS}
+        if channel != _CHANNEL_FIELDS:
+            fields.update(channel)
         h.update(json.dumps(fields, sort_keys=True).encode())
         return h.hexdigest()
 

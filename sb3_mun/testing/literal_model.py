@@ -8,6 +8,9 @@ against (``bench/bench_env.py``, ``bench/bench_heatmap.py``).
 
 Contents
 
+* :func:`literal_path_loss_db` -- one link's path loss under each ``channel`` (the paper's,
+  Al-Hourani's, TR 36.777's, expected or sampled, with shadowing), the random draws from the
+  same splitmix64 hash of the seed and the link's millimetre positions as the package's kernel.
 * :func:`literal_associate` -- coverage, path loss, SINR, RBs needed and the two-stage
   association, both ``rb_model="full_load"`` and ``"random"``. The random mode consumes the
   same Mersenne-Twister stream as the package's numba kernel (``np.random.seed(rb_seed)``
@@ -59,12 +62,129 @@ def mt_random(seed: int) -> random.Random:
     return r
 
 
+# ---------------------------------------------------------------------------- channels
+_MASK64 = (1 << 64) - 1
+_GOLDEN = 0x9E3779B97F4A7C15
+
+#: Al-Hourani, Kandeepan and Lardner 2014: (a, b, eta_LoS dB, eta_NLoS dB)
+AL_HOURANI = {"suburban": (4.88, 0.43, 0.1, 21.0), "urban": (9.61, 0.16, 1.0, 20.0),
+              "dense_urban": (12.08, 0.11, 1.6, 23.0), "high_rise": (27.23, 0.08, 2.3, 34.0)}
+
+
+def _splitmix(z: int) -> int:
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+    return z ^ (z >> 31)
+
+
+def literal_link_key(seed: int, user, uav) -> int:
+    """The link's hash: the seed, then the user's and the UAV's x and y rounded to the mm."""
+    h = _splitmix((seed + _GOLDEN) & _MASK64)
+    for coord in (user[0], user[1], uav[0], uav[1]):
+        mm = math.floor(coord * 1000.0 + 0.5) & _MASK64
+        h = _splitmix(((h ^ mm) + _GOLDEN) & _MASK64)
+    return h
+
+
+def literal_uniform(key: int, stream: int) -> float:
+    return (_splitmix((key + stream * _GOLDEN) & _MASK64) >> 11) / 2.0**53
+
+
+def literal_normal(key: int) -> float:
+    u1 = 1.0 - literal_uniform(key, 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * literal_uniform(key, 2))
+
+
+def literal_p_los(cfg, horizontal: float) -> float:
+    """LoS probability of a link at a horizontal distance (Al-Hourani's, or TR 36.777 B-1)."""
+    h = cfg.altitude_m
+    if cfg.channel == "al_hourani":
+        a, b = AL_HOURANI[cfg.channel_env][:2]
+        theta = math.degrees(math.atan2(h, horizontal))
+        return 1.0 / (1.0 + a * math.exp(-b * (theta - a)))
+    if cfg.channel == "3gpp_uma_av":
+        if h > 100.0:
+            return 1.0
+        d1, p1 = max(460 * math.log10(h) - 700, 18), 4300 * math.log10(h) - 3800
+    elif cfg.channel == "3gpp_umi_av":
+        d1, p1 = max(294.05 * math.log10(h) - 432.94, 18), 233.98 * math.log10(h) - 0.95
+    elif cfg.channel == "3gpp_rma_av":
+        if h > 40.0:
+            return 1.0
+        d1, p1 = max(1350.8 * math.log10(h) - 1602, 18), max(15021 * math.log10(h) - 16053, 1000)
+    else:
+        return 1.0
+    if horizontal <= d1:
+        return 1.0
+    return d1 / horizontal + math.exp(-horizontal / p1) * (1 - d1 / horizontal)
+
+
+def literal_3gpp_loss_db(cfg, los: bool, d3: float) -> float:
+    """TR 36.777 Table B-2 (aerial rows), h_UT the UAV altitude, f_c in GHz."""
+    h, fc = cfg.altitude_m, cfg.carrier_mhz / 1000.0
+    if cfg.channel == "3gpp_uma_av":
+        if los:
+            return 28.0 + 22 * math.log10(d3) + 20 * math.log10(fc)
+        return -17.5 + (46 - 7 * math.log10(h)) * math.log10(d3) + 20 * math.log10(40 * math.pi * fc / 3)
+    if cfg.channel == "3gpp_umi_av":
+        fspl = 20 * math.log10(40 * math.pi * d3 * fc / 3)
+        pl_los = max(fspl, 30.9 + (22.25 - 0.5 * math.log10(h)) * math.log10(d3) + 20 * math.log10(fc))
+        if los:
+            return pl_los
+        return max(pl_los, 32.4 + (43.2 - 7.6 * math.log10(h)) * math.log10(d3) + 20 * math.log10(fc))
+    pl_los = max(23.9 - 1.8 * math.log10(h), 20) * math.log10(d3) + 20 * math.log10(40 * math.pi * fc / 3)
+    if los:
+        return pl_los
+    return max(pl_los, -12 + (35 - 5.3 * math.log10(h)) * math.log10(d3) + 20 * math.log10(40 * math.pi * fc / 3))
+
+
+def literal_3gpp_sigma_db(cfg, los: bool) -> float:
+    h = cfg.altitude_m
+    if cfg.channel == "3gpp_uma_av":
+        return 4.64 * math.exp(-0.0066 * h) if los else 6.0
+    if cfg.channel == "3gpp_umi_av":
+        return max(5 * math.exp(-0.01 * h), 2.0) if los else 8.0
+    return 4.2 * math.exp(-0.0046 * h) if los else 6.0
+
+
+def literal_path_loss_db(cfg, user, uav) -> float:
+    """Path loss of the link ``user`` (x, y) - ``uav`` (x, y) under ``cfg``'s channel (dB)."""
+    horizontal = math.hypot(user[0] - uav[0], user[1] - uav[1])
+    d3 = math.sqrt(horizontal * horizontal + cfg.altitude_m ** 2)
+    fspl = 20.0 * math.log10(d3) + 20.0 * math.log10(cfg.carrier_mhz) - 27.55
+    channel = getattr(cfg, "channel", "paper")
+    sampled = getattr(cfg, "channel_form", "expected") == "sampled"
+    sigma = getattr(cfg, "shadowing_db", 0.0)
+    key = literal_link_key(getattr(cfg, "channel_seed", 0), user, uav) if (sampled or sigma > 0) else 0
+    if channel == "paper":
+        loss = fspl + cfg.eta_db
+    elif channel == "al_hourani":
+        p = literal_p_los(cfg, horizontal)
+        eta_los, eta_nlos = AL_HOURANI[cfg.channel_env][2:]
+        if sampled:
+            loss = fspl + (eta_los if literal_uniform(key, 0) < p else eta_nlos)
+        else:
+            loss = fspl + eta_los * p + eta_nlos * (1 - p)
+    else:
+        p = literal_p_los(cfg, horizontal)
+        if sampled:
+            los = literal_uniform(key, 0) < p
+            loss = literal_3gpp_loss_db(cfg, los, d3)
+            sigma = literal_3gpp_sigma_db(cfg, los)
+        else:
+            loss = p * literal_3gpp_loss_db(cfg, True, d3) + (1 - p) * literal_3gpp_loss_db(cfg, False, d3)
+    if sigma > 0:
+        loss += sigma * literal_normal(key)
+    return loss
+
+
 # ---------------------------------------------------------------------------- physics
 def literal_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float]], cfg):
     """Per user and UAV: coverage, gain, full-load SINR and RBs needed, as nested lists.
 
     1. covered iff horizontal distance <= r (inclusive);
-    2. PL = 20 log10(d) + 20 log10(f_MHz) - 27.55 + eta, d the 3-D distance; G = 10^(-PL/10);
+    2. PL = 20 log10(d) + 20 log10(f_MHz) - 27.55 + eta, d the 3-D distance, under the paper's
+       channel, else :func:`literal_path_loss_db`; G = 10^(-PL/10);
     3. SINR = P G_iu / (n0 + sum_{j != i, j covers u} P G_ju);
     4. N_iu = ceil(r_min / (W_RB log2(1 + SINR))).
     """
@@ -73,14 +193,18 @@ def literal_link(users: Sequence[Sequence[float]], uavs: Sequence[Sequence[float
     p = 10.0 ** (cfg.tx_psd_dbm_hz / 10.0)
     n0 = 10.0 ** (cfg.noise_psd_dbm_hz / 10.0)
     n_uavs = len(uavs)
+    paper = getattr(cfg, "channel", "paper") == "paper" and getattr(cfg, "shadowing_db", 0.0) == 0
     covers, gain, sinr, need = [], [], [], []
     for (xu, yu) in users:
         cov_u, g_u = [], []
         for (xi, yi) in uavs:
             dh = math.hypot(xu - xi, yu - yi)
             cov_u.append(dh <= r)
-            d3 = math.sqrt(dh * dh + h * h)
-            pl = 20.0 * math.log10(d3) + 20.0 * math.log10(cfg.carrier_mhz) - 27.55 + cfg.eta_db
+            if paper:
+                d3 = math.sqrt(dh * dh + h * h)
+                pl = 20.0 * math.log10(d3) + 20.0 * math.log10(cfg.carrier_mhz) - 27.55 + cfg.eta_db
+            else:
+                pl = literal_path_loss_db(cfg, (xu, yu), (xi, yi))
             g_u.append(10.0 ** (-pl / 10.0))
         s_u, n_u = [], []
         for i in range(n_uavs):
