@@ -20,8 +20,15 @@ totals, rewards, covered densities, penalties and observations (``np.allclose``)
 ``--verify-episodes`` episodes per setting and rb_model, on the same UDs, start positions,
 actions and (random mode) RB seeds.
 
-Run: ``python bench/bench_env.py`` (about a minute); options: ``--steps``, ``--ref-steps``,
-``--repeats``, ``--settings``, ``--rb-models``, ``--json PATH``.
+Then, for each channel (``MUNConfig.channel`` and its forms, :data:`CHANNELS`), the
+``steps`` case of the package on ``--channel-setting`` (default setting1, ``full_load``) against
+the paper's channel at the same altitude in the same run, repeats alternating, after the
+same check against the literal model (one episode per channel). Target: the expected-loss
+forms at most 2x slower than the paper's channel (ratio >= 0.5).
+
+Run: ``python bench/bench_env.py`` (about two minutes); options: ``--steps``, ``--ref-steps``,
+``--repeats``, ``--settings``, ``--rb-models``, ``--channels NAME ...`` (``none``: skip),
+``--channels-only``, ``--json PATH``.
 """
 
 from __future__ import annotations
@@ -50,6 +57,24 @@ from sb3_mun.uds import make_pool  # noqa: E402
 
 TARGET_RATIO = 20.0
 TARGET_STEPS_S = 5000.0
+#: the channels timed against the paper's: name -> MUNConfig overrides (the 3GPP models end at
+#: 300 m, so they fly there, against the paper's channel at 300 m)
+CHANNELS = {
+    "paper+shadowing": dict(shadowing_db=6.0),
+    "suburban": dict(channel="al_hourani", channel_env="suburban"),
+    "urban": dict(channel="al_hourani", channel_env="urban"),
+    "dense_urban": dict(channel="al_hourani", channel_env="dense_urban"),
+    "high_rise": dict(channel="al_hourani", channel_env="high_rise"),
+    "high_rise sampled": dict(channel="al_hourani", channel_env="high_rise", channel_form="sampled"),
+    "dense_urban sampled+shadow": dict(channel="al_hourani", channel_env="dense_urban", channel_form="sampled",
+                                       shadowing_db=4.0),
+    "3gpp_uma_av": dict(channel="3gpp_uma_av", altitude_m=300.0),
+    "3gpp_umi_av": dict(channel="3gpp_umi_av", altitude_m=300.0),
+    "3gpp_rma_av": dict(channel="3gpp_rma_av", altitude_m=300.0),
+    "3gpp_umi_av sampled": dict(channel="3gpp_umi_av", altitude_m=300.0, channel_form="sampled"),
+}
+#: the expected forms, at most 2x slower than the paper's channel
+TARGET_CHANNEL_RATIO = 0.5
 
 
 def pin_one_core() -> str:
@@ -208,6 +233,26 @@ def interleaved(ours, ref, repeats: int, ref_repeats: int):
     return (max(a), statistics.median(a)), (max(b), statistics.median(b))
 
 
+def channel_rows(setting: str, names, steps: int, repeats: int, pool_size: int) -> list:
+    """Each channel's env steps/s against the paper's channel at its altitude, repeats alternating."""
+    rows = []
+    for name in names:
+        over = CHANNELS[name]
+        cfg = MUNConfig.preset(setting, **over)
+        paper = MUNConfig.preset(setting, altitude_m=cfg.altitude_m)
+        pool = make_pool(cfg, pool_size, seed=0, split="train")
+        verify(cfg, pool, 1)
+        users = pool[0]
+        for c in (cfg, paper):  # warm-up (numba cache load / JIT)
+            time_steps_ours(c, users, c.episode_steps * 2)
+        (cb, cm), (pb, pm) = interleaved(lambda r: time_steps_ours(cfg, users, steps, r),
+                                         lambda r: time_steps_ours(paper, users, steps, r), repeats, repeats)
+        expected = cfg.channel_form == "expected" and cfg.shadowing_db == 0
+        rows.append(dict(channel=name, setting=setting, altitude_m=cfg.altitude_m, best=cb, median=cm,
+                         paper_best=pb, paper_median=pm, ratio=cb / pb, expected_form=expected))
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -222,13 +267,18 @@ def main(argv=None) -> int:
     ap.add_argument("--verify-episodes", type=int, default=4)
     ap.add_argument("--no-pin", action="store_true", help="do not set the CPU affinity")
     ap.add_argument("--json", type=Path, default=None, help="also write the results here")
+    ap.add_argument("--channels", nargs="+", default=list(CHANNELS), choices=list(CHANNELS) + ["none"],
+                    help="channels timed against the paper's (none: skip)")
+    ap.add_argument("--channel-setting", default="setting1", help="the setting the channels are timed on")
+    ap.add_argument("--channels-only", action="store_true", help="skip the comparison with the reference")
     args = ap.parse_args(argv)
+    channels = [c for c in args.channels if c != "none"]
 
     pin = "not pinned (--no-pin)" if args.no_pin else pin_one_core()
     print(f"bench_env: one process, {pin}; OMP/MKL/OpenBLAS/NUMBA threads = 1; "
           f"best (median) of {args.repeats} (ours) / {args.ref_repeats} (ref) repeats")
     results = []
-    for name in args.settings:
+    for name in ([] if args.channels_only else args.settings):
         for mode in args.rb_models:
             cfg = MUNConfig.preset(name, rb_model=mode)
             pool = make_pool(cfg, args.pool, seed=0, split="train")
@@ -257,19 +307,35 @@ def main(argv=None) -> int:
                                     ref_best=rb, ref_median=rm, ratio=ob / rb,
                                     verified_steps=ver["steps"]))
 
-    print()
-    hdr = (f"{'setting':9} {'rb_model':9} {'case':8} {'ours steps/s':>20} {'ref steps/s':>18} "
-           f"{'ours/ref':>9}  targets (>= {TARGET_RATIO:.0f}x, >= {TARGET_STEPS_S:.0f}/s)")
-    print(hdr)
-    print("-" * len(hdr))
+    t0 = time.perf_counter()
+    crows = channel_rows(args.channel_setting, channels, args.steps, args.repeats, args.pool) if channels else []
+    if crows:
+        print(f"verified {len(crows)} channels against the literal model, timed them [{time.perf_counter() - t0:.1f} s]")
+
+    if results:
+        print()
+        hdr = (f"{'setting':9} {'rb_model':9} {'case':8} {'ours steps/s':>20} {'ref steps/s':>18} "
+               f"{'ours/ref':>9}  targets (>= {TARGET_RATIO:.0f}x, >= {TARGET_STEPS_S:.0f}/s)")
+        print(hdr)
+        print("-" * len(hdr))
     for r in results:
         ok_ratio = r["ratio"] >= TARGET_RATIO
         ok_speed = r["ours_best"] >= TARGET_STEPS_S
         print(f"{r['setting']:9} {r['rb_model']:9} {r['case']:8} "
               f"{r['ours_best']:9.0f} ({r['ours_median']:7.0f}) {r['ref_best']:7.0f} ({r['ref_median']:7.0f}) "
               f"{r['ratio']:8.1f}x  {'ok' if ok_ratio else 'MISS'} / {'ok' if ok_speed else 'MISS'}")
+    if crows:
+        print()
+        hdr = (f"{'channel (' + args.channel_setting + ', full_load)':30} {'H (m)':>5} {'steps/s':>17} "
+               f"{'paper steps/s':>17} {'ratio':>6}  target (expected forms >= {TARGET_CHANNEL_RATIO:g})")
+        print(hdr)
+        print("-" * len(hdr))
+        for r in crows:
+            mark = ("ok" if r["ratio"] >= TARGET_CHANNEL_RATIO else "MISS") if r["expected_form"] else "-"
+            print(f"{r['channel']:30} {r['altitude_m']:5.0f} {r['best']:8.0f} ({r['median']:6.0f}) "
+                  f"{r['paper_best']:8.0f} ({r['paper_median']:6.0f}) {r['ratio']:6.2f}  {mark}")
     if args.json is not None:
-        args.json.write_text(json.dumps({"pin": pin, "results": results}, indent=2))
+        args.json.write_text(json.dumps({"pin": pin, "results": results, "channels": crows}, indent=2))
         print(f"\nwrote {args.json}")
     return 0
 

@@ -436,16 +436,23 @@ def test_draws_are_a_function_of_the_seed_and_the_link():
 
 def test_link_gain_is_the_loss():
     rng = np.random.default_rng(2)
-    users = rng.uniform(0, 1000, (80, 2))
-    uavs = np.array([[300.0, 300.0], [600.0, 500.0], [200.0, 800.0]])
+    uavs = np.array([[300.0, 300.0], [600.0, 500.0], [320.0, 330.0]])
     for name, kw in SCENARIOS.items():
+        r = MUNConfig(**kw).coverage_radius_m
+        users = uavs[rng.integers(0, 3, 300)] + rng.uniform(-2 * r, 2 * r, (300, 2))  # near the UAVs
         cp = cp_of(**kw)
         covers, gain, sinr, need = link(users, uavs, cp)
-        np.testing.assert_allclose(gain, 10 ** (-link_loss_db(users, uavs, cp) / 10), rtol=1e-12, err_msg=name)
         # coverage is the cone's, whatever the channel
-        r = MUNConfig(**kw).coverage_radius_m
         d = np.hypot(users[:, None, 0] - uavs[None, :, 0], users[:, None, 1] - uavs[None, :, 1])
-        assert np.array_equal(covers, d <= r), name
+        assert np.array_equal(covers, d <= r) and covers.sum() >= 50, name
+        # the gain of a covered pair is its loss; the paper's channel gives every pair's, the
+        # others 0 outside the cone (such a pair neither serves nor interferes)
+        loss_gain = 10 ** (-link_loss_db(users, uavs, cp) / 10)
+        np.testing.assert_allclose(gain[covers], loss_gain[covers], rtol=1e-12, err_msg=name)
+        if name == "paper":
+            np.testing.assert_allclose(gain, loss_gain, rtol=1e-12)
+        else:
+            assert np.all(gain[~covers] == 0.0), name
 
 
 def test_the_paper_channel_is_the_hoisted_arithmetic_bit_for_bit():

@@ -243,6 +243,24 @@ def al_hourani_p_los(elevation: float, a: float, b: float) -> float:
 
 
 @nb.njit(cache=True)
+def _tr36777_los_constants(kind: int, altitude_m: float):
+    """``(d1, p1, always)`` of TR 36.777 Table B-1's aerial row (``always``: P_LoS = 1)."""
+    lg = math.log10(altitude_m)
+    if kind == UMA_AV:
+        return max(460.0 * lg - 700.0, 18.0), 4300.0 * lg - 3800.0, altitude_m > 100.0
+    if kind == UMI_AV:
+        return max(294.05 * lg - 432.94, 18.0), 233.98 * lg - 0.95, False
+    return max(1350.8 * lg - 1602.0, 18.0), max(15021.0 * lg - 16053.0, 1000.0), altitude_m > 40.0
+
+
+@nb.njit(cache=True)
+def _tr36777_p(d1: float, p1: float, always: bool, horizontal_m: float) -> float:
+    if always or horizontal_m <= d1:
+        return 1.0
+    return d1 / horizontal_m + math.exp(-horizontal_m / p1) * (1.0 - d1 / horizontal_m)
+
+
+@nb.njit(cache=True)
 def tr36777_p_los(kind: int, horizontal_m: float, altitude_m: float) -> float:
     """LoS probability of TR 36.777 Table B-1's aerial rows, ``h_UT`` the UAV altitude: 1 within
     ``d1``, else ``d1 / d + exp(-d / p1) (1 - d1 / d)`` (``d`` the horizontal distance); 1 above
@@ -252,23 +270,34 @@ def tr36777_p_los(kind: int, horizontal_m: float, altitude_m: float) -> float:
     :param horizontal_m: horizontal user-UAV distance (m)
     :param altitude_m: UAV altitude (m), in the model's range (not checked here)
     """
-    lg = math.log10(altitude_m)
+    d1, p1, always = _tr36777_los_constants(kind, altitude_m)
+    return _tr36777_p(d1, p1, always, horizontal_m)
+
+
+@nb.njit(cache=True)
+def _tr36777_loss_constants(kind: int, altitude_m: float, carrier_mhz: float):
+    """TR 36.777 Table B-2's aerial rows as ``(a_los, b_los, a_fs, a_nlos, b_nlos, floor)``:
+    ``PL_LoS = max(a_los + b_los x, a_fs + 20 x)``, ``PL_NLoS = a_nlos + b_nlos x`` (at least
+    ``PL_LoS`` if ``floor``), ``x = log10 d``."""
+    lg_h = math.log10(altitude_m)
+    fc = carrier_mhz / 1000.0
+    lg_f = 20.0 * math.log10(fc)
+    f40 = 20.0 * math.log10(40.0 * math.pi * fc / 3.0)
     if kind == UMA_AV:
-        if altitude_m > 100.0:
-            return 1.0
-        d1 = max(460.0 * lg - 700.0, 18.0)
-        p1 = 4300.0 * lg - 3800.0
-    elif kind == UMI_AV:
-        d1 = max(294.05 * lg - 432.94, 18.0)
-        p1 = 233.98 * lg - 0.95
-    else:
-        if altitude_m > 40.0:
-            return 1.0
-        d1 = max(1350.8 * lg - 1602.0, 18.0)
-        p1 = max(15021.0 * lg - 16053.0, 1000.0)
-    if horizontal_m <= d1:
-        return 1.0
-    return d1 / horizontal_m + math.exp(-horizontal_m / p1) * (1.0 - d1 / horizontal_m)
+        return 28.0 + lg_f, 22.0, -math.inf, -17.5 + f40, 46.0 - 7.0 * lg_h, False
+    if kind == UMI_AV:
+        return 30.9 + lg_f, 22.25 - 0.5 * lg_h, f40, 32.4 + lg_f, 43.2 - 7.6 * lg_h, True
+    return f40, max(23.9 - 1.8 * lg_h, 20.0), -math.inf, -12.0 + f40, 35.0 - 5.3 * lg_h, True
+
+
+@nb.njit(cache=True)
+def _tr36777_row(los: bool, lg_d: float, a_los: float, b_los: float, a_fs: float, a_nlos: float, b_nlos: float,
+                 floor: bool) -> float:
+    pl_los = max(a_los + b_los * lg_d, a_fs + 20.0 * lg_d)
+    if los:
+        return pl_los
+    pl_nlos = a_nlos + b_nlos * lg_d
+    return max(pl_los, pl_nlos) if floor else pl_nlos
 
 
 @nb.njit(cache=True)
@@ -291,24 +320,8 @@ def tr36777_loss_db(kind: int, los: bool, distance_3d_m: float, altitude_m: floa
     :param altitude_m: UAV altitude (m)
     :param carrier_mhz: carrier frequency (MHz)
     """
-    fc = carrier_mhz / 1000.0
-    lg_d = math.log10(distance_3d_m)
-    lg_h = math.log10(altitude_m)
-    lg_f = 20.0 * math.log10(fc)
-    f40 = 20.0 * math.log10(40.0 * math.pi * fc / 3.0)
-    if kind == UMA_AV:
-        if los:
-            return 28.0 + 22.0 * lg_d + lg_f
-        return -17.5 + (46.0 - 7.0 * lg_h) * lg_d + f40
-    if kind == UMI_AV:
-        pl_los = max(20.0 * lg_d + f40, 30.9 + (22.25 - 0.5 * lg_h) * lg_d + lg_f)
-        if los:
-            return pl_los
-        return max(pl_los, 32.4 + (43.2 - 7.6 * lg_h) * lg_d + lg_f)
-    pl_los = max(23.9 - 1.8 * lg_h, 20.0) * lg_d + f40
-    if los:
-        return pl_los
-    return max(pl_los, -12.0 + (35.0 - 5.3 * lg_h) * lg_d + f40)
+    a_los, b_los, a_fs, a_nlos, b_nlos, floor = _tr36777_loss_constants(kind, altitude_m, carrier_mhz)
+    return _tr36777_row(los, math.log10(distance_3d_m), a_los, b_los, a_fs, a_nlos, b_nlos, floor)
 
 
 @nb.njit(cache=True)
@@ -328,7 +341,6 @@ def tr36777_shadow_std_db(kind: int, los: bool, altitude_m: float) -> float:
     return 4.2 * math.exp(-0.0046 * altitude_m) if los else 6.0
 
 
-_LN10_OVER_10 = math.log(10.0) / 10.0
 _DEG_PER_RAD = 180.0 / math.pi
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
@@ -374,31 +386,50 @@ def link_normal(key) -> float:
 
 
 @nb.njit(cache=True)
-def _pair_loss_db(kind: int, sampled: bool, d2: float, altitude_m: float, carrier_mhz: float, eta_db: float,
-                  los_a: float, los_b: float, eta_los_db: float, eta_nlos_db: float, shadowing_db: float,
-                  seed: int, ux: float, uy: float, vx: float, vy: float) -> float:
-    """Path loss of one link (dB) under a record's channel, ``d2`` the squared horizontal distance."""
-    d_3d = math.sqrt(d2 + altitude_m * altitude_m)
-    key = link_key(seed, ux, uy, vx, vy) if (sampled or shadowing_db > 0.0) else np.uint64(0)
-    sigma = shadowing_db
+def _channel_constants(p):
+    """The per-call constants of a record's channel, for :func:`_link_loss_db`."""
+    kind, h = p.channel_kind, p.altitude_m
+    free_space_1m = 20.0 * math.log10(p.carrier_mhz) - 27.55  # FSPL = 10 log10(d^2) + this
+    tr = kind == UMA_AV or kind == UMI_AV or kind == RMA_AV
+    d1, p1, always = _tr36777_los_constants(kind, h) if tr else (0.0, 1.0, True)
+    a_los, b_los, a_fs, a_nlos, b_nlos, floor = (_tr36777_loss_constants(kind, h, p.carrier_mhz) if tr
+                                                 else (0.0, 0.0, 0.0, 0.0, 0.0, False))
+    s_los = tr36777_shadow_std_db(kind, True, h) if tr else 0.0
+    s_nlos = tr36777_shadow_std_db(kind, False, h) if tr else 0.0
+    draws = p.los_sampled or p.shadowing_db > 0.0
+    return (kind, p.los_sampled, draws, h, h * h, free_space_1m, p.eta_db, p.los_a, p.los_b, p.eta_los_db,
+            p.eta_nlos_db, p.shadowing_db, p.channel_seed, d1, p1, always, a_los, b_los, a_fs, a_nlos, b_nlos, floor,
+            s_los, s_nlos)
+
+
+@nb.njit(cache=True)
+def _link_loss_db(c, d2: float, ux: float, uy: float, vx: float, vy: float) -> float:
+    """Path loss of one link (dB) under the constants ``c`` of :func:`_channel_constants`,
+    ``d2`` the squared horizontal distance, ``(ux, uy)`` the user and ``(vx, vy)`` the UAV (m)."""
+    (kind, sampled, draws, h, h2, free_space_1m, eta_db, los_a, los_b, eta_los_db, eta_nlos_db, sigma, seed,
+     d1, p1, always, a_los, b_los, a_fs, a_nlos, b_nlos, floor, s_los, s_nlos) = c
+    key = link_key(seed, ux, uy, vx, vy) if draws else np.uint64(0)
     if kind == PAPER:
-        loss = _path_loss_db_scalar(d_3d, carrier_mhz, eta_db)
+        loss = 10.0 * math.log10(d2 + h2) + free_space_1m + eta_db
     elif kind == AL_HOURANI:
-        p_los = al_hourani_p_los(elevation_deg(math.sqrt(d2), altitude_m), los_a, los_b)
+        p_los = al_hourani_p_los(_DEG_PER_RAD * math.atan2(h, math.sqrt(d2)), los_a, los_b)
         if sampled:
             excess = eta_los_db if link_uniform(key, 0) < p_los else eta_nlos_db
         else:
             excess = eta_los_db * p_los + eta_nlos_db * (1.0 - p_los)
-        loss = _path_loss_db_scalar(d_3d, carrier_mhz, excess)
+        loss = 10.0 * math.log10(d2 + h2) + free_space_1m + excess
     else:
-        p_los = tr36777_p_los(kind, math.sqrt(d2), altitude_m)
+        p_los = _tr36777_p(d1, p1, always, math.sqrt(d2))
+        lg_d = 0.5 * math.log10(d2 + h2)
         if sampled:
             los = link_uniform(key, 0) < p_los
-            loss = tr36777_loss_db(kind, los, d_3d, altitude_m, carrier_mhz)
-            sigma = tr36777_shadow_std_db(kind, los, altitude_m)
+            loss = _tr36777_row(los, lg_d, a_los, b_los, a_fs, a_nlos, b_nlos, floor)
+            sigma = s_los if los else s_nlos
+        elif p_los == 1.0:
+            loss = _tr36777_row(True, lg_d, a_los, b_los, a_fs, a_nlos, b_nlos, floor)
         else:
-            loss = (p_los * tr36777_loss_db(kind, True, d_3d, altitude_m, carrier_mhz)
-                    + (1.0 - p_los) * tr36777_loss_db(kind, False, d_3d, altitude_m, carrier_mhz))
+            loss = (p_los * _tr36777_row(True, lg_d, a_los, b_los, a_fs, a_nlos, b_nlos, floor)
+                    + (1.0 - p_los) * _tr36777_row(False, lg_d, a_los, b_los, a_fs, a_nlos, b_nlos, floor))
     if sigma > 0.0:
         loss += sigma * link_normal(key)
     return loss
@@ -407,21 +438,20 @@ def _pair_loss_db(kind: int, sampled: bool, d2: float, altitude_m: float, carrie
 @nb.njit(cache=True)
 def link_loss_db(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray) -> np.ndarray:
     """Path loss ``(U, I)`` (dB) of every user-UAV link under the record's channel (with its
-    draws), the loss whose ``10^(-PL/10)`` is :func:`link`'s gain.
+    draws): :func:`link`'s gain of a covered link is its ``10^(-PL/10)``.
 
     :param users_xy: user positions ``(U, 2)`` (m), float64
     :param uavs_xy: UAV horizontal positions ``(I, 2)`` (m), float64
     :param cp: the channel constants, a packed :class:`ChannelParams`
     """
-    p = cp[0]
+    c = _channel_constants(cp[0])
     out = np.empty((users_xy.shape[0], uavs_xy.shape[0]))
     for u in range(users_xy.shape[0]):
         for i in range(uavs_xy.shape[0]):
             dx = users_xy[u, 0] - uavs_xy[i, 0]
             dy = users_xy[u, 1] - uavs_xy[i, 1]
-            out[u, i] = _pair_loss_db(p.channel_kind, p.los_sampled, dx * dx + dy * dy, p.altitude_m, p.carrier_mhz,
-                                      p.eta_db, p.los_a, p.los_b, p.eta_los_db, p.eta_nlos_db, p.shadowing_db,
-                                      p.channel_seed, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1])
+            out[u, i] = _link_loss_db(c, dx * dx + dy * dy, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0],
+                                      uavs_xy[i, 1])
     return out
 
 
@@ -429,12 +459,14 @@ def link_loss_db(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray) -> n
 def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
     """Coverage, gains, full-load SINR and RBs needed in one pass (the hot path).
 
-    Under the paper's channel (without shadowing) the same model as :func:`channel_gain`,
-    :func:`sinr_full_load` and :func:`rbs_needed`, with the transcendentals hoisted:
-    ``10^(-PL/10) = d^-2 10^(-(20 log10 f - 27.55 + eta)/10)``; under the other channels the
-    gain is ``10^(-PL/10)`` of :func:`link_loss_db`'s loss. Coverage is tested on squared
-    distances (UAV ``i`` covers user ``u`` iff their horizontal distance is at most the coverage
-    radius), whatever the channel.
+    Coverage is tested on squared distances (UAV ``i`` covers user ``u`` iff their horizontal
+    distance is at most the coverage radius), whatever the channel. Under the paper's channel
+    (without shadowing) the same model as :func:`channel_gain`, :func:`sinr_full_load` and
+    :func:`rbs_needed`, with the transcendentals hoisted:
+    ``10^(-PL/10) = d^-2 10^(-(20 log10 f - 27.55 + eta)/10)``, the gain of every pair. Under
+    the other channels the gain of a covered pair is ``10^(-PL/10)`` of its
+    :func:`link_loss_db` loss, and 0 elsewhere (a pair outside the cone neither serves nor
+    interferes, so only the covered pairs' losses are computed).
 
     :param users_xy: user positions ``(U, 2)`` (m), float64
     :param uavs_xy: UAV horizontal positions ``(I, 2)`` (m), float64
@@ -445,16 +477,9 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
     p = cp[0]
     coverage_radius_m, altitude_m, carrier_mhz, eta_db = p.coverage_radius_m, p.altitude_m, p.carrier_mhz, p.eta_db
     tx_psd, noise_psd, r_min_bps, rb_bandwidth_hz = p.tx_psd_mw_hz, p.noise_psd_mw_hz, p.r_min_bps, p.rb_bandwidth_hz
-    kind, sampled, los_a, los_b = p.channel_kind, p.los_sampled, p.los_a, p.los_b
-    eta_los_db, eta_nlos_db, shadowing_db, seed = p.eta_los_db, p.eta_nlos_db, p.shadowing_db, p.channel_seed
     # the paper's channel without shadowing: the hoisted gain (every committed result uses it)
-    hoisted = kind == PAPER and shadowing_db == 0.0
-    # Al-Hourani's expected loss without shadowing: the free-space gain hoisted as the paper's,
-    # times 10^(-excess/10) = exp(c0 + c1 P) with the mean excess eta_LoS P + eta_NLoS (1 - P)
-    mean_excess = kind == AL_HOURANI and not sampled and shadowing_db == 0.0
-    free_space_at_1m = 10.0 ** (-(20.0 * math.log10(carrier_mhz) - 27.55) / 10.0)
-    c0 = -_LN10_OVER_10 * eta_nlos_db
-    c1 = -_LN10_OVER_10 * (eta_los_db - eta_nlos_db)
+    hoisted = p.channel_kind == PAPER and p.shadowing_db == 0.0
+    consts = _channel_constants(p)
     n_users, n_uavs = users_xy.shape[0], uavs_xy.shape[0]
     gain_at_1m = 10.0 ** (-(20.0 * math.log10(carrier_mhz) - 27.55 + eta_db) / 10.0)
     r2 = coverage_radius_m * coverage_radius_m
@@ -472,14 +497,11 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
             d2 = dx * dx + dy * dy
             if hoisted:
                 gain[u, i] = gain_at_1m / (d2 + h2)
-            elif mean_excess:
-                elevation = _DEG_PER_RAD * math.atan2(altitude_m, math.sqrt(d2))
-                p_los = 1.0 / (1.0 + los_a * math.exp(-los_b * (elevation - los_a)))
-                gain[u, i] = free_space_at_1m / (d2 + h2) * math.exp(c0 + c1 * p_los)
+            elif d2 <= r2:
+                gain[u, i] = 10.0 ** (-0.1 * _link_loss_db(consts, d2, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0],
+                                                           uavs_xy[i, 1]))
             else:
-                gain[u, i] = 10.0 ** (-_pair_loss_db(kind, sampled, d2, altitude_m, carrier_mhz, eta_db, los_a, los_b,
-                                                     eta_los_db, eta_nlos_db, shadowing_db, seed, users_xy[u, 0],
-                                                     users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1]) / 10.0)
+                gain[u, i] = 0.0
             if d2 <= r2:
                 covers[u, i] = True
                 p_rx = tx_psd * gain[u, i]
