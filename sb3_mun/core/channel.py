@@ -130,7 +130,8 @@ def _path_loss_db_scalar(distance_3d_m: float, carrier_mhz: float, eta_db: float
 
 @nb.njit(cache=True)
 def path_loss_db(distance_3d_m: np.ndarray, carrier_mhz: float, eta_db: float) -> np.ndarray:
-    """Air-to-ground path loss ``PL = 20 log10(d) + 20 log10(f_MHz) - 27.55 + eta`` (dB).
+    """The paper's air-to-ground path loss ``PL = 20 log10(d) + 20 log10(f_MHz) - 27.55 + eta``
+    (dB); every channel's is :func:`link_loss_db`.
 
     :param distance_3d_m: 3-D UAV-user distances (m), any shape
     :param carrier_mhz: carrier frequency (MHz)
@@ -152,7 +153,8 @@ def _gain_scalar(horizontal_m: float, altitude_m: float, carrier_mhz: float, eta
 @nb.njit(cache=True)
 def channel_gain(horizontal_m: np.ndarray, altitude_m: float, carrier_mhz: float,
                  eta_db: float) -> np.ndarray:
-    """Linear channel gains ``G = 10^(-PL/10)`` ``(U, I)``, PL at the 3-D distance.
+    """Linear channel gains ``G = 10^(-PL/10)`` ``(U, I)`` under the paper's channel, PL at the
+    3-D distance.
 
     :param horizontal_m: horizontal user-UAV distances ``(U, I)`` (m)
     :param altitude_m: UAV altitude (m)
