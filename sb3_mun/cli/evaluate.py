@@ -334,6 +334,11 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Pat
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps(results, indent=1))
     print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s")
+    if args.gif:
+        from sb3_mun.evaluation.dynamic_benchmark import mission_gif_of
+
+        gif = mission_gif_of(str(models[0].path), path.parent / "mission.gif", name=models[0].name)
+        print(f"wrote {gif}")
     return 0
 
 

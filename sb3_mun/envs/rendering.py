@@ -12,7 +12,8 @@ from sb3_mun.config import MUNConfig
 
 def draw_deployment(ax, cfg: MUNConfig, users_xy: np.ndarray, uavs_xy: np.ndarray,
                     serving: Optional[np.ndarray] = None, heatmap: Optional[np.ndarray] = None,
-                    title: Optional[str] = None, trajectories: Optional[np.ndarray] = None) -> None:
+                    title: Optional[str] = None, trajectories: Optional[np.ndarray] = None,
+                    uav_colours: Optional[np.ndarray] = None) -> None:
     """Draw one deployment on a matplotlib axis.
 
     :param ax: the axis
@@ -23,12 +24,15 @@ def draw_deployment(ax, cfg: MUNConfig, users_xy: np.ndarray, uavs_xy: np.ndarra
     :param heatmap: a ``[x, y]`` map drawn underneath (any resolution covering the area)
     :param title: axis title
     :param trajectories: UAV paths ``(T + 1, I, 2)`` (m), drawn as lines
+    :param uav_colours: colour number of each UAV ``(I,)`` (default ``0 .. I - 1``), so a UAV
+        keeps its colour while the fleet changes
     """
     import matplotlib.pyplot as plt
 
     side = cfg.side_m
     n_uavs = len(uavs_xy)
-    colours = plt.get_cmap("tab10")(np.arange(max(n_uavs, 1)) % 10)
+    numbers = np.arange(max(n_uavs, 1)) if uav_colours is None else np.asarray(uav_colours)
+    colours = plt.get_cmap("tab10")(numbers % 10)
     if heatmap is not None:
         ax.imshow(np.asarray(heatmap).T, origin="lower", extent=(0, side, 0, side),
                   cmap="Greys", alpha=0.6, interpolation="bilinear")

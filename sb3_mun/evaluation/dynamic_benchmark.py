@@ -322,3 +322,27 @@ def format_dynamic(results: Dict[str, Any], rows: Optional[Sequence[str]] = None
         lines.append(column.ljust(width) + "".join(
             (f"{cell['rows'][n]['pct_bound']:.1f}" if n in cell["rows"] else "-").rjust(cw) for n in names))
     return "\n".join(lines)
+
+
+def mission_gif_of(model_path: str, path, mobility: str = "pedestrian", n_uavs: int = 4,
+                   schedule: str = "loss+arrival", mission_index: int = 0, name: str = "general"):
+    """The GIF of one benchmark mission flown by a model (:func:`sb3_mun.evaluation.figures.mission_gif`).
+
+    :param model_path: the model's ``.zip``
+    :param path: destination ``.gif``
+    :param mobility: the cell's mobility
+    :param n_uavs: its initial fleet (on the paper's grid)
+    :param schedule: its fleet schedule
+    :param mission_index: which of its missions
+    :param name: the model's name in the title
+    """
+    from sb3_mun.evaluation.figures import mission_gif
+    from sb3_mun.evaluation.loading import load_dqn
+
+    cell = next(c for c in dynamic_cells(mobility=[mobility], n_missions=max(N_MISSIONS, mission_index + 1))
+                if c.cfg.n_uavs == n_uavs and c.schedule == schedule)
+    bounds = SnapshotBounds(cell.cfg)
+    mission = cell_missions(cell, bounds)[mission_index]
+    episode = fly_missions(load_dqn(model_path), cell.cfg, [mission])[0]
+    return mission_gif(cell.cfg, mission, episode, path, title=f"{name}: {cell.column}, mission {mission_index}",
+                       bound=bound_served(mission, episode, bounds))

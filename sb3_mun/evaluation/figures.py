@@ -23,7 +23,7 @@ from sb3_mun.common.files import PathLike, atomic_write_with
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import associate
 from sb3_mun.core.geometry import grid_to_xy
-from sb3_mun.core.heatmap import ud_heatmap
+from sb3_mun.core.heatmap import density_map_per_move, ud_heatmap
 from sb3_mun.envs.rendering import draw_deployment
 from sb3_mun.evaluation.rollout import Episode
 
@@ -151,6 +151,46 @@ def episode_gif(cfg: MUNConfig, episode: Episode, path: PathLike, title: Optiona
                 draw_deployment(ax, cfg, users, uavs, serving=serving, heatmap=heat,
                                 trajectories=traj[:t + 1],
                                 title=f"{title}\n{step}" if title else step)
+                writer.grab_frame()
+
+    atomic_write_with(Path(path), write, suffix=".gif")
+    return Path(path)
+
+
+def mission_gif(cfg: MUNConfig, mission, episode, path: PathLike, title: Optional[str] = None,
+                bound: Optional[np.ndarray] = None, fps: float = 4.0) -> Path:
+    """One flight through a mission as an animated GIF: a frame per move with that move's users
+    (coloured by their serving UAV) and heatmap, the fleet (each UAV keeps its colour; losses
+    and arrivals change the fleet) and the served users (written atomically).
+
+    :param cfg: the scenario
+    :param mission: the :class:`sb3_mun.evaluation.missions.Mission`
+    :param episode: its :class:`sb3_mun.evaluation.missions.DynamicEpisode`
+    :param path: destination ``.gif``
+    :param title: title above each frame's move counter
+    :param bound: the upper bound per move, shown beside the served users
+    :param fps: frames per second (> 0)
+    """
+    from matplotlib.animation import PillowWriter
+
+    if not fps > 0:
+        raise ValueError(f"fps={fps!r}: must be > 0")
+    fig = _new_figure(5.0, 5.2)
+    ax = fig.add_subplot()
+
+    def write(tmp: Path) -> None:
+        writer = PillowWriter(fps=fps)
+        with writer.saving(fig, str(tmp), dpi=80):
+            for t, users in enumerate(mission.users_per_move):
+                ax.clear()
+                numbers = np.asarray(episode.uav_numbers[t])
+                local = {int(n): k for k, n in enumerate(numbers)}
+                serving = np.array([local.get(int(n), -1) for n in episode.serving[t]], dtype=np.int64)
+                line = (f"move {t}/{mission.n_moves}: {len(numbers)} UAVs, {int(episode.served_total[t])} of "
+                        f"{len(users)} served" + (f" (bound {int(bound[t])})" if bound is not None else ""))
+                draw_deployment(ax, cfg, users, grid_to_xy(episode.positions[t], cfg), serving=serving,
+                                heatmap=density_map_per_move(users, cfg), uav_colours=numbers,
+                                title=f"{title}\n{line}" if title else line)
                 writer.grab_frame()
 
     atomic_write_with(Path(path), write, suffix=".gif")
