@@ -196,12 +196,14 @@ def user_counts(users_xy: np.ndarray, cfg) -> np.ndarray:
 # --------------------------------------------------------------------------- per-move maps
 # density_map computes Algorithm 1 with numpy's summed-area tables and two matrix products,
 # about 50-200 ms on a 501 x 501 heatmap: fine once per UD, too slow for a map per move. The
-# compiled kernels below compute the same map in one pass over the users and three over the
-# pixels: each user adds 1 to the span of pixels its disk covers in each pixel row (the span's
-# ends tested with the cohesion kernel's own predicate, so the counts are identical), the
-# broadening passes are separable running sums, and the downsampling pools each pixel onto its
-# nearest intersection. Only the order of the floating-point sums differs from density_map
-# (``tests/test_heatmap.py`` checks both against the literal algorithm).
+# compiled kernels below compute the same map from three facts: each user adds 1 to the span
+# of pixels its disk covers in each pixel row (the span's ends tested with the cohesion
+# kernel's own predicate, so the counts are identical); the clipped box mean is a mean along
+# y then along x, and the passes along the two axes commute, so every pass along y runs first,
+# one pixel row at a time; and pooling onto the intersections along y commutes with the
+# passes along x, so those run on the (n, M) map pooled along y, a tenth of the pixels. Only
+# the order of the floating-point sums differs from density_map (``tests/test_heatmap.py``
+# checks both against the literal algorithm).
 
 
 @nb.njit(cache=True)
@@ -240,96 +242,87 @@ def _disk_span_counts(users: np.ndarray, pixel: np.ndarray, coh_r_m: float) -> n
 
 
 @nb.njit(cache=True)
-def _window_sums(prefix: np.ndarray, n: int, r: int, out: np.ndarray) -> None:
-    """``out[j] = prefix[min(j + r + 1, n)] - prefix[max(j - r, 0)]``, the clipped window sums
-    of a row from its prefix sums, without a min or max in the interior."""
-    for j in range(n):
-        if j - r >= 0 and j + r + 1 <= n:
-            out[j] = prefix[j + r + 1] - prefix[j - r]
-        else:
-            out[j] = prefix[min(j + r + 1, n)] - prefix[max(j - r, 0)]
-
-
-@nb.njit(cache=True)
-def _box_mean_pass(h: np.ndarray, broad_r: int) -> np.ndarray:
+def _box_rows(h: np.ndarray, broad_r: int, iterations: int) -> np.ndarray:
+    """``iterations`` clipped box means of half-width ``broad_r`` along the rows of ``h``."""
     n_x, n_y = h.shape
-    # running sums over x of the rows' window sums along y, row-major throughout
-    acc = np.zeros((n_x + 1, n_y))
-    prefix = np.empty(n_y + 1)
-    window = np.empty(n_y)
-    count_y = np.empty(n_y)
-    for j in range(n_y):
-        count_y[j] = min(j + broad_r + 1, n_y) - max(j - broad_r, 0)
-    for i in range(n_x):
-        prefix[0] = 0.0
-        for j in range(n_y):
-            prefix[j + 1] = prefix[j] + h[i, j]
-        _window_sums(prefix, n_y, broad_r, window)
-        for j in range(n_y):
-            acc[i + 1, j] = acc[i, j] + window[j]
+    r = broad_r
     out = np.empty((n_x, n_y))
+    prefix = np.empty(n_y + 1)
+    row = np.empty(n_y)
+    inverse = np.empty(n_y)  # 1 / the clipped window's size
+    for j in range(n_y):
+        inverse[j] = 1.0 / (min(j + r + 1, n_y) - max(j - r, 0))
+    lo_end = min(r, n_y)  # j < lo_end: window clipped on the left
+    hi_start = max(n_y - r - 1, lo_end)  # j >= hi_start: clipped on the right
     for i in range(n_x):
-        hi, lo = min(i + broad_r + 1, n_x), max(i - broad_r, 0)
-        count_x = float(hi - lo)
         for j in range(n_y):
-            out[i, j] = max((acc[hi, j] - acc[lo, j]) / (count_x * count_y[j]), 0.0)
+            row[j] = h[i, j]
+        for _ in range(iterations):
+            prefix[0] = 0.0
+            for j in range(n_y):
+                prefix[j + 1] = prefix[j] + row[j]
+            for j in range(lo_end):
+                row[j] = (prefix[min(j + r + 1, n_y)] - prefix[0]) * inverse[j]
+            for j in range(lo_end, hi_start):
+                row[j] = (prefix[j + r + 1] - prefix[j - r]) * inverse[j]
+            for j in range(hi_start, n_y):
+                row[j] = (prefix[n_y] - prefix[max(j - r, 0)]) * inverse[j]
+        for j in range(n_y):
+            out[i, j] = row[j]
     return out
 
 
 @nb.njit(cache=True)
-def _pool_onto_grid(h: np.ndarray, grid_cells: int) -> np.ndarray:
-    """:func:`downsample` as one pass: pixel ``p`` to its nearest intersection ``p // s`` or
-    ``p // s + 1``, half to each when exactly between, each intersection's weights summing to 1."""
-    n = h.shape[0]
+def _pool_rows(h: np.ndarray, grid_cells: int) -> np.ndarray:
+    """The rows of ``h`` pooled onto the intersections (:func:`downsample_weights`): pixel
+    ``q`` to its nearest intersection, half to each when exactly between, each intersection's
+    weights summing to 1. ``(n_x, n) -> (n_x, M)``."""
+    n_x, n = h.shape
     s = (n - 1) // grid_cells
     m = grid_cells + 1
-    first = np.empty(n, dtype=np.int64)
-    second = np.empty(n, dtype=np.int64)
-    share = np.empty(n)  # weight of `first` (the rest goes to `second`)
+    target = np.empty(n, dtype=np.int64)  # the intersection a pixel goes to (the lower one when split)
+    split = np.zeros(n, dtype=np.bool_)
     norm = np.zeros(m)
-    for p in range(n):
-        k, r = p // s, p % s
-        if 2 * r < s:
-            first[p], second[p], share[p] = k, k, 1.0
-        elif 2 * r == s:
-            first[p], second[p], share[p] = k, k + 1, 0.5
+    for q in range(n):
+        k, rem = q // s, q % s
+        if 2 * rem < s:
+            target[q] = k
+            norm[k] += 1.0
+        elif 2 * rem == s:
+            target[q] = k
+            split[q] = True
+            norm[k] += 0.5
+            norm[k + 1] += 0.5
         else:
-            first[p], second[p], share[p] = k + 1, k + 1, 1.0
-        norm[first[p]] += share[p]
-        if share[p] < 1.0:
-            norm[second[p]] += 1.0 - share[p]
-    cols = np.zeros((n, m))
-    for i in range(n):
+            target[q] = k + 1
+            norm[k + 1] += 1.0
+    inverse = 1.0 / norm
+    out = np.zeros((n_x, m))
+    for i in range(n_x):
         for q in range(n):
-            v = h[i, q]
-            if share[q] == 1.0:
-                cols[i, first[q]] += v
+            if split[q]:
+                out[i, target[q]] += 0.5 * h[i, q]
+                out[i, target[q] + 1] += 0.5 * h[i, q]
             else:
-                cols[i, first[q]] += 0.5 * v
-                cols[i, second[q]] += 0.5 * v
-    out = np.zeros((m, m))
-    for p in range(n):
-        for b in range(m):
-            v = cols[p, b]
-            if share[p] == 1.0:
-                out[first[p], b] += v
-            else:
-                out[first[p], b] += 0.5 * v
-                out[second[p], b] += 0.5 * v
-    for a in range(m):
-        for b in range(m):
-            out[a, b] /= norm[a] * norm[b]
+                out[i, target[q]] += h[i, q]
+        for k in range(m):
+            out[i, k] *= inverse[k]
     return out
 
 
 @nb.njit(cache=True)
 def _density_map_kernel(users: np.ndarray, pixel: np.ndarray, coh_r_m: float, broad_r: int, iterations: int,
                         grid_cells: int) -> np.ndarray:
-    h = _disk_span_counts(users, pixel, coh_r_m)
-    for _ in range(iterations):
-        h = _box_mean_pass(h, broad_r)
-    h2 = _pool_onto_grid(h, grid_cells)
-    total = h2.sum()
+    h = _box_rows(_disk_span_counts(users, pixel, coh_r_m), broad_r, iterations)  # along y
+    pooled_y = _pool_rows(h, grid_cells)  # (n, M)
+    h2 = _pool_rows(_box_rows(np.ascontiguousarray(pooled_y.T), broad_r, iterations), grid_cells).T  # along x
+    h2 = np.ascontiguousarray(h2)
+    total = 0.0
+    for a in range(h2.shape[0]):
+        for b in range(h2.shape[1]):
+            if h2[a, b] < 0.0:  # cancellation in the running sums where the map is empty
+                h2[a, b] = 0.0
+            total += h2[a, b]
     if total > 0:
         h2 *= users.shape[0] / total
     return h2
@@ -349,17 +342,16 @@ def ud_heatmap_per_move(users_xy: np.ndarray, side_m: float, n: int, coh_r_m: fl
     """
     _check_heatmap_args(side_m, n, coh_r_m, broad_r, iterations)
     users = np.ascontiguousarray(users_xy, dtype=np.float64).reshape(-1, 2)
-    h = _disk_span_counts(users, pixel_coordinates(side_m, n), float(coh_r_m))
-    for _ in range(iterations):
-        h = _box_mean_pass(h, int(broad_r))
-    return h
+    h = _box_rows(_disk_span_counts(users, pixel_coordinates(side_m, n), float(coh_r_m)), int(broad_r),
+                  int(iterations))
+    h = _box_rows(np.ascontiguousarray(h.T), int(broad_r), int(iterations)).T
+    return np.maximum(h, 0.0)
 
 
 def density_map_per_move(users_xy: np.ndarray, cfg) -> np.ndarray:
     """:func:`density_map` by the compiled per-move kernels: the same ``H2`` up to the order
-    of the floating-point sums (about 1e-15 relative), about 1 ms for 2,500 users on a
-    501 x 501 heatmap (``bench/bench_heatmap.py``). What the dynamic environment recomputes
-    at every move.
+    of the floating-point sums (about 1e-13 relative), several times faster
+    (``bench/bench_dynamic_step.py``). What the dynamic environment recomputes at every move.
 
     :param users_xy: user positions ``(U, 2)`` (m)
     :param cfg: a :class:`sb3_mun.config.MUNConfig`
