@@ -34,7 +34,7 @@ from sb3_mun.evaluation.missions import Mission, fly_missions, make_mission
 from sb3_mun.evaluation.tracking import Scorer, SnapshotBounds, bound_served, fly_baseline, flight_metrics
 
 #: results schema
-SCHEMA = "sb3_mun.dynamic_benchmark/1"
+SCHEMA = "sb3_mun.evaluation.dynamic_benchmark/1"
 #: missions per cell
 N_MISSIONS = 25
 #: moves per mission (7.5 minutes at 10 s per move)
