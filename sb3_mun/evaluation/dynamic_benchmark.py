@@ -250,11 +250,11 @@ def dynamic_evaluate(models: Sequence[Tuple[str, str]], cells: Sequence[DynamicC
 
         parts = Parallel(n_jobs=n_jobs)(delayed(_run_cells)(models, symmetrize, [cells[i] for i in b], verbose)
                                         for b in bins)
-    results: List[Any] = [None] * len(cells)
+    outcomes: List[Any] = [None] * len(cells)
     for b, part in zip(bins, parts):
         for i, r in zip(b, part):
-            results[i] = r
-    return {"schema": SCHEMA, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            outcomes[i] = r
+    results = {"schema": SCHEMA, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "protocol": {"n_missions": cells[0].n_missions if cells else N_MISSIONS,
                          "n_moves": cells[0].n_moves if cells else N_MOVES, "move_s": 10.0,
                          "mobility": {k: [m, {p: list(v) if isinstance(v, tuple) else v for p, v in prm.items()}]
@@ -264,7 +264,9 @@ def dynamic_evaluate(models: Sequence[Tuple[str, str]], cells: Sequence[DynamicC
                          "kmeans_periods": list(KMEANS_PERIODS), "bound": "best placement found per snapshot, teleported",
                          "recovery_fraction": 0.9, "models": [n for n, _ in models],
                          "symmetrize": list(symmetrize)},
-            "cells": results, "total_s": round(time.perf_counter() - t0, 3)}
+            "cells": outcomes, "total_s": round(time.perf_counter() - t0, 3)}
+    results["summary"] = dynamic_summary(results)
+    return results
 
 
 def _recovery_mean(entries: Sequence[Sequence[Tuple[int, Optional[int]]]], index: int, n_moves: int):
