@@ -546,3 +546,27 @@ def test_cli_process_reports_a_missing_model_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith("evaluate.py: error:")
+
+
+@pytest.mark.parametrize("extra, sym", [([], False), (["--benchmark-symmetrize"], True)])
+def test_cli_benchmark_symmetrized_rows_only_on_request(extra, sym, tmp_path, capsys):
+    root = Path(__file__).resolve().parents[1]
+    rc = evaluate_cli.main(["--benchmark-only", "--benchmark-families", "ring", "--benchmark-n-uavs", "2",
+                            "--benchmark-n-uds", "2", "--n-jobs", "1", "--out", str(tmp_path / "out"), *extra],
+                           models_root=root / "models")
+    assert rc == 0
+    rows = [r["name"] for r in json.loads((tmp_path / "out" / "benchmark" / "results.json").read_text())["rows"]]
+    assert ("general + sym" in rows) == sym and "general" in rows and "K-means + general" in rows
+
+
+def test_cli_benchmark_symmetrize_contradicts_no_symmetrize(capsys):
+    assert evaluate_cli.main(["--benchmark-symmetrize", "--no-symmetrize"]) == 2
+    assert "contradict" in capsys.readouterr().err
+
+
+def test_retain_freed_memory_is_set_once():
+    from sb3_mun.common import memory
+
+    first = memory.retain_freed_memory()
+    assert memory.retain_freed_memory() == first
+    assert first == sys.platform.startswith("linux")  # glibc here; a no-op elsewhere
