@@ -86,6 +86,12 @@ def _check_mobility(mobility: Union[str, UserMobility], params: Optional[Dict[st
     return make_mobility(mobility, **dict(params or {}))
 
 
+def _draw_arrivals(events: List[FleetEvent], rng: np.random.Generator, grid_m: int) -> List[FleetEvent]:
+    """The events with an intersection drawn for every arrival that has none."""
+    return [FleetEvent(e.move, e.kind, tuple(int(v) for v in rng.integers(0, grid_m, 2)))
+            if e.kind == "arrive" and e.target is None else e for e in events]
+
+
 def make_mission(cfg: MUNConfig, users_xy: np.ndarray, mobility: Union[str, UserMobility] = "static",
                  n_moves: int = 60, seed: int = 0, events: Optional[Sequence[Sequence]] = None,
                  mobility_params: Optional[Dict[str, Any]] = None,
@@ -111,8 +117,7 @@ def make_mission(cfg: MUNConfig, users_xy: np.ndarray, mobility: Union[str, User
     rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(22,)))
     start = random_start_positions(rng, cfg.n_uavs, cfg.grid_m)
     checked = fleet_events(events, cfg.n_uavs, cfg.grid_m, n_moves)
-    checked = [FleetEvent(e.move, e.kind, tuple(int(v) for v in rng.integers(0, cfg.grid_m, 2)))
-               if e.kind == "arrive" and e.target is None else e for e in checked]
+    checked = _draw_arrivals(checked, rng, cfg.grid_m)
     move_s = cfg.cell_m / uav_speed_mps
     model.reset(validate_users(users_xy, cfg), cfg.side_m, rng)
     users, ids = [model.positions], [model.ids]
@@ -155,8 +160,7 @@ def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
             raise ValueError(f"start_positions must be ({cfg.n_uavs}, 2) int grid indices in [0, {cfg.grid_m - 1}]")
         start = start.astype(np.int64)
     checked = fleet_events(events, cfg.n_uavs, cfg.grid_m, len(users) - 1)
-    checked = [FleetEvent(e.move, e.kind, tuple(int(v) for v in rng.integers(0, cfg.grid_m, 2)))
-               if e.kind == "arrive" and e.target is None else e for e in checked]
+    checked = _draw_arrivals(checked, rng, cfg.grid_m)
     return Mission(users, ids, checked, start, cfg.cell_m / uav_speed_mps)
 
 
