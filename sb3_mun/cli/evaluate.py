@@ -303,7 +303,7 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Pat
 
     from sb3_mun.common.files import atomic_write_text, claim_free_dir
     from sb3_mun.evaluation.dynamic_benchmark import N_MISSIONS, N_MOVES, dynamic_cells, dynamic_evaluate, \
-        format_dynamic
+        format_dynamic, rounded
 
     if args.benchmark or args.benchmark_only or args.scale:
         return _fail(prog, "--dynamic runs the dynamic benchmark only: drop --benchmark / --benchmark-only / --scale")
@@ -332,7 +332,7 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Pat
         out = base if args.overwrite else claim_free_dir(base)
     path = out / "dynamic" / "results.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, json.dumps(results, indent=1))
+    atomic_write_text(path, json.dumps(rounded(results), separators=(",", ":")))
     print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s")
     if args.gif:
         from sb3_mun.evaluation.dynamic_benchmark import mission_gif_of

@@ -269,6 +269,18 @@ def dynamic_evaluate(models: Sequence[Tuple[str, str]], cells: Sequence[DynamicC
     return results
 
 
+def rounded(value: Any, digits: int = 4) -> Any:
+    """``value`` (nested lists and dicts) with every float rounded to ``digits`` decimals, for a
+    compact results file."""
+    if isinstance(value, float):
+        return round(value, digits)
+    if isinstance(value, (list, tuple)):
+        return [rounded(v, digits) for v in value]
+    if isinstance(value, dict):
+        return {k: rounded(v, digits) for k, v in value.items()}
+    return value
+
+
 def _recovery_mean(entries: Sequence[Sequence[Tuple[int, Optional[int]]]], index: int, n_moves: int):
     """Mean moves to recover after the ``index``-th event of each mission (censored at the end),
     and how many missions never recovered."""

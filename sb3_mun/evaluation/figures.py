@@ -180,7 +180,7 @@ def mission_gif(cfg: MUNConfig, mission, episode, path: PathLike, title: Optiona
 
     def write(tmp: Path) -> None:
         writer = PillowWriter(fps=fps)
-        with writer.saving(fig, str(tmp), dpi=80):
+        with writer.saving(fig, str(tmp), dpi=64):
             for t, users in enumerate(mission.users_per_move):
                 ax.clear()
                 numbers = np.asarray(episode.uav_numbers[t])

@@ -103,7 +103,7 @@ def dynamic_summary_table(path: Path) -> str:
             "line's fleets and schedules (none, a loss, a loss and an arrival); every mission starts deployed at the "
             "best placement found for its first users. Best K-means: the better of the periods "
             f"{', '.join(map(str, p['kmeans_periods']))} per cell. vs: cells where the policy serves more / fewer "
-            "users than the row beyond the paired 95 % interval, of all. " + created_note(results))
+            "users than the row beyond the paired 95 % interval, of all." + created_note(results))
     return f"{md_table(head, body)}\n\n{note}"
 
 
