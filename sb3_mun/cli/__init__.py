@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import os
-from typing import List
+from typing import Any, Dict, List, Optional
+
+import yaml
 
 
 def csv_list(text: str) -> List[str]:
@@ -31,3 +33,28 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if "default" in text or action.default is None or action.default is False:
             return text
         return super()._get_help_string(action)
+
+
+def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
+    """``KEY=VALUE`` pairs (values parsed as YAML scalars), or YAML files of such a mapping
+    (``best_mun.yml`` of a study), in order -> dict."""
+    from pathlib import Path
+
+    out: Dict[str, Any] = {}
+    for item in items or []:
+        if "=" not in item and item.endswith((".yml", ".yaml")):
+            path = Path(item)
+            if not path.is_file():
+                raise ValueError(f"{flag} {item!r}: no such YAML file")
+            content = yaml.safe_load(path.read_text())
+            if content is None:
+                content = {}
+            if not isinstance(content, dict):
+                raise ValueError(f"{flag} {item!r}: the file holds no KEY: VALUE mapping")
+            out.update(content)
+            continue
+        if "=" not in item:
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE or a .yml file")
+        key, value = item.split("=", 1)
+        out[key.strip()] = yaml.safe_load(value)
+    return out

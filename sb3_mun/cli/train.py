@@ -23,9 +23,7 @@ import argparse
 import sys
 from typing import Any, Dict, List, Optional
 
-import yaml
-
-from sb3_mun.cli import HelpFormatter, csv_list, threads_per_worker
+from sb3_mun.cli import HelpFormatter, csv_list, parse_params, threads_per_worker
 from sb3_mun.common.signals import (
     SIGINT_EXIT_CODE,
     SIGTERM_EXIT_CODE,
@@ -41,31 +39,6 @@ EXIT_CODES = (f"exit codes: 0 done; 1 a seed sweep with failed runs; 2 bad input
               "(SLURM, Kubernetes, systemd) end a command alike: a run saves final_model.zip and a "
               "checkpoint (--resume continues it), a sweep passes the signal on to its runs, a study's "
               "running trial saves and ends as failed (the same command continues)")
-
-
-def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str, Any]:
-    """``KEY=VALUE`` pairs (values parsed as YAML scalars), or YAML files of such a mapping
-    (``best_mun.yml`` of a study), in order -> dict."""
-    from pathlib import Path
-
-    out: Dict[str, Any] = {}
-    for item in items or []:
-        if "=" not in item and item.endswith((".yml", ".yaml")):
-            path = Path(item)
-            if not path.is_file():
-                raise ValueError(f"{flag} {item!r}: no such YAML file")
-            content = yaml.safe_load(path.read_text())
-            if content is None:
-                content = {}
-            if not isinstance(content, dict):
-                raise ValueError(f"{flag} {item!r}: the file holds no KEY: VALUE mapping")
-            out.update(content)
-            continue
-        if "=" not in item:
-            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE or a .yml file")
-        key, value = item.split("=", 1)
-        out[key.strip()] = yaml.safe_load(value)
-    return out
 
 
 def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:

@@ -2,7 +2,10 @@
 
 A Table II cell is one (setting, pool): the first ``n_uds`` UDs of the preset's pool
 (:func:`sb3_mun.uds.pools.make_pool`, the pools the models were trained on), or of a
-generalisation family ``--ud FAMILY``, flown by the preset's (or ``--n-uavs``) UAVs.
+generalisation family ``--ud FAMILY``, flown by the preset's (or ``--n-uavs``) UAVs. A cell's
+physics (the radio and the channel, :data:`PHYSICS_FIELDS`) can be overridden
+(``physics=``, ``evaluate.py --mun``); the baselines and the models' rollouts of the cell then
+run under it.
 """
 
 from __future__ import annotations
@@ -30,6 +33,58 @@ _OBSERVATION_FIELDS = ("reward_mode", "heatmap_n", "coh_r_m", "broad_r", "heatma
 #: MUNConfig fields of a setting's UDs and UAVs (taken from the evaluated preset)
 _SCENARIO_FIELDS = ("n_uavs", "hotspot_sizes", "n_scattered", "hotspot_std_m",
                     "hotspot_min_sep_m", "hotspot_margin_m", "ud_family")
+#: MUNConfig fields of a cell's physics that an evaluation may override (``physics=``,
+#: ``evaluate.py --mun``): the UAVs' altitude and antenna, the radio and the channel. A model
+#: plays a cell under the cell's values (:func:`model_cell_cfg`), and the baseline cache keys
+#: them (:class:`sb3_mun.placements.cache.BaselineCache`)
+PHYSICS_FIELDS = ("altitude_m", "aperture_deg", "carrier_mhz", "eta_db", "tx_psd_dbm_hz", "noise_psd_dbm_hz",
+                  "rb_bandwidth_hz", "n_rb", "r_min_bps", "channel", "channel_env", "channel_form",
+                  "shadowing_db", "channel_seed")
+#: the channel's fields (recorded in an evaluation's ``protocol``)
+CHANNEL_FIELDS = ("channel", "channel_env", "channel_form", "shadowing_db", "channel_seed")
+
+
+def check_physics(physics: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    """``physics`` as a dict after checking its keys and values.
+
+    :param physics: :data:`PHYSICS_FIELDS` -> value (``None``: none)
+    :return: the fields, a whole number given to a float field as a float
+    :raises ValueError: a key outside :data:`PHYSICS_FIELDS`, or a value (or combination)
+        :class:`~sb3_mun.config.MUNConfig` refuses (its message names the field)
+    """
+    physics = dict(physics or {})
+    unknown = [k for k in physics if k not in PHYSICS_FIELDS]
+    if unknown:
+        raise ValueError(f"{', '.join(map(repr, unknown))}: not a physics field of a cell; expected fields of "
+                         f"{PHYSICS_FIELDS} (the scenario's grid, fleet and UDs have their own options, a "
+                         "model's observation is its own)")
+    default = MUNConfig()
+    for k, v in physics.items():  # 4 -> 4.0 for a float field: one baseline-cache key per value
+        if isinstance(getattr(default, k), float) and isinstance(v, int) and not isinstance(v, bool):
+            physics[k] = float(v)
+    MUNConfig(**physics)  # the config's own error for a bad value
+    return physics
+
+
+def channel_of(cfg: MUNConfig) -> Dict[str, Any]:
+    """The channel's fields of ``cfg`` (:data:`CHANNEL_FIELDS`) -> value."""
+    return {f: getattr(cfg, f) for f in CHANNEL_FIELDS}
+
+
+def channel_text(channel: Dict[str, Any]) -> str:
+    """``"paper"``, ``"al_hourani high_rise (expected), shadowing 4 dB, channel seed 0"``, ...
+    from :func:`channel_of`'s fields (the draws' seed named only where something is drawn)."""
+    text = str(channel.get("channel", "paper"))
+    if channel.get("channel_env"):
+        text += f" {channel['channel_env']}"
+    if channel.get("channel_form", "expected") != "expected" or text != "paper":
+        text += f" ({channel.get('channel_form', 'expected')})"
+    drawn = bool(channel.get("shadowing_db")) or channel.get("channel_form") == "sampled"
+    if channel.get("shadowing_db"):
+        text += f", shadowing {channel['shadowing_db']:g} dB"
+    if drawn:
+        text += f", channel seed {channel.get('channel_seed', 0)}"
+    return text
 
 
 def column_name(setting: str, pool: str) -> str:
@@ -64,7 +119,8 @@ class Cell:
 
 def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS, n_uds: int = PAPER_POOL_SIZE,
                ud_family: Optional[str] = None, n_uavs: Optional[int] = None,
-               rb_model: str = "full_load", pool_seed: int = 0) -> List[Cell]:
+               rb_model: str = "full_load", pool_seed: int = 0,
+               physics: Optional[Dict[str, Any]] = None) -> List[Cell]:
     """The table's columns, pools outer (in the given order) and settings inner.
 
     :param settings: preset names
@@ -74,7 +130,9 @@ def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS,
     :param n_uavs: UAV count replacing the presets' (``None``: keep it)
     :param rb_model: ``"full_load"`` or ``"random"``
     :param pool_seed: seed of ``make_pool``
+    :param physics: :data:`PHYSICS_FIELDS` overriding the presets' (:func:`check_physics`)
     """
+    physics = check_physics(physics)
     for s in settings:
         if s not in SETTINGS:
             raise ValueError(f"setting={s!r}: expected one of {SETTINGS}")
@@ -90,7 +148,7 @@ def make_cells(settings: Sequence[str] = SETTINGS, pools: Sequence[str] = POOLS,
     cells = []
     for pool in pools:
         for s in settings:
-            overrides: Dict[str, Any] = {"rb_model": rb_model}
+            overrides: Dict[str, Any] = {"rb_model": rb_model, **physics}
             if ud_family is not None:
                 overrides["ud_family"] = ud_family
             if n_uavs is not None:

@@ -12,6 +12,10 @@ Protocol (the paper's Table II, with statistics):
   K-means-start mode, from the K-means placement (its own row ``"K-means + <model>"``); the
   score is the served users after the last step (``final``), the episode mean is reported too;
 - baselines: K-means, greedy, best known, random (:mod:`sb3_mun.placements.baselines`), placed once per UD;
+- physics: a cell's own (:attr:`Cell.cfg`, the paper's unless overridden, e.g. another
+  channel): the baselines are placed and the models fly under it (a model keeps only its
+  observation's fields, :func:`sb3_mun.evaluation.cells.model_cell_cfg`); ``protocol["channel"]``
+  records the channel;
 - statistics per cell: mean over UDs with a 95 % confidence interval from the t-distribution
   (``t_{0.975, n-1} * s / sqrt(n)``, ``s`` the sample standard deviation; UDs are i.i.d.
   draws of the generator), "% of best known" = ``100 * mean(row) / mean(best known)`` (ratio
@@ -35,7 +39,7 @@ from sb3_mun.common.files import portable_path
 from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
-from sb3_mun.evaluation.cells import Cell, model_cell_cfg
+from sb3_mun.evaluation.cells import Cell, channel_of, model_cell_cfg
 from sb3_mun.evaluation.loading import LoadedModel
 from sb3_mun.evaluation.rollout import Episode, rollout_many
 from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_placements
@@ -145,6 +149,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         raw.episodes[cell.column] = episodes
     first = cells[0].cfg if cells else MUNConfig()
     steps = sorted({int(c.cfg.episode_steps) for c in cells})
+    channels = list({str(sorted(ch.items())): ch for ch in (channel_of(c.cfg) for c in cells)}.values()) \
+        or [channel_of(first)]
     results = {
         "schema": SCHEMA,
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -154,6 +160,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
             "symmetrize": symmetrize if isinstance(symmetrize, bool) else sorted(symmetrize),
             "ud_family": first.ud_family, "n_uavs": sorted({c.cfg.n_uavs for c in cells}),
             "rb_model": first.rb_model,
+            # the cells' channel (the baselines and the models' rollouts run under it)
+            "channel": channels[0] if len(channels) == 1 else channels,
             "episode_steps": steps if len(steps) > 1 else first.episode_steps,
             "score": "served users after the last step (final); episode_mean: mean over the steps",
             "ci": "95% t-interval over UDs: t(0.975, n-1) * s / sqrt(n)",

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.evaluation.cells import channel_text
 
 
 def _fmt_mean_ci(stats: Optional[Dict[str, Any]]) -> str:
@@ -41,9 +42,11 @@ def format_table(results: Dict[str, Any]) -> str:
 
     n_uds = sorted({v["n_uds"] for v in results["columns"].values()})
     proto = results["protocol"]
+    channels = proto.get("channel") or []
     head = (f"UDs per cell: {', '.join(map(str, n_uds))}; UD family: {proto['ud_family']}; "
             f"UAVs: {', '.join(map(str, proto['n_uavs']))}; rb_model: {proto['rb_model']}; "
-            f"start positions seed {proto['seed']}"
+            + "".join(f"channel: {channel_text(ch)}; " for ch in ([channels] if isinstance(channels, dict) else channels))
+            + f"start positions seed {proto['seed']}"
             + ("; K-means-start rows: K-means + <model>" if proto["kmeans_start"] else "")
             + ("; <model> + sym: Q averaged over the area's 8 symmetries" if proto.get("symmetrize") else ""))
     out = [head, ""]

@@ -22,7 +22,7 @@ import numpy as np
 
 from sb3_mun.common.statistics import paired_difference
 from sb3_mun.config import MUNConfig, fleet_sizes
-from sb3_mun.evaluation.cells import Cell
+from sb3_mun.evaluation.cells import Cell, check_physics
 from sb3_mun.uds import BENCHMARK_FAMILIES, HELD_OUT_FAMILIES, benchmark_pool, stream_users_range
 
 #: (cells per side, UAV counts) of the scale benchmark
@@ -84,8 +84,8 @@ def scale_pool(family: str, grid_cells: int, n_uds: int, split: str = "test", ma
 def scale_cells(families: Sequence[str] = SCALE_FAMILIES,
                 grids: Sequence[Tuple[int, Sequence[int]]] = SCALE_GRIDS,
                 n_uds: Optional[Dict[int, int]] = None, split: str = "test",
-                rb_model: str = "full_load", grid_families: Optional[Dict[int, Sequence[str]]] = None
-                ) -> List[Cell]:
+                rb_model: str = "full_load", grid_families: Optional[Dict[int, Sequence[str]]] = None,
+                physics: Optional[Dict[str, Any]] = None) -> List[Cell]:
     """The scale benchmark's cells: families outer, grids, then fleets.
 
     :param families: names of :data:`~sb3_mun.uds.registry.BENCHMARK_FAMILIES`
@@ -96,7 +96,9 @@ def scale_cells(families: Sequence[str] = SCALE_FAMILIES,
         it does not name)
     :param split: ``"test"`` (the benchmark) or ``"val"``
     :param rb_model: ``"full_load"`` or ``"random"``
+    :param physics: :data:`~sb3_mun.evaluation.cells.PHYSICS_FIELDS` overriding the paper's
     """
+    physics = check_physics(physics)
     unknown = [f for f in families if f not in BENCHMARK_FAMILIES]
     if unknown or not families:
         raise ValueError(f"families={list(families)}: expected names from {BENCHMARK_FAMILIES}")
@@ -109,7 +111,7 @@ def scale_cells(families: Sequence[str] = SCALE_FAMILIES,
                 continue
             if not fleets:
                 raise ValueError(f"grids: the {g}-cell grid has no UAV count")
-            cfgs = [MUNConfig(grid_cells=int(g), n_uavs=int(k), rb_model=rb_model) for k in fleets]
+            cfgs = [MUNConfig(grid_cells=int(g), n_uavs=int(k), rb_model=rb_model, **physics) for k in fleets]
             for cfg in cfgs:
                 if cfg.n_uavs > cfg.grid_m ** 2:
                     raise ValueError(f"grids: {cfg.n_uavs} UAVs on a {cfg.grid_m}x{cfg.grid_m} grid: more UAVs "

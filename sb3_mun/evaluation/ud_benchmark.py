@@ -1,8 +1,8 @@
 """The UD benchmark: every benchmark family x UAV counts 2-6, held-out families marked.
 
 A cell is one family's fixed test pool (:func:`sb3_mun.uds.pools.benchmark_pool`,
-75 UDs by default, 50-200 users each) flown by ``k`` UAVs under the paper's physics (Table I);
-its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.loop.evaluate`
+75 UDs by default, 50-200 users each) flown by ``k`` UAVs under the paper's physics (Table I; or another
+channel, ``physics=``, :mod:`sb3_mun.evaluation.channel_benchmark`); its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.loop.evaluate`
 like Table II's, so every row has a mean with its 95 % interval, % of best known, W/T/L and
 the paired difference to K-means on the same UDs. :func:`benchmark_summary` condenses a
 results dict into the targets' terms (per row: % of best known averaged over the families,
@@ -17,7 +17,7 @@ import numpy as np
 
 from sb3_mun.common.statistics import paired_difference
 from sb3_mun.config import MUNConfig
-from sb3_mun.evaluation.cells import Cell, make_cells
+from sb3_mun.evaluation.cells import Cell, check_physics, make_cells
 from sb3_mun.uds import (
     BENCHMARK_FAMILIES,
     BENCHMARK_N_UAVS,
@@ -37,7 +37,8 @@ def benchmark_column(family: str, n_uavs: int) -> str:
 
 def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
                     n_uavs: Sequence[int] = BENCHMARK_N_UAVS, n_uds: int = BENCHMARK_N_UDS,
-                    split: str = "test", rb_model: str = "full_load") -> List[Cell]:
+                    split: str = "test", rb_model: str = "full_load",
+                    physics: Optional[Dict[str, Any]] = None) -> List[Cell]:
     """The benchmark's cells, families outer, UAV counts inner.
 
     :param families: names of :data:`~sb3_mun.uds.registry.BENCHMARK_FAMILIES`
@@ -45,7 +46,10 @@ def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
     :param n_uds: UDs per family (the same UDs for every UAV count)
     :param split: ``"test"`` (the benchmark) or ``"val"``
     :param rb_model: ``"full_load"`` or ``"random"``
+    :param physics: :data:`~sb3_mun.evaluation.cells.PHYSICS_FIELDS` overriding the paper's
+        (e.g. ``{"channel": "al_hourani", "channel_env": "urban"}``; the UDs stay the same)
     """
+    physics = check_physics(physics)
     unknown = [f for f in families if f not in BENCHMARK_FAMILIES]
     if unknown or not families:
         raise ValueError(f"families={list(families)}: expected names from {BENCHMARK_FAMILIES}")
@@ -57,7 +61,7 @@ def benchmark_cells(families: Sequence[str] = BENCHMARK_FAMILIES,
     for family in families:
         uds = benchmark_pool(family, n_uds, split=split)
         for k in n_uavs:
-            cfg = MUNConfig(n_uavs=int(k), rb_model=rb_model)
+            cfg = MUNConfig(n_uavs=int(k), rb_model=rb_model, **physics)
             cells.append(Cell(benchmark_column(family, int(k)), "benchmark", split, cfg, uds,
                               ud_family=family, held_out=family in HELD_OUT_FAMILIES))
     return cells
