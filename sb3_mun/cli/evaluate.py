@@ -5,6 +5,8 @@ K-means, greedy, best-known and random placements.
     sb3-mun-evaluate --model runs/setting1_hm_0/best_model.zip
     sb3-mun-evaluate --model A.zip --model B.zip --setting setting1 --pool test --n-uds 25
     sb3-mun-evaluate --model A.zip --ud ring --n-uavs 4 --kmeans-start --gif
+    sb3-mun-evaluate --benchmark-only --mun channel=al_hourani channel_env=high_rise
+    sb3-mun-evaluate --channels                        # the general policy under each channel
 
 Prints the paper's Table II layout (rows K-means / models / "<model> + sym" (the model's
 Q-values averaged over the area's 8 rotations/reflections; --no-symmetrize drops them) /
@@ -22,9 +24,9 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from sb3_mun.cli import HelpFormatter, csv_list
+from sb3_mun.cli import HelpFormatter, csv_list, parse_params
 
 #: base folder of the default output folders (relative to the working directory)
 EVALUATIONS_DIR = Path("evaluations")
@@ -38,6 +40,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
 
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
+    from sb3_mun.evaluation.channel_benchmark import CHANNEL_N_UDS, CHANNEL_NAMES
     from sb3_mun.uds import FAMILIES, PAPER_POOL_SIZE
 
     p = argparse.ArgumentParser(prog=prog, description="Evaluate MA-CDQL models against placement "
@@ -76,6 +79,13 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         "prefix-stable, so N > 75 extends the paper's 75-UD pools with more UDs "
                         "of the same generator)")
     p.add_argument("--seed", type=int, default=0, help="seed of the models' random start positions")
+    p.add_argument("--mun", nargs="+", default=None, metavar="KEY=VALUE",
+                   help="override the cells' physics, MUNConfig fields of "
+                        "sb3_mun.evaluation.cells.PHYSICS_FIELDS (altitude, antenna, radio, channel), as "
+                        "sb3-mun-train's --mun (KEY=VALUE pairs or a YAML file of them), e.g. --mun "
+                        "channel=al_hourani channel_env=high_rise: the baselines are placed and the models "
+                        "fly under them (Table II, the UD benchmark, the scale benchmark); results.json "
+                        "records the channel in its protocol")
     p.add_argument("--rb-model", default=None, choices=["full_load", "random"],
                    help="RB model of the evaluation (default: the first model's)")
     p.add_argument("--budget-s", type=float, default=5.0,
@@ -94,7 +104,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         f"{', '.join(BENCHMARK_DEFAULT_MODELS)})")
     p.add_argument("--no-benchmark", action="store_true", help="skip the UD benchmark")
     p.add_argument("--benchmark-only", action="store_true", help="only the UD benchmark (no Table II)")
-    p.add_argument("--benchmark-n-uds", type=int, default=PAPER_POOL_SIZE, help="UDs per benchmark family")
+    p.add_argument("--benchmark-n-uds", type=int, default=None,
+                   help=f"UDs per benchmark family (default {PAPER_POOL_SIZE}; with --channels "
+                        f"{CHANNEL_N_UDS})")
     p.add_argument("--benchmark-families", default=None,
                    help="benchmark families, comma separated (default: all; see "
                         "sb3_mun.uds.registry.BENCHMARK_FAMILIES)")
@@ -114,6 +126,12 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="grids of the scale benchmark as CELLS:UAVS[+UAVS...], comma separated, e.g. "
                         "10:2+4+6,50:64 (default: 10:2+3+4+5+6+8+10,20:12,30:24,50:64)")
     p.add_argument("--scale-n-uds", type=int, default=None, help="UDs per scale-benchmark cell (default 25)")
+    p.add_argument("--channels", nargs="*", default=None, metavar="NAME",
+                   help="only the cross-channel benchmark: the UD benchmark (its cells from the --benchmark-* "
+                        "options) under each channel NAME of sb3_mun.evaluation.channel_benchmark.CROSS_CHANNELS "
+                        f"({', '.join(CHANNEL_NAMES)}; none given: all), the baselines placed under the same "
+                        "channel, plain rows (default model: the shipped general policy); writes "
+                        "<out>/channels/results.json")
     p.add_argument("--dynamic", action="store_true",
                    help="only the dynamic benchmark: missions of moving users (static, pedestrians, vehicles, "
                         "Gauss-Markov, drifting groups, roads) x fleets 2-6 on 11 x 11 and 12 on 21 x 21 x fleet "
@@ -147,20 +165,29 @@ def _fail(prog: str, message: str) -> int:
     return 2
 
 
-def _benchmark_cells(args: argparse.Namespace, rb_model: str):
-    """The benchmark's cells from the ``--benchmark-*`` options."""
-    from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+def _benchmark_options(args: argparse.Namespace, default_n_uds: int) -> Tuple[List[str], List[int], int]:
+    """``(families, UAV counts, UDs per family)`` of the ``--benchmark-*`` options."""
     from sb3_mun.uds import BENCHMARK_FAMILIES
 
-    if args.benchmark_n_uds < 1:
-        raise ValueError(f"--benchmark-n-uds={args.benchmark_n_uds}: must be >= 1")
+    n_uds = default_n_uds if args.benchmark_n_uds is None else args.benchmark_n_uds
+    if n_uds < 1:
+        raise ValueError(f"--benchmark-n-uds={n_uds}: must be >= 1")
     families = csv_list(args.benchmark_families) if args.benchmark_families else list(BENCHMARK_FAMILIES)
     try:
         counts = [int(k) for k in csv_list(args.benchmark_n_uavs)]
     except ValueError:
         raise ValueError(f"--benchmark-n-uavs={args.benchmark_n_uavs!r}: expected whole numbers, "
                          "comma separated") from None
-    return benchmark_cells(families, counts, args.benchmark_n_uds, rb_model=rb_model)
+    return families, counts, n_uds
+
+
+def _benchmark_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
+    """The benchmark's cells from the ``--benchmark-*`` options, under ``physics`` (``--mun``)."""
+    from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+    from sb3_mun.uds import PAPER_POOL_SIZE
+
+    families, counts, n_uds = _benchmark_options(args, PAPER_POOL_SIZE)
+    return benchmark_cells(families, counts, n_uds, rb_model=rb_model, physics=physics)
 
 
 def _run_benchmark(args: argparse.Namespace, models, cells, cache):
@@ -173,7 +200,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
 
     general = [m.name for m in models if trained_on_stream(m.run_config)]
     print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
-          f"({args.benchmark_n_uds} UDs each)", flush=True)
+          f"({len(cells[0].uds)} UDs each)", flush=True)
     results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only
                           symmetrize=general if args.benchmark_symmetrize else [], cache=cache,
                           budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
@@ -183,8 +210,8 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     return results
 
 
-def _scale_cells(args: argparse.Namespace, rb_model: str):
-    """The scale benchmark's cells from the ``--scale-*`` options."""
+def _scale_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
+    """The scale benchmark's cells from the ``--scale-*`` options, under ``physics`` (``--mun``)."""
     from sb3_mun.evaluation.scale_benchmark import SCALE_FAMILIES, SCALE_GRIDS, scale_cells
 
     families = csv_list(args.scale_families) if args.scale_families else list(SCALE_FAMILIES)
@@ -201,7 +228,7 @@ def _scale_cells(args: argparse.Namespace, rb_model: str):
     if args.scale_n_uds is not None and args.scale_n_uds < 1:
         raise ValueError(f"--scale-n-uds={args.scale_n_uds}: must be >= 1")
     n_uds = None if args.scale_n_uds is None else {g: args.scale_n_uds for g, _ in grids}
-    return scale_cells(families, grids, n_uds, rb_model=rb_model)
+    return scale_cells(families, grids, n_uds, rb_model=rb_model, physics=physics)
 
 
 def _run_scale(args: argparse.Namespace, models, cells, cache):
@@ -262,7 +289,8 @@ def expand_seed_sweeps(paths: Sequence[str]) -> List[Tuple[str, Optional[str]]]:
     return out
 
 
-def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
+def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path],
+                physics: Dict[str, Any]) -> int:
     """``--scale``: the scale benchmark only, into ``<out>/scale``."""
     from sb3_mun.common.files import claim_free_dir
     from sb3_mun.evaluation.reports import write_results
@@ -276,7 +304,7 @@ def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Option
             return _fail(prog, "no shipped general model in models/ for the scale benchmark: pass --model PATH")
     local = [m.name for m in models if m.cfg.observation == "local"]
     try:
-        cells = _scale_cells(args, args.rb_model or models[0].cfg.rb_model)
+        cells = _scale_cells(args, args.rb_model or models[0].cfg.rb_model, physics)
         if len(local) != len(models):
             grids = sorted({c.cfg.grid_m for c in cells})
             if len(grids) > 1:
@@ -297,6 +325,48 @@ def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Option
     return 0
 
 
+def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
+    """``--channels``: the cross-channel benchmark only, into ``<out>/channels/results.json``."""
+    import json
+
+    from sb3_mun.common.files import atomic_write_text, claim_free_dir
+    from sb3_mun.evaluation.channel_benchmark import CHANNEL_N_UDS, channel_evaluate, cross_channels, format_channels
+    from sb3_mun.placements.cache import BaselineCache
+
+    if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
+        return _fail(prog, "--channels runs the cross-channel benchmark only (each channel sets its own physics): "
+                           "drop --benchmark / --benchmark-only / --scale / --dynamic / --mun")
+    if not args.model:
+        models = [m for m in models if m.name == "general"]
+        if not models:
+            return _fail(prog, "no shipped general model in models/ for the cross-channel benchmark: pass --model PATH")
+    try:
+        channels = cross_channels(args.channels)
+        families, counts, n_uds = _benchmark_options(args, CHANNEL_N_UDS)
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    cache = BaselineCache(enabled=not args.no_cache)
+    t0 = time.perf_counter()
+    print(f"cross-channel benchmark: {', '.join(m.name for m in models)} under {', '.join(c.name for c in channels)}"
+          f" ({len(families)} families x {len(counts)} UAV counts, {n_uds} UDs per family)", flush=True)
+    try:
+        results = channel_evaluate(models, channels, families, counts, n_uds,
+                                   rb_model=args.rb_model or models[0].cfg.rb_model, seed=args.seed, cache=cache,
+                                   budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
+    except ValueError as exc:  # e.g. a family or UAV count the UD benchmark refuses
+        return _fail(prog, str(exc))
+    print()
+    print(format_channels(results))
+    if out is None:
+        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
+        out = base if args.overwrite else claim_free_dir(base)
+    path = out / "channels" / "results.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(results, indent=1))
+    print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s, baseline cache {_cache_line(cache)}")
+    return 0
+
+
 def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Path]) -> int:
     """``--dynamic``: the dynamic benchmark only, into ``<out>/dynamic/results.json``."""
     import json
@@ -305,8 +375,9 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Pat
     from sb3_mun.evaluation.dynamic_benchmark import N_MISSIONS, N_MOVES, dynamic_cells, dynamic_evaluate, \
         format_dynamic
 
-    if args.benchmark or args.benchmark_only or args.scale:
-        return _fail(prog, "--dynamic runs the dynamic benchmark only: drop --benchmark / --benchmark-only / --scale")
+    if args.benchmark or args.benchmark_only or args.scale or args.mun:
+        return _fail(prog, "--dynamic runs the dynamic benchmark only, under the paper's physics: drop --benchmark / "
+                           "--benchmark-only / --scale / --mun")
     if not args.model:
         models = [m for m in models if m.name == "general"]
         if not models:
@@ -358,7 +429,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
                            "or another --out (or none: a new folder under evaluations/)")
     from sb3_mun.common.files import claim_free_dir
-    from sb3_mun.evaluation.cells import make_cells
+    from sb3_mun.evaluation.cells import check_physics, make_cells
+    from sb3_mun.evaluation.channel_benchmark import cross_channels
     from sb3_mun.evaluation.loading import load_models, shipped_models
     from sb3_mun.evaluation.loop import evaluate
     from sb3_mun.evaluation.reports import format_table, write_results
@@ -387,6 +459,12 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, f"--threads={args.threads}: must be >= 1")
     if args.n_jobs < 1:
         return _fail(prog, f"--n-jobs={args.n_jobs}: must be >= 1")
+    try:  # before loading the models
+        physics = check_physics(parse_params(args.mun, "--mun"))
+        if args.channels:
+            cross_channels(args.channels)
+    except ValueError as exc:
+        return _fail(prog, str(exc))
     import torch
 
     if args.threads is not None:
@@ -405,17 +483,19 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, "--benchmark-only and --no-benchmark contradict each other")
     if args.benchmark_symmetrize and args.no_symmetrize:
         return _fail(prog, "--benchmark-symmetrize and --no-symmetrize contradict each other")
+    if args.channels is not None:
+        return _channels_main(args, prog, models, groups, out)
     if args.dynamic:
         return _dynamic_main(args, prog, models, out)
     if args.scale:
-        return _scale_main(args, prog, models, groups, out)
+        return _scale_main(args, prog, models, groups, out, physics)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
     try:
         rb_model = args.rb_model or models[0].cfg.rb_model
         cells = [] if args.benchmark_only else make_cells(
             csv_list(args.setting), csv_list(args.pool), args.n_uds, ud_family=args.ud,
-            n_uavs=args.n_uavs, rb_model=rb_model)
-        bench_cells = _benchmark_cells(args, rb_model) if run_benchmark else []
+            n_uavs=args.n_uavs, rb_model=rb_model, physics=physics)
+        bench_cells = _benchmark_cells(args, rb_model, physics) if run_benchmark else []
     except ValueError as exc:
         return _fail(prog, str(exc))
     bench_models = models
