@@ -24,7 +24,7 @@ A table registered with ``optional=True`` (e.g. ``benchmark``, from
 missing, instead of failing.
 
 The renderers, by topic: :mod:`.table2` (Table II), :mod:`.benchmark` (the UD benchmark), :mod:`.scale`
-(the scale benchmark),
+(the scale benchmark), :mod:`.channels` (the cross-channel benchmark),
 :mod:`.seeds` (rows over training seeds), :mod:`.training` (the shipped models, training
 cost, the general policy's curves, the study), :mod:`.studies` (generalisation, heatmap
 sweeps, reward landscape and alignment) and :mod:`.configuration` (``MUNConfig``, presets,
@@ -32,7 +32,16 @@ hyperparameters, ``ImitationConfig``, search spaces). Importing this package reg
 all; none loads torch or matplotlib.
 """
 
-from sb3_mun.evaluation.tables import benchmark, configuration, scale, seeds, studies, table2, training  # noqa: F401
+from sb3_mun.evaluation.tables import (  # noqa: F401
+    benchmark,
+    channels,
+    configuration,
+    scale,
+    seeds,
+    studies,
+    table2,
+    training,
+)
 from sb3_mun.evaluation.tables.fill import DOC_GLOBS, doc_files, main, render_text, stale_files
 from sb3_mun.evaluation.tables.markdown import md_table, mean_ci, read_csv, read_json
 from sb3_mun.evaluation.tables.registry import TABLES, Table, register
