@@ -31,7 +31,7 @@ from sb3_mun.evaluation.ud_benchmark import benchmark_cells, benchmark_summary
 from sb3_mun.uds import BENCHMARK_FAMILIES, BENCHMARK_N_UAVS
 
 #: ``results/channel_benchmark.json``'s schema
-SCHEMA = "sb3_mun.channel_benchmark/1"
+SCHEMA = "sb3_mun.evaluation.channel_benchmark/1"
 #: UDs per family of the cross-channel benchmark: the first 25 of each family's 75 fixed test UDs
 CHANNEL_N_UDS = 25
 #: the target: a model's served users under every channel, as % of greedy's (ratio of means,
@@ -54,9 +54,10 @@ class CrossChannel:
 
 
 #: the channels, the paper's first: Al-Hourani et al.'s four environments in the expected form
-#: and the urban one with 4 dB log-normal shadowing, at the paper's 350 m; and TR 36.777's
-#: UMa-AV at 300 m, the top of its aerial rows' range (every baseline at 300 m too, so the
-#: coverage radius is 173 m instead of 202 m)
+#: and the urban one with 4 dB log-normal shadowing, at the paper's 350 m; TR 36.777's UMa-AV
+#: at 300 m, the top of its aerial rows' range (every baseline at 300 m too, so the coverage
+#: radius is 173 m instead of 202 m), and the paper's channel at 300 m beside it, which tells
+#: the altitude's share of that row from the channel's
 CROSS_CHANNELS = (
     CrossChannel("paper", "paper (FSPL + 1 dB)"),
     CrossChannel("suburban", "Al-Hourani suburban", {"channel": "al_hourani", "channel_env": "suburban"}),
@@ -66,6 +67,7 @@ CROSS_CHANNELS = (
     CrossChannel("urban_shadowing", "Al-Hourani urban + 4 dB shadowing",
                  {"channel": "al_hourani", "channel_env": "urban", "shadowing_db": 4.0}),
     CrossChannel("3gpp_uma_300m", "3GPP UMa-AV at 300 m", {"channel": "3gpp_uma_av", "altitude_m": 300.0}),
+    CrossChannel("paper_300m", "paper at 300 m", {"altitude_m": 300.0}),
 )
 CHANNEL_NAMES = tuple(c.name for c in CROSS_CHANNELS)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List
 
-from sb3_mun.evaluation.tables.markdown import created_note, md_table, read_json
+from sb3_mun.evaluation.tables.markdown import created_note, md_table, mean_ci, read_json
 from sb3_mun.evaluation.tables.registry import register
 
 SOURCE = "results/channel_benchmark.json"
@@ -43,20 +43,21 @@ def _excess(s: Dict[str, Any]) -> str:
     if "nadir" not in ex or "edge" not in ex:
         return "-"
     low, high = ex["nadir"], ex["edge"]
-    text = f"{low:.2f}" if abs(high - low) < 0.005 else f"{low:.2f} - {high:.2f}"
-    sigma = (s.get("physics") or {}).get("shadowing_db")
-    return text + (f", ± {sigma:g} σ" if sigma else "")
+    return f"{low:.2f}" if abs(high - low) < 0.005 else f"{low:.2f} - {high:.2f}"
 
 
-def _target(s: Dict[str, Any], model: str) -> str:
+def _target(s: Dict[str, Any], per_family: Dict[str, Any], model: str) -> str:
+    """``met``, or ``missed (...)`` with the numbers that miss."""
     from sb3_mun.evaluation.channel_benchmark import TARGET_PCT_GREEDY
 
     if s["target_met"][model]:
         return "met"
-    why = ([f"% of greedy < {TARGET_PCT_GREEDY:g}"] if s["pct_greedy"][model] < TARGET_PCT_GREEDY else []) + (
-        ["a family not above K-means"]
-        if len(s["families_beating_kmeans"][model]) < len(s["weak_kmeans_families"]) else [])
-    return f"missed ({', '.join(why)})"
+    why = [f"{s['pct_greedy'][model]:.1f} % of greedy"] if s["pct_greedy"][model] < TARGET_PCT_GREEDY else []
+    for f in s["weak_kmeans_families"]:
+        if f not in s["families_beating_kmeans"][model]:
+            d = per_family[f]
+            why.append(f"{f} vs K-means {mean_ci(d['mean'], d['ci95'], signed=True)} users")
+    return f"missed ({'; '.join(why)})"
 
 
 @register("channel_summary", SOURCE, optional=True)
@@ -78,10 +79,16 @@ def channel_summary_table(path: Path) -> str:
         pct = [f"{s['pct_best_known'][n]:.1f} %" for n in shown]
         greedy = [f"{s['pct_greedy'][m]:.1f} %" for m in models]
         above = [f"{len(s['families_beating_kmeans'][m])} of {len(weak)}" for m in models]
-        if name == "paper":
+        per_family = {m: data["channels"][name]["results"]["summary"]["rows"][m]["paired_diff_kmeans_per_family"]
+                      for m in models}
+        physics = s.get("physics") or {}
+        if not physics:
             target = "(trained on it)"
         else:
-            target = "; ".join(_target(s, m) + ("" if len(models) == 1 else f" (`{m}`)") for m in models)
+            target = "; ".join(_target(s, per_family[m], m) + ("" if len(models) == 1 else f" (`{m}`)")
+                               for m in models)
+            if physics.get("channel", "paper") == "paper" and not physics.get("shadowing_db"):
+                target = f"control, the paper's channel: {target}"
         body.append([s["label"], _fields(s.get("physics", {})), _excess(s), *pct, *greedy,
                      *above, target])
     proto = data.get("protocol", {})
@@ -89,8 +96,8 @@ def channel_summary_table(path: Path) -> str:
     note = (f"% of best known: mean over the {n_fam} families of each cell's ratio of means; % of greedy: mean over "
             f"the cells of the model's served users over greedy's; {proto.get('n_uds_per_family', '?')} UDs per "
             f"family, UAV counts {', '.join(map(str, proto.get('n_uavs', [])))}, every baseline placed under the "
-            "row's channel and altitude (Table I's 350 m unless its fields give another). Excess loss: a link's mean loss above free space, from nadir to "
-            "the coverage edge (σ: the shadowing's standard deviation on top). Above K-means: of the families "
+            "row's channel and altitude (Table I's 350 m unless its fields give another). Excess loss: a link's mean "
+            "loss above free space, from nadir to the coverage edge (shadowing adds zero-mean noise in dB). Above K-means: of the families "
             "where K-means is more than one user below best known, those where the model serves more than K-means "
             f"beyond the paired 95 % interval. Target: at least {TARGET_PCT_GREEDY:g} % of greedy and above "
             "K-means on every such family.")
