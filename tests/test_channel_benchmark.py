@@ -219,7 +219,8 @@ def test_committed_results_hold_every_channel_and_row(committed):
 def test_committed_paper_channel_equals_the_ud_benchmark(committed):
     old = _rows(json.loads((ROOT / "results" / "ud_benchmark.json").read_text()))
     new = _rows(committed["channels"]["paper"]["results"])
-    for name in ("general", "K-means", "greedy", "best known"):
+    assert set(new) == {"K-means", "general", "greedy", "best known", "random"}
+    for name in new:
         for column, cell in new[name]["cells"].items():
             assert cell["per_ud"] == old[name]["cells"][column]["per_ud"][:CHANNEL_N_UDS], (name, column)
 
