@@ -24,7 +24,8 @@ A table registered with ``optional=True`` (e.g. ``benchmark``, from
 missing, instead of failing.
 
 The renderers, by topic: :mod:`.table2` (Table II), :mod:`.benchmark` (the UD benchmark), :mod:`.scale`
-(the scale benchmark), :mod:`.dynamic` (the dynamic benchmark),
+(the scale benchmark), :mod:`.dynamic` (the dynamic benchmark), :mod:`.channels` (the
+cross-channel benchmark),
 :mod:`.seeds` (rows over training seeds), :mod:`.training` (the shipped models, training
 cost, the general policy's curves, the study), :mod:`.studies` (generalisation, heatmap
 sweeps, reward landscape and alignment) and :mod:`.configuration` (``MUNConfig``, presets,
@@ -34,6 +35,7 @@ all; none loads torch or matplotlib.
 
 from sb3_mun.evaluation.tables import (  # noqa: F401
     benchmark,
+    channels,
     configuration,
     dynamic,
     scale,
