@@ -11,12 +11,11 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.fleet import FleetEvent, fleet_events, fleet_size_after, total_uavs
-from sb3_mun.core.heatmap import density_map
 from sb3_mun.core.mobility import UserChurn, make_mobility
 from sb3_mun.core.observation import observation_map
 from sb3_mun.envs import PaddedFleet, make_dynamic_vec_env, mun_dynamic_v0
 from sb3_mun.evaluation.dynamic_benchmark import dynamic_cells, dynamic_evaluate, dynamic_summary, schedule_events
-from sb3_mun.evaluation.missions import DynamicEpisode, Mission, fly_missions, make_mission, trace_mission
+from sb3_mun.evaluation.missions import DynamicEpisode, Mission, make_mission
 from sb3_mun.evaluation.rollout import rollout
 from sb3_mun.evaluation.tracking import (
     Scorer,

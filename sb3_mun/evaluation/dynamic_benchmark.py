@@ -20,7 +20,6 @@ the best K-means period, handoffs per user per minute, and the mean moves to rec
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Sequence, Tuple
