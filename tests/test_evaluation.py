@@ -389,6 +389,18 @@ def test_figures_are_written(small_eval, loaded, tmp_path):
     assert not list(tmp_path.glob(".*tmp*")), "no temporary files left behind"
 
 
+def test_figures_drawn_in_processes_are_the_same_files(small_eval, loaded, tmp_path):
+    from sb3_mun.evaluation.figures import evaluation_figures
+
+    _, run, _, _ = small_eval
+    two = ev.EvalRun(run.cells[:2], run.baselines, run.episodes)
+    here = evaluation_figures(two, loaded, tmp_path / "here")
+    there = evaluation_figures(two, loaded, tmp_path / "there", n_jobs=2)
+    assert [p.name for p in here] == [p.name for p in there] and len(here) >= 5
+    for a, b in zip(here, there):
+        assert a.stat().st_size > 0 and b.stat().st_size > 0
+
+
 def test_single_figures(run_dir, loaded, tmp_path):
     m = loaded[0]
     users = paper_pool(["setting1"], "test", 1)[0]

@@ -544,7 +544,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     if not args.no_figures:
         from sb3_mun.evaluation.figures import evaluation_figures
 
-        written += evaluation_figures(run, models, out)
+        written += evaluation_figures(run, models, out, n_jobs=args.n_jobs)
     if args.gif:
         from sb3_mun.evaluation.figures import evaluation_gif
 

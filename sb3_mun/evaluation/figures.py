@@ -346,7 +346,7 @@ def safe_name(text: str) -> str:
     return out.strip("_") or "model"
 
 
-def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> List[Path]:
+def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0, n_jobs: int = 1) -> List[Path]:
     """The figures of an evaluation, into ``out_dir``:
 
     - ``deployment_<column>.png`` per column: UD ``ud_index``'s final placements of K-means,
@@ -360,37 +360,54 @@ def evaluation_figures(run, models, out_dir: PathLike, ud_index: int = 0) -> Lis
     :param models: the :class:`sb3_mun.evaluation.loading.LoadedModel` list evaluated
     :param out_dir: destination folder
     :param ud_index: the UD shown
+    :param n_jobs: processes drawing the columns' figures (the same files)
     :return: the written paths
     """
-    from sb3_mun.evaluation.cells import model_cell_cfg
-
     out = Path(out_dir)
-    written: List[Path] = []
+    trained = [(m.name, m.cfg) for m in models]  # names and scenarios only: cheap to send to workers
+    jobs = []
     for cell in run.cells:
         k = min(ud_index, len(cell.uds) - 1)
-        users = cell.uds[k]
-        base = run.baselines[cell.column]
-        episodes = run.episodes[cell.column]
-        panels = [("K-means", base["K-means"]["positions"][k])]
-        for name, eps in episodes.items():
-            panels.append((name, eps[k].positions[-1], eps[k].positions))
-        panels.append(("best known", base["best known"]["positions"][k]))
-        # heatmap drawn with the first model's parameters (the env's), else the cell's
-        cfg = model_cell_cfg(models[0].cfg, cell.cfg) if models else cell.cfg
-        written.append(deployment_figure(
-            cfg, users, panels, out / f"deployment_{cell.column}.png",
-            title=f"{cell.column} ({cell.setting}, {cell.pool} pool, UD {k}, {cell.cfg.n_uavs} UAVs)"))
-        for m in models:
-            for name, suffix in ((m.name, ""), (f"K-means + {m.name}", "_kmeans-start")):
-                if name in episodes:
-                    written.append(trajectory_figure(
-                        model_cell_cfg(m.cfg, cell.cfg), episodes[name][k],
-                        out / f"trajectory_{cell.column}_{safe_name(m.name)}{suffix}.png",
-                        title=f"{name} on {cell.column}, UD {k}"))
+        episodes = {name: eps[k] for name, eps in run.episodes[cell.column].items()}
+        base = {name: run.baselines[cell.column][name]["positions"][k] for name in ("K-means", "best known")}
+        jobs.append((cell, k, base, episodes))
+    if n_jobs > 1 and len(jobs) > 1:
+        from joblib import Parallel, delayed
+
+        parts = Parallel(n_jobs=min(n_jobs, len(jobs)))(
+            delayed(_column_figures)(cell, k, base, episodes, trained, out) for cell, k, base, episodes in jobs)
+    else:
+        parts = [_column_figures(cell, k, base, episodes, trained, out) for cell, k, base, episodes in jobs]
+    written = [p for part in parts for p in part]
     for m in models:
         p = convergence_figure(m.run_dir, out / f"convergence_{safe_name(m.name)}.png", title=m.name)
         if p is not None:
             written.append(p)
+    return written
+
+
+def _column_figures(cell, k: int, base: Dict[str, np.ndarray], episodes: Dict[str, Episode],
+                    trained: Sequence[Tuple[str, MUNConfig]], out: Path) -> List[Path]:
+    """One column's deployment and trajectory figures (:func:`evaluation_figures`)."""
+    from sb3_mun.evaluation.cells import model_cell_cfg
+
+    users = cell.uds[k]
+    panels = [("K-means", base["K-means"])]
+    for name, ep in episodes.items():
+        panels.append((name, ep.positions[-1], ep.positions))
+    panels.append(("best known", base["best known"]))
+    # heatmap drawn with the first model's parameters (the env's), else the cell's
+    cfg = model_cell_cfg(trained[0][1], cell.cfg) if trained else cell.cfg
+    written = [deployment_figure(cfg, users, panels, out / f"deployment_{cell.column}.png",
+                                 title=f"{cell.column} ({cell.setting}, {cell.pool} pool, UD {k}, "
+                                       f"{cell.cfg.n_uavs} UAVs)")]
+    for name_m, cfg_m in trained:
+        for name, suffix in ((name_m, ""), (f"K-means + {name_m}", "_kmeans-start")):
+            if name in episodes:
+                written.append(trajectory_figure(
+                    model_cell_cfg(cfg_m, cell.cfg), episodes[name],
+                    out / f"trajectory_{cell.column}_{safe_name(name_m)}{suffix}.png",
+                    title=f"{name} on {cell.column}, UD {k}"))
     return written
 
 
