@@ -6,7 +6,9 @@ serves blocks above its mmap threshold (at most 32 MB by default) with fresh ``m
 and returns them on ``free``, so each batch is page-faulted in again: on the general policy's
 ``+ sym`` rollouts about 3.5 million page faults and a quarter of the CPU time in the kernel.
 :func:`retain_freed_memory` raises the mmap and trim thresholds once, so freed blocks are
-reused: the same results with less CPU time (``bench/bench_memory.py``). Elsewhere than glibc it does nothing.
+reused: the same results with less CPU time (``bench/bench_memory.py``). Evaluations and the
+dynamic env (whose every move allocates its link arrays anew) call it. Elsewhere than glibc it
+does nothing.
 """
 
 from __future__ import annotations

@@ -199,11 +199,13 @@ def user_counts(users_xy: np.ndarray, cfg) -> np.ndarray:
 # compiled kernels below compute the same map from three facts: each user adds 1 to the span
 # of pixels its disk covers in each pixel row (the span's ends tested with the cohesion
 # kernel's own predicate, so the counts are identical); the clipped box mean is a mean along
-# y then along x, and the passes along the two axes commute, so every pass along y runs first,
-# one pixel row at a time; and pooling onto the intersections along y commutes with the
-# passes along x, so those run on the (n, M) map pooled along y, a tenth of the pixels. Only
-# the order of the floating-point sums differs from density_map (``tests/test_heatmap.py``
-# checks both against the literal algorithm).
+# y then along x, and the passes along the two axes commute with each other and with pooling
+# along the other axis. So the map is W_x H0 W_y^T, with W_y the y-axis operator (every pass
+# along y, then pooling onto the intersections): each user's span of pixels in a row adds the
+# sum of W_y's columns over that span, a difference of two rows of W_y's cumulative sums (a
+# few intersections wide), into an (n, M) map; the passes and pooling along x then run on
+# that map, a tenth of the pixels. Only the order of the floating-point sums differs from
+# density_map (``tests/test_heatmap.py`` checks both against the literal algorithm).
 
 
 @nb.njit(cache=True)
@@ -311,12 +313,55 @@ def _pool_rows(h: np.ndarray, grid_cells: int) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def _density_map_kernel(users: np.ndarray, pixel: np.ndarray, coh_r_m: float, broad_r: int, iterations: int,
-                        grid_cells: int) -> np.ndarray:
-    h = _box_rows(_disk_span_counts(users, pixel, coh_r_m), broad_r, iterations)  # along y
-    pooled_y = _pool_rows(h, grid_cells)  # (n, M)
-    h2 = _pool_rows(_box_rows(np.ascontiguousarray(pooled_y.T), broad_r, iterations), grid_cells).T  # along x
-    h2 = np.ascontiguousarray(h2)
+def _disk_spans_pooled(users: np.ndarray, pixel: np.ndarray, coh_r_m: float, cumulative: np.ndarray,
+                       reach_px: int, s: int) -> np.ndarray:
+    """``H0`` with its y-axis already broadened and pooled: ``(n, M)``. Each user's disk adds, in
+    each pixel row, the y-operator summed over its span of pixels (a difference of the
+    operator's cumulative sums, over the intersections the span can reach)."""
+    n = pixel.shape[0]
+    m = cumulative.shape[1]
+    out = np.zeros((n, m))
+    step = pixel[n - 1] / (n - 1)
+    r2 = coh_r_m * coh_r_m
+    for u in range(users.shape[0]):
+        xu, yu = users[u, 0], users[u, 1]
+        i_lo = max(int(math.floor((xu - coh_r_m) / step)) - 1, 0)
+        i_hi = min(int(math.ceil((xu + coh_r_m) / step)) + 1, n - 1)
+        for i in range(i_lo, i_hi + 1):
+            dx2 = (pixel[i] - xu) ** 2
+            if dx2 > r2:
+                continue
+            half = math.sqrt(r2 - dx2)
+            a = max(int(math.floor((yu - half) / step)) - 1, 0)
+            b = min(int(math.ceil((yu + half) / step)) + 1, n - 1)
+            while a <= b and dx2 + (pixel[a] - yu) ** 2 > r2:
+                a += 1
+            while b >= a and dx2 + (pixel[b] - yu) ** 2 > r2:
+                b -= 1
+            if a <= b:
+                # outside [k0, k1] the operator is exactly 0 on the span: equal sums cancel exactly
+                k0 = max((a - reach_px) // s, 0)
+                k1 = min((b + reach_px) // s + 1, m - 1)
+                for k in range(k0, k1 + 1):
+                    out[i, k] += cumulative[b + 1, k] - cumulative[a, k]
+    return out
+
+
+@lru_cache(maxsize=16)
+def _y_operator_cumulative(n: int, broad_r: int, iterations: int, grid_cells: int) -> np.ndarray:
+    """Cumulative sums over the pixels of the y-axis operator (broadening, then pooling onto the
+    intersections): ``C[q, k] = sum_{p < q} W[p, k]`` with ``W = pool(box(identity))``, ``(n + 1, M)``."""
+    w = _pool_rows(_box_rows(np.eye(n), broad_r, iterations), grid_cells)
+    out = np.zeros((n + 1, w.shape[1]))
+    np.cumsum(w, axis=0, out=out[1:])
+    out.setflags(write=False)
+    return out
+
+
+@nb.njit(cache=True)
+def _finish_density(pooled_y: np.ndarray, broad_r: int, iterations: int, grid_cells: int, n_users: int) -> np.ndarray:
+    h2 = np.ascontiguousarray(_pool_rows(_box_rows(np.ascontiguousarray(pooled_y.T), broad_r, iterations),
+                                         grid_cells).T)  # along x
     total = 0.0
     for a in range(h2.shape[0]):
         for b in range(h2.shape[1]):
@@ -324,7 +369,7 @@ def _density_map_kernel(users: np.ndarray, pixel: np.ndarray, coh_r_m: float, br
                 h2[a, b] = 0.0
             total += h2[a, b]
     if total > 0:
-        h2 *= users.shape[0] / total
+        h2 *= n_users / total
     return h2
 
 
@@ -360,5 +405,8 @@ def density_map_per_move(users_xy: np.ndarray, cfg) -> np.ndarray:
     _check_heatmap_args(cfg.side_m, cfg.heatmap_n, cfg.coh_r_m, cfg.broad_r, cfg.heatmap_iters)
     if (cfg.heatmap_n - 1) % cfg.grid_cells != 0:
         raise ValueError(f"heatmap_n={cfg.heatmap_n}: heatmap_n - 1 must be a multiple of grid_cells={cfg.grid_cells}")
-    return _density_map_kernel(users, pixel_coordinates(cfg.side_m, cfg.heatmap_n), float(cfg.coh_r_m),
-                               int(cfg.broad_r), int(cfg.heatmap_iters), int(cfg.grid_cells))
+    n, r, iters, cells = int(cfg.heatmap_n), int(cfg.broad_r), int(cfg.heatmap_iters), int(cfg.grid_cells)
+    s = (n - 1) // cells
+    pooled_y = _disk_spans_pooled(users, pixel_coordinates(cfg.side_m, n), float(cfg.coh_r_m),
+                                  _y_operator_cumulative(n, r, iters, cells), r * iters + s, s)
+    return _finish_density(pooled_y, r, iters, cells, users.shape[0])

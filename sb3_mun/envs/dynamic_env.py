@@ -31,6 +31,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
+from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
 from sb3_mun.core.fleet import FleetEvent, fleet_events, total_uavs
@@ -127,6 +128,9 @@ class MUNDynamicParallelEnv(ParallelEnv):
         self._fig = None
         self._set_fleet_events(fleet_events)
         self.agents: List[str] = []
+        # every move allocates the (U, I) link arrays anew: keep freed blocks for reuse (about a
+        # third of a 2,500-user, 64-UAV step otherwise goes to page faults; sb3_mun.common.memory)
+        retain_freed_memory()
 
     # ---------------------------------------------------------------- fleet
     def _set_fleet_events(self, events) -> None:
