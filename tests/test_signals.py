@@ -197,7 +197,8 @@ def test_sigterm_to_a_study_reaches_its_workers_fails_their_trials_and_the_study
     from sb3_mun.experiment.optimize import make_storage
 
     storage, study_dir = str(tmp_path / "study.log"), tmp_path / "s"
-    study = BASE + ["--total-timesteps", "6000", "--optimize", "--n-trials", "1", "--n-evaluations", "1",
+    # trials long enough that neither ends between "both training" and the signal on an idle machine
+    study = BASE + ["--total-timesteps", "20000", "--optimize", "--n-trials", "1", "--n-evaluations", "1",
                     "--storage", storage, "--study-name", "s", "--run-dir", str(study_dir), "--sampler", "random",
                     "--pruner", "none"]
 
