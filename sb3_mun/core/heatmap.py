@@ -209,11 +209,16 @@ def user_counts(users_xy: np.ndarray, cfg) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def _disk_span_counts(users: np.ndarray, pixel: np.ndarray, coh_r_m: float) -> np.ndarray:
+def _disk_row_spans(users: np.ndarray, pixel: np.ndarray, coh_r_m: float) -> np.ndarray:
+    """Every user's disk as spans of pixels: rows ``(row i, first j, last j)``, the pixels
+    ``(i, j)`` within ``coh_r_m`` of the user (the cohesion kernel's predicate), one row per
+    user and pixel row that the disk reaches."""
     n = pixel.shape[0]
-    diff = np.zeros((n, n + 1))
     step = pixel[n - 1] / (n - 1)
     r2 = coh_r_m * coh_r_m
+    reach = int(math.ceil(coh_r_m / step)) + 2
+    spans = np.empty((users.shape[0] * (2 * reach + 1), 3), dtype=np.int64)
+    count = 0
     for u in range(users.shape[0]):
         xu, yu = users[u, 0], users[u, 1]
         i_lo = max(int(math.floor((xu - coh_r_m) / step)) - 1, 0)
@@ -232,8 +237,20 @@ def _disk_span_counts(users: np.ndarray, pixel: np.ndarray, coh_r_m: float) -> n
             while b >= a and dx2 + (pixel[b] - yu) ** 2 > r2:
                 b -= 1
             if a <= b:
-                diff[i, a] += 1.0
-                diff[i, b + 1] -= 1.0
+                spans[count, 0], spans[count, 1], spans[count, 2] = i, a, b
+                count += 1
+    return spans[:count]
+
+
+@nb.njit(cache=True)
+def _disk_span_counts(users: np.ndarray, pixel: np.ndarray, coh_r_m: float) -> np.ndarray:
+    """``H0`` from the disks' spans (:func:`_disk_row_spans`): equal to the cohesion kernel's."""
+    n = pixel.shape[0]
+    diff = np.zeros((n, n + 1))
+    spans = _disk_row_spans(users, pixel, coh_r_m)
+    for k in range(spans.shape[0]):
+        diff[spans[k, 0], spans[k, 1]] += 1.0
+        diff[spans[k, 0], spans[k, 2] + 1] -= 1.0
     out = np.empty((n, n))
     for i in range(n):
         acc = 0.0
@@ -318,32 +335,16 @@ def _disk_spans_pooled(users: np.ndarray, pixel: np.ndarray, coh_r_m: float, cum
     """``H0`` with its y-axis already broadened and pooled: ``(n, M)``. Each user's disk adds, in
     each pixel row, the y-operator summed over its span of pixels (a difference of the
     operator's cumulative sums, over the intersections the span can reach)."""
-    n = pixel.shape[0]
     m = cumulative.shape[1]
-    out = np.zeros((n, m))
-    step = pixel[n - 1] / (n - 1)
-    r2 = coh_r_m * coh_r_m
-    for u in range(users.shape[0]):
-        xu, yu = users[u, 0], users[u, 1]
-        i_lo = max(int(math.floor((xu - coh_r_m) / step)) - 1, 0)
-        i_hi = min(int(math.ceil((xu + coh_r_m) / step)) + 1, n - 1)
-        for i in range(i_lo, i_hi + 1):
-            dx2 = (pixel[i] - xu) ** 2
-            if dx2 > r2:
-                continue
-            half = math.sqrt(r2 - dx2)
-            a = max(int(math.floor((yu - half) / step)) - 1, 0)
-            b = min(int(math.ceil((yu + half) / step)) + 1, n - 1)
-            while a <= b and dx2 + (pixel[a] - yu) ** 2 > r2:
-                a += 1
-            while b >= a and dx2 + (pixel[b] - yu) ** 2 > r2:
-                b -= 1
-            if a <= b:
-                # outside [k0, k1] the operator is exactly 0 on the span: equal sums cancel exactly
-                k0 = max((a - reach_px) // s, 0)
-                k1 = min((b + reach_px) // s + 1, m - 1)
-                for k in range(k0, k1 + 1):
-                    out[i, k] += cumulative[b + 1, k] - cumulative[a, k]
+    out = np.zeros((pixel.shape[0], m))
+    spans = _disk_row_spans(users, pixel, coh_r_m)
+    for k in range(spans.shape[0]):
+        i, a, b = spans[k, 0], spans[k, 1], spans[k, 2]
+        # outside [k0, k1] the operator is exactly 0 on the span: equal sums cancel exactly
+        k0 = max((a - reach_px) // s, 0)
+        k1 = min((b + reach_px) // s + 1, m - 1)
+        for c in range(k0, k1 + 1):
+            out[i, c] += cumulative[b + 1, c] - cumulative[a, c]
     return out
 
 
