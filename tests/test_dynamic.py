@@ -275,3 +275,22 @@ def test_dynamic_benchmark_cells_and_summary(general):
         assert set(cell["rows"]) >= {"general", "general + sym", "greedy re-planner", "held"}
     with pytest.raises(ValueError, match="mobility"):
         dynamic_cells(mobility=["teleport"])
+
+
+@pytest.mark.parametrize("column", ["pedestrian/11x11/3/loss", "road/11x11/5/loss+arrival"])
+def test_committed_dynamic_results_reproduce_per_mission(column):
+    """results/dynamic_benchmark.json, mission by mission, on the first 3 missions of two cells."""
+    import json
+    from pathlib import Path
+
+    from sb3_mun.evaluation.dynamic_benchmark import run_cell
+    from sb3_mun.evaluation.loading import load_dqn
+    from sb3_mun.policies.symmetry import SymmetrizedPolicy
+
+    root = Path(__file__).resolve().parents[1]
+    committed = {c["column"]: c for c in json.loads((root / "results" / "dynamic_benchmark.json").read_text())["cells"]}
+    cell = next(c for c in dynamic_cells(n_missions=3) if c.column == column)
+    model = load_dqn(str(root / "models" / "general" / "best_model.zip"))
+    out = run_cell(cell, [("general", model), ("general + sym", SymmetrizedPolicy(model))])
+    for row in ("general", "general + sym", "greedy re-planner", "K-means every 5", "held", "upper bound"):
+        assert [round(v, 4) for v in out["rows"][row]["mean_served"]] == committed[column]["rows"][row]["mean_served"][:3]
