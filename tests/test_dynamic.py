@@ -10,7 +10,7 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.fleet import FleetEvent, fleet_events, fleet_size_after, total_uavs
+from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, fleet_size_after, total_uavs
 from sb3_mun.core.mobility import UserChurn, make_mobility
 from sb3_mun.core.observation import observation_map
 from sb3_mun.envs import PaddedFleet, make_dynamic_vec_env, mun_dynamic_v0
@@ -47,6 +47,18 @@ def test_fleet_events_sorted_and_counted():
 def test_bad_fleet_events_name_the_event(event, match):
     with pytest.raises(ValueError, match=match):
         fleet_events([event], n_uavs=3, grid_m=11, horizon=20)
+
+
+def test_apply_fleet_events_numbers_arrivals_in_order():
+    ev = fleet_events([(2, "arrive", (1, 1)), (4, "lose", 0), (4, "arrive", None)], n_uavs=2, grid_m=11)
+    start = np.array([[0, 0], [5, 5]])
+    numbers, pos, lost, arrived = apply_fleet_events(ev, 2, 2, [0, 1], start)
+    assert (numbers, pos.tolist(), lost, arrived) == ([0, 1, 2], [[0, 0], [5, 5], [1, 1]], [], [2])
+    numbers, pos, lost, arrived = apply_fleet_events(ev, 4, 2, numbers, pos, np.random.default_rng(0), 11)
+    assert numbers == [1, 2, 3] and lost == [0] and arrived == [3] and pos.shape == (3, 2)
+    assert apply_fleet_events(ev, 3, 2, [0, 1], start)[0] == [0, 1]  # no events at move 3
+    with pytest.raises(ValueError, match="rng"):
+        apply_fleet_events(ev, 4, 2, [0, 1, 2], np.zeros((3, 2), dtype=np.int64))
 
 
 def test_a_uav_is_lost_once():

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from typing import Iterable, List, NamedTuple, Optional, Sequence, Tuple, Union
 
+import numpy as np
+
 #: the kinds of event
 FLEET_EVENT_KINDS = ("lose", "arrive")
 
@@ -96,3 +98,43 @@ def total_uavs(events: Sequence[FleetEvent], n_uavs: int) -> int:
     :param n_uavs: UAVs of the initial fleet
     """
     return n_uavs + sum(e.kind == "arrive" for e in events)
+
+
+def apply_fleet_events(events: Sequence[FleetEvent], move: int, n_uavs: int, numbers: Sequence[int],
+                       positions: np.ndarray, rng: Optional[np.random.Generator] = None, grid_m: int = 0):
+    """The fleet after the events of ``move``.
+
+    :param events: checked events (:func:`fleet_events`)
+    :param move: the move whose events apply (1: at the start)
+    :param n_uavs: UAVs of the initial fleet (arrivals are numbered on from it, in order)
+    :param numbers: the fleet's UAV numbers before the events
+    :param positions: their grid positions ``(I, 2)``, in ``numbers`` order
+    :param rng: draws the intersection of an arrival without one (uniform over the grid)
+    :param grid_m: intersections per side (with ``rng``)
+    :return: ``(numbers, positions, lost, arrived)``: the new fleet (arrivals appended) and the
+        numbers of the UAVs lost and arrived
+    """
+    numbers = list(numbers)
+    positions = np.asarray(positions, dtype=np.int64).reshape(-1, 2)
+    next_number = n_uavs + sum(e.kind == "arrive" for e in events if e.move < move)
+    lost: List[int] = []
+    arrived: List[int] = []
+    for event in events:
+        if event.move != move:
+            continue
+        if event.kind == "lose":
+            j = numbers.index(event.target)
+            del numbers[j]
+            positions = np.delete(positions, j, axis=0)
+            lost.append(event.target)
+            continue
+        xy = event.target
+        if xy is None:
+            if rng is None:
+                raise ValueError(f"fleet event {tuple(event)}: an arrival without an intersection needs an rng")
+            xy = tuple(int(v) for v in rng.integers(0, grid_m, 2))
+        numbers.append(next_number)
+        positions = np.concatenate([positions, np.array([xy], dtype=np.int64)])
+        arrived.append(next_number)
+        next_number += 1
+    return numbers, positions, lost, arrived

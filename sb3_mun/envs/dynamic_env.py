@@ -34,7 +34,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
-from sb3_mun.core.fleet import FleetEvent, fleet_events, total_uavs
+from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, total_uavs
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.heatmap import density_map_per_move, user_counts
 from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility
@@ -271,7 +271,6 @@ class MUNDynamicParallelEnv(ParallelEnv):
         else:
             self._pos = random_start_positions(self.np_random, cfg.n_uavs, cfg.grid_m)
         self._live: List[int] = list(range(cfg.n_uavs))
-        self._next_uav = cfg.n_uavs
         self._t = 0
         self.agents = [self.possible_agents[k] for k in self._live]
         self._maps = per_move_maps(self._users, cfg)
@@ -336,25 +335,12 @@ class MUNDynamicParallelEnv(ParallelEnv):
     # ---------------------------------------------------------------- internals
     def _apply_events(self, move: int):
         """Apply the fleet events of ``move``; the lost and the arrived agents."""
-        lost, arrived = [], []
         # the lost agents' last observations (after their last move); none at the start
         self._last_obs = {a: self._obs[j] for j, a in enumerate(self.agents)} if move > 1 else {}
-        for event in self.fleet_events:
-            if event.move != move:
-                continue
-            if event.kind == "lose":
-                j = self._live.index(event.target)
-                del self._live[j]
-                self._pos = np.delete(self._pos, j, axis=0)
-                lost.append(self.possible_agents[event.target])
-            else:
-                xy = event.target
-                if xy is None:
-                    xy = tuple(int(v) for v in self.np_random.integers(0, self.cfg.grid_m, 2))
-                self._live.append(self._next_uav)
-                self._pos = np.concatenate([self._pos, np.array([xy], dtype=np.int64)])
-                arrived.append(self.possible_agents[self._next_uav])
-                self._next_uav += 1
+        self._live, self._pos, lost_uavs, arrived_uavs = apply_fleet_events(
+            self.fleet_events, move, self.cfg.n_uavs, self._live, self._pos, self.np_random, self.cfg.grid_m)
+        lost = [self.possible_agents[k] for k in lost_uavs]
+        arrived = [self.possible_agents[k] for k in arrived_uavs]
         self.agents = [self.possible_agents[k] for k in self._live]
         return lost, arrived
 

@@ -33,6 +33,7 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import AssociationParams, associate_positions
 from sb3_mun.core.channel import ChannelParams
+from sb3_mun.core.fleet import apply_fleet_events
 from sb3_mun.core.geometry import apply_moves, grid_to_xy
 from sb3_mun.core.records import pack
 from sb3_mun.evaluation.missions import DynamicEpisode, Mission
@@ -95,23 +96,6 @@ class SnapshotBounds:
         return self._cache[key]
 
 
-def _fleet_step(mission: Mission, move: int, numbers: List[int], positions: np.ndarray, next_number: int):
-    """Apply the events of ``move`` to a fleet (numbers, positions); the new fleet and counter."""
-    positions = np.asarray(positions, dtype=np.int64).reshape(-1, 2)
-    for event in mission.fleet_events:
-        if event.move != move:
-            continue
-        if event.kind == "lose":
-            j = numbers.index(event.target)
-            numbers = numbers[:j] + numbers[j + 1:]
-            positions = np.delete(positions, j, axis=0)
-        else:
-            numbers = numbers + [next_number]
-            positions = np.concatenate([positions, np.array([event.target], dtype=np.int64)])
-            next_number += 1
-    return numbers, positions, next_number
-
-
 def _toward(positions: np.ndarray, targets: np.ndarray, grid_m: int) -> np.ndarray:
     """Each UAV one cell toward its matched target (the first correct move in action order)."""
     if len(positions) == 0:
@@ -139,8 +123,8 @@ def fly_baseline(kind: str, mission: Mission, cfg: MUNConfig, scorer: Scorer, bo
     if not (isinstance(period, int) and period >= 1):
         raise ValueError(f"period={period!r}: must be an int >= 1 (moves)")
     grid_m = cfg.grid_m
-    numbers, positions, next_number = _fleet_step(mission, 1, list(range(cfg.n_uavs)),
-                                                  mission.start_positions, cfg.n_uavs)
+    numbers, positions, _, _ = apply_fleet_events(mission.fleet_events, 1, cfg.n_uavs, range(cfg.n_uavs),
+                                                  mission.start_positions)
     users0 = mission.users_per_move[0]
     if kind in ("held", "bound"):
         positions = bounds(users0, len(numbers))[1].copy()
@@ -163,7 +147,7 @@ def fly_baseline(kind: str, mission: Mission, cfg: MUNConfig, scorer: Scorer, bo
     planned_fleet: Optional[Tuple[int, ...]] = None
     for t in range(1, mission.n_moves + 1):
         if t > 1:
-            numbers, positions, next_number = _fleet_step(mission, t, numbers, positions, next_number)
+            numbers, positions, _, _ = apply_fleet_events(mission.fleet_events, t, cfg.n_uavs, numbers, positions)
         seen = mission.users_per_move[t - 1]
         k = len(numbers)
         if kind == "bound":
