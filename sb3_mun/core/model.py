@@ -160,10 +160,10 @@ class MUNModel:
         """The seed of one step's random RB order (0 under ``rb_model="full_load"``)."""
         return rb_seed_from(rng, self.rb_mode)
 
-    def maps(self, users_xy: np.ndarray):
+    def maps(self, users_xy: np.ndarray, per_move: bool = False):
         """State channel 0 (float32) and reward density of a UD
-        (:func:`~sb3_mun.core.observation.observation_map`)."""
-        obs_map, density = observation_map(users_xy, self.cfg)
+        (:func:`~sb3_mun.core.observation.observation_map`; ``per_move``: by the per-move kernels)."""
+        obs_map, density = observation_map(users_xy, self.cfg, per_move)
         return obs_map.astype(np.float32), density
 
     def evaluate(self, users_xy: np.ndarray, positions: np.ndarray, rng: Optional[np.random.Generator] = None,

@@ -21,10 +21,10 @@ import numba as nb
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.heatmap import density_map, user_counts
+from sb3_mun.core.heatmap import density_map, density_map_per_move, user_counts
 
 
-def observation_map(users_xy: np.ndarray, cfg: MUNConfig) -> Tuple[np.ndarray, np.ndarray]:
+def observation_map(users_xy: np.ndarray, cfg: MUNConfig, per_move: bool = False) -> Tuple[np.ndarray, np.ndarray]:
     """State channel 0 and the density used by the reward, for one UD.
 
     ``"heatmap"`` mode: the density ``H2`` (:func:`density_map`, sums to ``U``); channel 0 is
@@ -34,9 +34,13 @@ def observation_map(users_xy: np.ndarray, cfg: MUNConfig) -> Tuple[np.ndarray, n
 
     :param users_xy: user positions ``(U, 2)`` (m)
     :param cfg: the scenario
+    :param per_move: compute ``H2`` by the per-move kernels
+        (:func:`~sb3_mun.core.heatmap.density_map_per_move`: equal up to the order of the sums,
+        several times faster; the dynamic env's) instead of :func:`density_map`
     :return: ``(channel0, density)``, each ``(M, M)``
     """
-    dens = density_map(users_xy, cfg) if cfg.reward_mode == "heatmap" else user_counts(users_xy, cfg)
+    heatmap = density_map_per_move if per_move else density_map
+    dens = heatmap(users_xy, cfg) if cfg.reward_mode == "heatmap" else user_counts(users_xy, cfg)
     if cfg.observation == "local":
         return dens / capacity_density(cfg), dens
     peak = dens.max()

@@ -6,7 +6,7 @@ One move of the UAVs (one cell, ``cell_m / uav_speed_mps`` seconds: 10 s at the 
 10 m/s over 100 m cells) is one step. In a step the live UAVs make their moves, the users
 advance by one move's time (:mod:`sb3_mun.core.mobility`, or the next snapshot of a trace),
 the heatmap of the new users is recomputed (Algorithm 1,
-:func:`sb3_mun.core.heatmap.density_map_per_move`), the users are associated and rewarded as in
+``MUNModel.maps(users, per_move=True)``), the users are associated and rewarded as in
 ``mun_v0``; then the fleet events of the next move apply (:mod:`sb3_mun.core.fleet`): a lost
 UAV's agent is terminated and leaves ``agents``, an arriving UAV's agent joins with its first
 observation. Episodes truncate after ``horizon`` moves.
@@ -36,32 +36,13 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
 from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, total_uavs
 from sb3_mun.core.geometry import apply_moves, random_start_positions
-from sb3_mun.core.heatmap import density_map_per_move, user_counts
 from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility
 from sb3_mun.core.model import MUNModel
-from sb3_mun.core.observation import capacity_density
 from sb3_mun.envs.mun_env import observation_space
 from sb3_mun.uds import sample_ud, validate_users
 
 #: default mission length (moves): 50 minutes at 10 s per move
 DEFAULT_HORIZON = 300
-
-
-def per_move_maps(users_xy: np.ndarray, cfg: MUNConfig):
-    """State channel 0 (float32) and the reward density of one snapshot of users: as
-    :func:`sb3_mun.core.observation.observation_map`, with the per-move heatmap kernels.
-
-    :param users_xy: users ``(U, 2)`` (m)
-    :param cfg: the scenario
-    """
-    users = np.ascontiguousarray(users_xy, dtype=np.float64).reshape(-1, 2)
-    dens = density_map_per_move(users, cfg) if cfg.reward_mode == "heatmap" else user_counts(users, cfg)
-    if cfg.observation == "local":
-        channel0 = dens / capacity_density(cfg)
-    else:
-        peak = dens.max()
-        channel0 = dens / peak if peak > 0 else dens
-    return channel0.astype(np.float32), dens
 
 
 class MUNDynamicParallelEnv(ParallelEnv):
@@ -273,7 +254,7 @@ class MUNDynamicParallelEnv(ParallelEnv):
         self._live: List[int] = list(range(cfg.n_uavs))
         self._t = 0
         self.agents = [self.possible_agents[k] for k in self._live]
-        self._maps = per_move_maps(self._users, cfg)
+        self._maps = self.model.maps(self._users, per_move=True)
         self._apply_events(1)
         self._evaluate()
         self._keep_scored()
@@ -304,7 +285,7 @@ class MUNDynamicParallelEnv(ParallelEnv):
         else:
             self.mobility.step(self.move_s)
             self._users, self._user_ids = self.mobility.positions, self.mobility.ids
-        self._maps = per_move_maps(self._users, self.cfg)
+        self._maps = self.model.maps(self._users, per_move=True)
         self._evaluate()
         self._keep_scored()
         acted = list(self.agents)
