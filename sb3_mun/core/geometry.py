@@ -79,6 +79,22 @@ def apply_moves(positions: np.ndarray, actions: np.ndarray, grid_m: int) -> np.n
     return out
 
 
+def check_grid_positions(positions, n_uavs: int, grid_m: int, name: str = "uav_positions") -> np.ndarray:
+    """``positions`` as ``(n_uavs, 2)`` int64 grid indices, or a ``ValueError`` naming ``name``.
+
+    :param positions: UAV grid indices ``(I, 2)``, ints
+    :param n_uavs: the expected ``I``
+    :param grid_m: intersections per side (indices in ``0 .. grid_m - 1``)
+    :param name: the argument's name in the message
+    """
+    pos = np.asarray(positions)
+    if pos.shape != (n_uavs, 2) or not np.issubdtype(pos.dtype, np.integer):
+        raise ValueError(f"{name} must be an int array of shape ({n_uavs}, 2) (grid indices), got {pos.dtype} {pos.shape}")
+    if np.any((pos < 0) | (pos >= grid_m)):
+        raise ValueError(f"{name}={pos.tolist()}: indices must lie in [0, {grid_m - 1}]")
+    return pos.astype(np.int64)
+
+
 def random_start_positions(rng: np.random.Generator, n_uavs: int, grid_m: int) -> np.ndarray:
     """``n_uavs`` distinct intersections drawn uniformly (the UAVs are distinct agents at
     distinct positions: two UAVs on one intersection would see the same state).

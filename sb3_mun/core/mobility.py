@@ -128,6 +128,25 @@ def _users(users_xy: Any, side_m: float) -> np.ndarray:
 # --- geometry helpers ----------------------------------------------------------------------
 
 
+def trace_user_ids(users_per_move: Sequence[np.ndarray],
+                   user_ids_per_move: Optional[Sequence[Any]] = None) -> list:
+    """The persistent user ids of a trace of users per move: ``user_ids_per_move`` as int64
+    arrays, one ``(U_t,)`` per snapshot, or ``arange(U_t)`` per snapshot when ``None``.
+
+    :param users_per_move: users ``(U_t, 2)`` per snapshot
+    :param user_ids_per_move: their ids, or ``None``
+    :raise ValueError: a count or shape that does not match the users
+    """
+    if user_ids_per_move is None:
+        return [np.arange(len(u), dtype=np.int64) for u in users_per_move]
+    ids = [np.asarray(i, dtype=np.int64) for i in user_ids_per_move]
+    bad = [t for t, (u, i) in enumerate(zip(users_per_move, ids)) if i.shape != (len(u),)]
+    if len(ids) != len(users_per_move) or bad:
+        raise ValueError("user_ids_per_move must hold one (U_t,) id array per snapshot of users_per_move "
+                         f"(mismatch at {bad[:3] or 'the count'})")
+    return ids
+
+
 def reflect(x: np.ndarray, side_m: float) -> Tuple[np.ndarray, np.ndarray]:
     """Fold coordinates into ``[0, side_m]`` by reflection at both borders (any number of
     times): the position of a walker that bounces off the borders.

@@ -35,8 +35,8 @@ from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
 from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, total_uavs
-from sb3_mun.core.geometry import apply_moves, random_start_positions
-from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility
+from sb3_mun.core.geometry import apply_moves, check_grid_positions, random_start_positions
+from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility, trace_user_ids
 from sb3_mun.core.model import MUNModel
 from sb3_mun.envs.mun_env import observation_space
 from sb3_mun.uds import sample_ud, validate_users
@@ -222,15 +222,7 @@ class MUNDynamicParallelEnv(ParallelEnv):
             if not 2 <= len(self._trace) <= self.horizon + 1:
                 raise ValueError(f"users_per_move has {len(self._trace)} snapshots: expected 2..{self.horizon + 1} "
                                  "(the start and one per move)")
-            ids = options.get("user_ids_per_move")
-            if ids is None:
-                self._trace_ids = [np.arange(len(u), dtype=np.int64) for u in self._trace]
-            else:
-                self._trace_ids = [np.asarray(i, dtype=np.int64) for i in ids]
-                bad = [t for t, (u, i) in enumerate(zip(self._trace, self._trace_ids)) if i.shape != (len(u),)]
-                if len(self._trace_ids) != len(self._trace) or bad:
-                    raise ValueError("user_ids_per_move must hold one (U_t,) id array per snapshot of "
-                                     f"users_per_move (mismatch at {bad[:3] or 'the count'})")
+            self._trace_ids = trace_user_ids(self._trace, options.get("user_ids_per_move"))
             self._users, self._user_ids = self._trace[0], self._trace_ids[0]
         else:
             if options.get("users") is not None:
@@ -243,12 +235,7 @@ class MUNDynamicParallelEnv(ParallelEnv):
             self._users, self._user_ids = self.mobility.positions, self.mobility.ids
         self._n_moves = self.horizon if self._trace is None else len(self._trace) - 1
         if options.get("uav_positions") is not None:
-            pos = np.asarray(options["uav_positions"])
-            if pos.shape != (cfg.n_uavs, 2) or not np.issubdtype(pos.dtype, np.integer) or np.any(
-                    (pos < 0) | (pos >= cfg.grid_m)):
-                raise ValueError(f"uav_positions must be an int array of shape ({cfg.n_uavs}, 2) with indices in "
-                                 f"[0, {cfg.grid_m - 1}], got {pos.dtype} {pos.shape}")
-            self._pos = pos.astype(np.int64)
+            self._pos = check_grid_positions(options["uav_positions"], cfg.n_uavs, cfg.grid_m)
         else:
             self._pos = random_start_positions(self.np_random, cfg.n_uavs, cfg.grid_m)
         self._live: List[int] = list(range(cfg.n_uavs))

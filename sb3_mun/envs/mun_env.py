@@ -17,7 +17,7 @@ from pettingzoo import ParallelEnv
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
-from sb3_mun.core.geometry import apply_moves, random_start_positions
+from sb3_mun.core.geometry import apply_moves, check_grid_positions, random_start_positions
 from sb3_mun.core.model import MUNModel
 from sb3_mun.core.observation import observation_shape
 from sb3_mun.uds import sample_ud, validate_users
@@ -263,14 +263,7 @@ class MUNParallelEnv(ParallelEnv):
 
     # ---------------------------------------------------------------- internals
     def _check_positions(self, positions: np.ndarray) -> np.ndarray:
-        pos = np.asarray(positions)
-        if pos.shape != (self.cfg.n_uavs, 2) or not np.issubdtype(pos.dtype, np.integer):
-            raise ValueError(f"uav_positions must be an int array of shape ({self.cfg.n_uavs}, 2) "
-                             f"(grid indices), got {pos.dtype} {pos.shape}")
-        if np.any((pos < 0) | (pos >= self.cfg.grid_m)):
-            raise ValueError(f"uav_positions={pos.tolist()}: indices must lie in "
-                             f"[0, {self.cfg.grid_m - 1}]")
-        return pos.astype(np.int64)
+        return check_grid_positions(positions, self.cfg.n_uavs, self.cfg.grid_m)
 
     def _evaluate(self) -> None:
         """Associate users at the current positions; reward parts and observations."""

@@ -20,8 +20,8 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.fleet import FleetEvent, fleet_events
-from sb3_mun.core.geometry import random_start_positions
-from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility
+from sb3_mun.core.geometry import check_grid_positions, random_start_positions
+from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility, trace_user_ids
 from sb3_mun.envs.dynamic_env import MUNDynamicParallelEnv
 from sb3_mun.uds import validate_users
 
@@ -145,20 +145,11 @@ def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
     users = [validate_users(u, cfg) for u in users_per_move]
     if len(users) < 2:
         raise ValueError(f"users_per_move has {len(users)} snapshot(s): expected the start and at least one move")
-    if user_ids_per_move is None:
-        ids = [np.arange(len(u), dtype=np.int64) for u in users]
-    else:
-        ids = [np.asarray(i, dtype=np.int64) for i in user_ids_per_move]
-        if len(ids) != len(users) or any(i.shape != (len(u),) for i, u in zip(ids, users)):
-            raise ValueError("user_ids_per_move must hold one (U_t,) id array per snapshot of users_per_move")
+    ids = trace_user_ids(users, user_ids_per_move)
     rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed), spawn_key=(22,)))
     start = random_start_positions(rng, cfg.n_uavs, cfg.grid_m)
     if start_positions is not None:
-        start = np.asarray(start_positions)
-        if start.shape != (cfg.n_uavs, 2) or not np.issubdtype(start.dtype, np.integer) or np.any(
-                (start < 0) | (start >= cfg.grid_m)):
-            raise ValueError(f"start_positions must be ({cfg.n_uavs}, 2) int grid indices in [0, {cfg.grid_m - 1}]")
-        start = start.astype(np.int64)
+        start = check_grid_positions(start_positions, cfg.n_uavs, cfg.grid_m, "start_positions")
     checked = fleet_events(events, cfg.n_uavs, cfg.grid_m, len(users) - 1)
     checked = _draw_arrivals(checked, rng, cfg.grid_m)
     return Mission(users, ids, checked, start, cfg.cell_m / uav_speed_mps)
