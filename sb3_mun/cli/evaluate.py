@@ -289,19 +289,34 @@ def expand_seed_sweeps(paths: Sequence[str]) -> List[Tuple[str, Optional[str]]]:
     return out
 
 
+def _general_unless_given(args: argparse.Namespace, models) -> list:
+    """The models a benchmark beyond Table II flies: the ``--model`` ones, else the shipped
+    general policy alone (empty if there is none)."""
+    return list(models) if args.model else [m for m in models if m.name == "general"]
+
+
+def _output_folder(args: argparse.Namespace, models, groups, out: Optional[Path]) -> Path:
+    """``--out``, else ``evaluations/<name>/`` (or a new numbered one without ``--overwrite``),
+    claimed only now, so an interrupted evaluation leaves no empty folder."""
+    from sb3_mun.common.files import claim_free_dir
+
+    if out is not None:
+        return out
+    base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
+    return base if args.overwrite else claim_free_dir(base)
+
+
 def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path],
                 physics: Dict[str, Any]) -> int:
     """``--scale``: the scale benchmark only, into ``<out>/scale``."""
-    from sb3_mun.common.files import claim_free_dir
     from sb3_mun.evaluation.reports import write_results
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only:
         return _fail(prog, "--scale runs the scale benchmark only: drop --benchmark / --benchmark-only")
-    if not args.model:
-        models = [m for m in models if m.name == "general"]
-        if not models:
-            return _fail(prog, "no shipped general model in models/ for the scale benchmark: pass --model PATH")
+    models = _general_unless_given(args, models)
+    if not models:
+        return _fail(prog, "no shipped general model in models/ for the scale benchmark: pass --model PATH")
     local = [m.name for m in models if m.cfg.observation == "local"]
     try:
         cells = _scale_cells(args, args.rb_model or models[0].cfg.rb_model, physics)
@@ -316,9 +331,7 @@ def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Option
     cache = BaselineCache(enabled=not args.no_cache)
     t0 = time.perf_counter()
     results = _run_scale(args, models, cells, cache)
-    if out is None:
-        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
-        out = base if args.overwrite else claim_free_dir(base)
+    out = _output_folder(args, models, groups, out)
     written = list(write_results(results, out / "scale"))
     print(f"\nwrote {len(written)} files into {out / 'scale'}; {time.perf_counter() - t0:.1f} s, "
           f"baseline cache {_cache_line(cache)}")
@@ -329,17 +342,16 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     """``--channels``: the cross-channel benchmark only, into ``<out>/channels/results.json``."""
     import json
 
-    from sb3_mun.common.files import atomic_write_text, claim_free_dir
+    from sb3_mun.common.files import atomic_write_text
     from sb3_mun.evaluation.channel_benchmark import CHANNEL_N_UDS, channel_evaluate, cross_channels, format_channels
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
         return _fail(prog, "--channels runs the cross-channel benchmark only (each channel sets its own physics): "
                            "drop --benchmark / --benchmark-only / --scale / --dynamic / --mun")
-    if not args.model:
-        models = [m for m in models if m.name == "general"]
-        if not models:
-            return _fail(prog, "no shipped general model in models/ for the cross-channel benchmark: pass --model PATH")
+    models = _general_unless_given(args, models)
+    if not models:
+        return _fail(prog, "no shipped general model in models/ for the cross-channel benchmark: pass --model PATH")
     try:
         channels = cross_channels(args.channels)
         families, counts, n_uds = _benchmark_options(args, CHANNEL_N_UDS)
@@ -357,9 +369,7 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
         return _fail(prog, str(exc))
     print()
     print(format_channels(results))
-    if out is None:
-        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
-        out = base if args.overwrite else claim_free_dir(base)
+    out = _output_folder(args, models, groups, out)
     path = out / "channels" / "results.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps(results, indent=1))
@@ -367,21 +377,20 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     return 0
 
 
-def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Path]) -> int:
+def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
     """``--dynamic``: the dynamic benchmark only, into ``<out>/dynamic/results.json``."""
     import json
 
-    from sb3_mun.common.files import atomic_write_text, claim_free_dir
+    from sb3_mun.common.files import atomic_write_text
     from sb3_mun.evaluation.dynamic_benchmark import N_MISSIONS, N_MOVES, dynamic_cells, dynamic_evaluate, \
         format_dynamic, rounded
 
     if args.benchmark or args.benchmark_only or args.scale or args.mun:
         return _fail(prog, "--dynamic runs the dynamic benchmark only, under the paper's physics: drop --benchmark / "
                            "--benchmark-only / --scale / --mun")
-    if not args.model:
-        models = [m for m in models if m.name == "general"]
-        if not models:
-            return _fail(prog, "no shipped general model in models/ for the dynamic benchmark: pass --model PATH")
+    models = _general_unless_given(args, models)
+    if not models:
+        return _fail(prog, "no shipped general model in models/ for the dynamic benchmark: pass --model PATH")
     flat = [m.name for m in models if m.cfg.observation != "local"]
     if flat:
         return _fail(prog, f"{flat}: the dynamic benchmark's fleets change size; pass models trained with "
@@ -398,9 +407,7 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, out: Optional[Pat
                                n_jobs=args.n_jobs, verbose=1)
     print()
     print(format_dynamic(results))
-    if out is None:
-        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model)
-        out = base if args.overwrite else claim_free_dir(base)
+    out = _output_folder(args, models, groups, out)
     path = out / "dynamic" / "results.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps(rounded(results), separators=(",", ":")))
@@ -433,7 +440,6 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     if out is not None and (out / "results.json").exists() and not args.overwrite:
         return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
                            "or another --out (or none: a new folder under evaluations/)")
-    from sb3_mun.common.files import claim_free_dir
     from sb3_mun.evaluation.cells import check_physics, make_cells
     from sb3_mun.evaluation.channel_benchmark import cross_channels
     from sb3_mun.evaluation.loading import load_models, shipped_models
@@ -491,7 +497,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     if args.channels is not None:
         return _channels_main(args, prog, models, groups, out)
     if args.dynamic:
-        return _dynamic_main(args, prog, models, out)
+        return _dynamic_main(args, prog, models, groups, out)
     if args.scale:
         return _scale_main(args, prog, models, groups, out, physics)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
@@ -530,9 +536,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
             bench_results["summary"]["seed_groups"] = benchmark_seed_stats(bench_results["summary"], groups)
             print()
             print(format_benchmark_seed_groups(bench_results["summary"]["seed_groups"]))
-    if out is None:  # claimed only now: an interrupted evaluation leaves no empty folder
-        base = EVALUATIONS_DIR / default_out_name(models, shipped=not args.model, groups=list(groups))
-        out = base if args.overwrite else claim_free_dir(base)
+    out = _output_folder(args, models, groups, out)
     written: List[Path] = []
     if bench_cells:
         written += list(write_results(bench_results, out / "benchmark"))
