@@ -582,3 +582,14 @@ def test_retain_freed_memory_is_set_once():
     first = memory.retain_freed_memory()
     assert memory.retain_freed_memory() == first
     assert first == sys.platform.startswith("linux")  # glibc here; a no-op elsewhere
+
+
+def test_share_out_gives_the_costliest_jobs_first_to_the_least_loaded_worker():
+    from sb3_mun.common.scheduling import share_out
+
+    # 5 -> a (5), 3 -> b (3), 3 -> b (6), 2 -> a (7), 1 -> b (7)
+    assert share_out([1.0, 5.0, 3.0, 3.0, 2.0], 2) == [[1, 4], [2, 3, 0]]
+    assert share_out([4.0], 3) == [[0]]  # no empty bins
+    assert share_out([], 2) == []
+    with pytest.raises(ValueError, match="n_jobs"):
+        share_out([1.0], 0)

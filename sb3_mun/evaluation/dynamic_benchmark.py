@@ -26,6 +26,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from sb3_mun.common.scheduling import share_out
 from sb3_mun.common.statistics import paired_difference, summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.mobility import SPEED_CLASSES
@@ -234,20 +235,15 @@ def dynamic_evaluate(models: Sequence[Tuple[str, str]], cells: Sequence[DynamicC
     groups: Dict[Tuple[str, int], List[int]] = {}
     for i, c in enumerate(cells):
         groups.setdefault((c.mobility, c.cfg.grid_cells), []).append(i)
-    cost = {g: sum(cells[i].cfg.n_uavs * cells[i].cfg.grid_m ** 2 for i in idx) for g, idx in groups.items()}
-    n_jobs = max(1, min(n_jobs, len(groups)))
-    bins: List[List[int]] = [[] for _ in range(n_jobs)]
-    load = [0.0] * n_jobs
-    for g in sorted(groups, key=lambda g: -cost[g]):
-        j = min(range(n_jobs), key=load.__getitem__)
-        bins[j].extend(groups[g])
-        load[j] += cost[g]
-    if n_jobs == 1:
+    members = list(groups.values())
+    cost = [sum(cells[i].cfg.n_uavs * cells[i].cfg.grid_m ** 2 for i in idx) for idx in members]
+    bins = [[i for g in b for i in members[g]] for b in share_out(cost, max(1, min(n_jobs, len(members))))]
+    if len(bins) == 1:
         parts = [_run_cells(models, symmetrize, [cells[i] for i in bins[0]], verbose)]
     else:
         from joblib import Parallel, delayed
 
-        parts = Parallel(n_jobs=n_jobs)(delayed(_run_cells)(models, symmetrize, [cells[i] for i in b], verbose)
+        parts = Parallel(n_jobs=len(bins))(delayed(_run_cells)(models, symmetrize, [cells[i] for i in b], verbose)
                                         for b in bins)
     outcomes: List[Any] = [None] * len(cells)
     for b, part in zip(bins, parts):

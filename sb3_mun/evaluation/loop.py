@@ -37,6 +37,7 @@ import numpy as np
 
 from sb3_mun.common.files import portable_path
 from sb3_mun.common.memory import retain_freed_memory
+from sb3_mun.common.scheduling import share_out
 from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell, channel_of, model_cell_cfg
@@ -276,14 +277,7 @@ def _evaluate_in_processes(plan: _CellPlan, models: Sequence[LoadedModel], cells
     outcomes in the cells' order, and the workers' cache counts added to ``cache``'s."""
     from joblib import Parallel, delayed
 
-    cost = [_cell_cost(c, plan) for c in cells]
-    bins: List[List[int]] = [[] for _ in range(n_jobs)]
-    load = [0.0] * n_jobs
-    for i in sorted(range(len(cells)), key=lambda i: -cost[i]):
-        j = min(range(n_jobs), key=load.__getitem__)
-        bins[j].append(i)
-        load[j] += cost[i]
-    bins = [b for b in bins if b]
+    bins = share_out([_cell_cost(c, plan) for c in cells], n_jobs)
     cache_args = None if cache is None else dict(folder=cache.folder, enabled=cache.enabled,
                                                  committed_dir=None if cache.committed is None
                                                  else cache.committed.folder)
