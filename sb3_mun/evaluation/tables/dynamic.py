@@ -128,15 +128,15 @@ def dynamic_targets_table(path: Path) -> str:
                      f"lowest {low[0]:.1f} % ({low[1]}); {sum(v >= 97.0 for v, _ in worst)} of {len(worst)} at 97 %",
                      "met" if low[0] >= 97.0 else "missed"])
     names = list(dict.fromkeys(c["mobility"] for c in _cells(results, grid_m=paper)))
-    both = []
+    both = {}  # mobility -> (cells above both beyond the interval, cells)
     for name in names:
         cells = _cells(results, mobility=name, grid_m=paper)
         ok = [summary[c["column"]]["rows"][plain]["vs_greedy"]["beyond"] == 1
               and summary[c["column"]]["rows"][plain]["vs_best_kmeans"]["beyond"] == 1 for c in cells]
-        both.append(f"{name} {sum(ok)}/{len(ok)}")
-    all_ok = all(int(b.split()[-1].split("/")[0]) == int(b.split("/")[-1]) for b in both)
+        both[name] = (sum(ok), len(ok))
     rows.append(["above both the greedy re-planner and the best K-means period beyond the paired interval, "
-                 "every mobility model (cells)", ", ".join(both), "met" if all_ok else "missed"])
+                 "every mobility model (cells)", ", ".join(f"{n} {a}/{b}" for n, (a, b) in both.items()),
+                 "met" if all(a == b for a, b in both.values()) else "missed"])
     fast = _cells(results, mobility="vehicle", grid_m=paper)
     if fast:
         rows.append(["users faster than the UAVs (vehicles at 5-15 m/s, UAVs at 10 m/s): the measured figure",
