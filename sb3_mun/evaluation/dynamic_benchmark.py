@@ -31,6 +31,7 @@ from sb3_mun.common.statistics import paired_difference, summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.mobility import SPEED_CLASSES
 from sb3_mun.evaluation.missions import Mission, fly_missions, make_mission
+from sb3_mun.evaluation.scale_benchmark import scale_pool
 from sb3_mun.evaluation.tracking import Scorer, SnapshotBounds, bound_served, fly_baseline, flight_metrics
 
 #: results schema
@@ -133,11 +134,9 @@ def cell_missions(cell: DynamicCell, bounds: Optional[SnapshotBounds] = None) ->
     :param bounds: the cell's :class:`~sb3_mun.evaluation.tracking.SnapshotBounds` (shares the
         start placements with the upper bound)
     """
-    from sb3_mun.evaluation.scale_benchmark import scale_pool
-
     grid_cells = cell.cfg.grid_cells
-    max_uavs = max(f for g, fleets, _ in DYNAMIC_GRIDS if g == grid_cells for f in fleets) \
-        if any(g == grid_cells for g, _, _ in DYNAMIC_GRIDS) else cell.cfg.n_uavs
+    # the same UDs for every fleet on a grid: enough users for its largest fleet
+    max_uavs = max([cell.cfg.n_uavs] + [f for g, fleets, _ in DYNAMIC_GRIDS if g == grid_cells for f in fleets])
     uds = scale_pool("hotspots", grid_cells, cell.n_missions, max_uavs=max_uavs + 1)
     model, params = DYNAMIC_MOBILITY[cell.mobility]
     events = schedule_events(cell.schedule, cell.n_moves)
