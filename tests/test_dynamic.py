@@ -15,7 +15,7 @@ from sb3_mun.core.mobility import UserChurn, make_mobility
 from sb3_mun.core.observation import observation_map
 from sb3_mun.envs import PaddedFleet, make_dynamic_vec_env, mun_dynamic_v0
 from sb3_mun.evaluation.dynamic_benchmark import dynamic_cells, dynamic_evaluate, dynamic_summary, schedule_events
-from sb3_mun.evaluation.missions import DynamicEpisode, Mission, make_mission
+from sb3_mun.evaluation.missions import DynamicEpisode, Mission, make_mission, trace_mission
 from sb3_mun.evaluation.rollout import rollout
 from sb3_mun.evaluation.tracking import (
     Scorer,
@@ -101,6 +101,19 @@ def test_agent_set_follows_the_events():
         assert env.scored_positions.shape == (len(env.scored_uavs), 2)
     assert seen[2] == ["uav_0", "uav_2", "uav_3"] and seen[4][-1] == "uav_4"
     assert env.agents == []
+
+
+def test_losing_the_whole_fleet_ends_the_mission():
+    env = make_env(cfg=MUNConfig(n_uavs=1, observation="local"), fleet_events=[(3, "lose", 0)], horizon=6)
+    env.reset(seed=0)
+    env.step({"uav_0": 4})
+    obs, rewards, terms, truncs, infos = env.step({"uav_0": 4})
+    assert terms == {"uav_0": True} and "uav_0" in obs and env.agents == []
+    assert env.served_total == 0 and np.all(env.serving == -1) and env.scored_served_total >= 0
+    mission = trace_mission(MUNConfig(n_uavs=1), [benchmark_pool("ring", 1)[0]] * 5, events=[(3, "lose", 0)])
+    ep = fly_baseline("greedy", mission, MUNConfig(n_uavs=1), Scorer(MUNConfig(n_uavs=1)),
+                      SnapshotBounds(MUNConfig(n_uavs=1)))
+    assert ep.served_total[3:].tolist() == [0, 0] and all(np.all(s == -1) for s in ep.serving[3:])
 
 
 def test_users_move_stay_inside_and_the_heatmap_follows_them():

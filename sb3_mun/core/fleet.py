@@ -138,3 +138,18 @@ def apply_fleet_events(events: Sequence[FleetEvent], move: int, n_uavs: int, num
         arrived.append(next_number)
         next_number += 1
     return numbers, positions, lost, arrived
+
+
+def serving_numbers(serving: np.ndarray, numbers: Sequence[int]) -> np.ndarray:
+    """Each user's serving UAV as its number: ``serving`` indexes the fleet's positions
+    (``-1``: unserved), ``numbers`` is the fleet in that order.
+
+    :param serving: ``(U,)`` indices into the fleet (-1 unserved)
+    :param numbers: the fleet's UAV numbers ``(I,)``
+    :return: ``(U,)`` UAV numbers (-1 unserved)
+    """
+    serving = np.asarray(serving, dtype=np.int64)
+    numbers = np.asarray(numbers, dtype=np.int64)
+    if len(numbers) == 0:
+        return np.full(serving.shape, -1, dtype=np.int64)
+    return np.where(serving >= 0, numbers[np.maximum(serving, 0)], -1)

@@ -34,7 +34,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import RANDOM
-from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, total_uavs
+from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, serving_numbers, total_uavs
 from sb3_mun.core.geometry import apply_moves, check_grid_positions, random_start_positions
 from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility, trace_user_ids
 from sb3_mun.core.model import MUNModel
@@ -152,8 +152,7 @@ class MUNDynamicParallelEnv(ParallelEnv):
     @property
     def serving(self) -> np.ndarray:
         """Serving UAV's number (agent ``uav_<k>``) of each current user ``(U_t,)``, -1 unserved."""
-        live = np.array(self._live, dtype=np.int64)
-        return np.where(self._serving >= 0, live[np.maximum(self._serving, 0)], -1)
+        return serving_numbers(self._serving, self._live)
 
     @property
     def served_total(self) -> int:
@@ -318,6 +317,13 @@ class MUNDynamicParallelEnv(ParallelEnv):
     def _evaluate(self) -> None:
         obs_map, density = self._maps
         users = np.ascontiguousarray(self._users, dtype=np.float64)
+        if len(self._pos) == 0:  # every UAV lost: nobody is served (the reward's 1/I is undefined)
+            n_users = len(users)
+            self._serving, self._rbs = np.full(n_users, -1, dtype=np.int64), np.zeros(n_users, dtype=np.int64)
+            self._served, self._served_total, self._covered_density = np.zeros(0, dtype=np.int64), 0, 0.0
+            self._penalty, self._rewards = np.zeros(0), np.zeros(0)
+            self._obs = np.zeros((0, *self._observation_space.shape), dtype=np.float32)
+            return
         rb_seed = self.model.rb_seed(self.np_random) if self._draws_rb_seed else 0
         (self._serving, self._rbs, self._served, self._served_total, self._covered_density,
          self._penalty, self._rewards, self._obs) = self.model.evaluate_prepared(

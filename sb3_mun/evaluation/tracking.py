@@ -33,7 +33,7 @@ import numpy as np
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.association import AssociationParams, associate_positions
 from sb3_mun.core.channel import ChannelParams
-from sb3_mun.core.fleet import apply_fleet_events
+from sb3_mun.core.fleet import apply_fleet_events, serving_numbers
 from sb3_mun.core.geometry import apply_moves, grid_to_xy
 from sb3_mun.core.records import pack
 from sb3_mun.evaluation.missions import DynamicEpisode, Mission
@@ -134,11 +134,9 @@ def fly_baseline(kind: str, mission: Mission, cfg: MUNConfig, scorer: Scorer, bo
     def record(t: int, pos: np.ndarray, fleet: List[int]) -> None:
         users = mission.users_per_move[t]
         served, serving = scorer(users, pos)
-        fleet_arr = np.asarray(fleet, dtype=np.int64)
         ep.positions.append(pos.copy())
-        ep.uav_numbers.append(fleet_arr)
-        ep.serving.append(np.where(serving >= 0, fleet_arr[np.maximum(serving, 0)], -1) if len(fleet)
-                          else serving)
+        ep.uav_numbers.append(np.asarray(fleet, dtype=np.int64))
+        ep.serving.append(serving_numbers(serving, fleet))
         ep.user_ids.append(mission.user_ids_per_move[t])
         served_total.append(served)
 
