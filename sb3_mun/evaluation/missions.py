@@ -166,6 +166,7 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission]) -> List[Dy
     :param missions: the missions
     """
     envs, obs, episodes = [], [], []
+    served: List[List[int]] = []  # per mission, the served users per move
     expected = policy.observation_space.shape
     for mission in missions:
         if mission.start_positions.shape[0] != cfg.n_uavs:
@@ -181,7 +182,9 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission]) -> List[Dy
                              "trained on this grid")
         envs.append(env)
         obs.append(o)
-        episodes.append(_record(DynamicEpisode([], [], np.zeros(0)), env, first=True))
+        episodes.append(DynamicEpisode([], [], np.zeros(0)))
+        served.append([])
+        _record(episodes[-1], served[-1], env)
     for _ in range(max((m.n_moves for m in missions), default=0)):
         live = [k for k, env in enumerate(envs) if env.agents]
         if not live:
@@ -194,19 +197,16 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission]) -> List[Dy
             acts = {a: int(actions[j + n]) for n, a in enumerate(env.agents)}
             j += len(env.agents)
             obs[k], _, _, _, _ = env.step(acts)
-            _record(episodes[k], env)
-    for ep in episodes:
-        ep.served_total = np.asarray(ep.served_total, dtype=np.int64)
+            _record(episodes[k], served[k], env)
+    for ep, values in zip(episodes, served):
+        ep.served_total = np.asarray(values, dtype=np.int64)
     return episodes
 
 
-def _record(ep: DynamicEpisode, env: MUNDynamicParallelEnv, first: bool = False) -> DynamicEpisode:
-    """Append the env's last move (the positions it was scored at) to ``ep``."""
-    served = list(ep.served_total) if not first else []
+def _record(ep: DynamicEpisode, served: List[int], env: MUNDynamicParallelEnv) -> None:
+    """Append the env's last move (the positions it was scored at) to ``ep`` and ``served``."""
     ep.positions.append(env.scored_positions)
     ep.uav_numbers.append(env.scored_uavs)
     ep.serving.append(env.scored_serving)
     ep.user_ids.append(env.user_ids.copy())
     served.append(env.scored_served_total)
-    ep.served_total = served  # type: ignore[assignment]
-    return ep
