@@ -17,6 +17,7 @@ from sb3_mun.common.files import PathLike
 from sb3_mun.common.run_folder import latest_checkpoint
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.observation import observation_shape
+from sb3_mun.evaluation.controller import load_refinement
 from sb3_mun.dqn.dqn import MUNDQN, intended_dqn_warnings
 
 
@@ -41,7 +42,9 @@ def check_model_file(path: PathLike) -> Path:
 
 def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
              expected_shape: Optional[Tuple[int, ...]] = None) -> MUNDQN:
-    """Load a saved DQN, checking its observation shape.
+    """Load a saved DQN, checking its observation shape, with the refinement phase of its
+    controller (``model.refinement``: the model folder's ``controller.yaml``, else ``None``;
+    :mod:`sb3_mun.evaluation.controller`).
 
     :param path: the model ``.zip``
     :param env: env to attach (its observation shape must match the model's)
@@ -67,6 +70,7 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
                          f"not {tuple(expected_shape)}: another grid size")
     if env is not None:
         model.set_env(env)
+    model.refinement = load_refinement(run_folder(path))  # the controller's finishing phase, if any
     return model
 
 

@@ -13,6 +13,8 @@ tracking baselines (:mod:`sb3_mun.evaluation.tracking`) fly the same missions.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Union
 
@@ -23,6 +25,7 @@ from sb3_mun.core.fleet import FleetEvent, fleet_events
 from sb3_mun.core.geometry import check_grid_positions, random_start_positions
 from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility, trace_user_ids
 from sb3_mun.envs.dynamic_env import MUNDynamicParallelEnv
+from sb3_mun.evaluation.controller import RefinementFlight, refinement_of
 from sb3_mun.uds import validate_users
 
 
@@ -155,16 +158,29 @@ def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
     return Mission(users, ids, checked, start, cfg.cell_m / uav_speed_mps)
 
 
-def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission]) -> List[DynamicEpisode]:
-    """Fly a policy closed loop through missions, in lockstep (one ``predict`` per move on the
-    states of every live UAV of every mission).
+def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission], refine: bool = True,
+                 seed: int = 0) -> List[DynamicEpisode]:
+    """Fly a policy's controller closed loop through missions, in lockstep (one ``predict`` per
+    move on the states of every live UAV the network moves).
+
+    With a refinement phase (``policy.refinement``, :mod:`sb3_mun.evaluation.controller`) the
+    network flies the first ``network_moves`` moves after the start and after every fleet
+    event; the other moves are best-response sweeps on the users of that move
+    (:class:`sb3_mun.placements.best_response.BestResponseRefiner`).
 
     :param policy: an SB3 model or a wrapper with ``predict`` (e.g.
         :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`); its observation space must be
         the env's (``MUNConfig(observation="local")`` for any fleet)
     :param cfg: the scenario (``n_uavs``: the initial fleet of every mission)
     :param missions: the missions
+    :param refine: fly the policy's refinement phase; ``False``: the network alone
+    :param seed: RB seed of the sweeps' scoring under ``rb_model="random"``
     """
+    refinement = refinement_of(policy) if refine else None
+    network_moves = refinement.network_moves(cfg) if refinement is not None else 0
+    network_until = [network_moves if refinement is not None else math.inf for _ in missions]
+    event_moves = [{e.move for e in m.fleet_events} for m in missions]
+    flights = [RefinementFlight(refinement, cfg, seed=seed) if refinement is not None else None for _ in missions]
     envs, obs, episodes = [], [], []
     served: List[List[int]] = []  # per mission, the served users per move
     expected = policy.observation_space.shape
@@ -185,17 +201,30 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission]) -> List[Dy
         episodes.append(DynamicEpisode([], [], np.zeros(0)))
         served.append([])
         _record(episodes[-1], served[-1], env)
-    for _ in range(max((m.n_moves for m in missions), default=0)):
+    for t in range(1, max((m.n_moves for m in missions), default=0) + 1):
         live = [k for k, env in enumerate(envs) if env.agents]
         if not live:
             break
-        batch = np.stack([obs[k][a] for k in live for a in envs[k].agents])
-        actions, _ = policy.predict(batch, deterministic=True)
+        for k in live:
+            if refinement is not None and t in event_moves[k]:  # the fleet changed before move t
+                network_until[k] = t - 1 + network_moves
+                flights[k].reset()
+        by_network = [k for k in live if t <= network_until[k]]
+        if by_network:
+            batch = np.stack([obs[k][a] for k in by_network for a in envs[k].agents])
+            actions, _ = policy.predict(batch, deterministic=True)
         j = 0
         for k in live:
             env = envs[k]
-            acts = {a: int(actions[j + n]) for n, a in enumerate(env.agents)}
-            j += len(env.agents)
+            if t <= network_until[k]:
+                acts = {a: int(actions[j + n]) for n, a in enumerate(env.agents)}
+                j += len(env.agents)
+            else:
+                fleet = env.uav_positions
+                flight_cfg = dataclasses.replace(cfg, n_uavs=max(1, fleet.shape[0]))
+                if flights[k].cfg != flight_cfg:
+                    flights[k].cfg = flight_cfg
+                acts = dict(zip(env.agents, flights[k].moves(env.users_xy, fleet).tolist()))
             obs[k], _, _, _, _ = env.step(acts)
             _record(episodes[k], served[k], env)
     for ep, values in zip(episodes, served):

@@ -31,7 +31,9 @@ import torch
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.envs.mun_env import MUNParallelEnv
+from sb3_mun.evaluation.controller import Refinement, RefinementFlight, refinement_of
 from sb3_mun.evaluation.missions import fly_missions, trace_mission
+from sb3_mun.placements.best_response import STAY
 
 
 @dataclass
@@ -99,8 +101,11 @@ def channels_last(model) -> Iterator[None]:
 
 def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
                  start_positions: Optional[Sequence[np.ndarray]] = None,
-                 seed: int = 0, fast_layout: bool = True, stop_on_cycle: bool = True) -> List[Episode]:
-    """Deterministic greedy episodes of ``model`` on each UD, batched across UDs.
+                 seed: int = 0, fast_layout: bool = True, stop_on_cycle: bool = True,
+                 refine: bool = True) -> List[Episode]:
+    """Deterministic greedy episodes of ``model``'s controller on each UD, batched across UDs:
+    the network, then its refinement phase if the model has one
+    (:mod:`sb3_mun.evaluation.controller`).
 
     :param model: an SB3 model (``predict`` on ``(n, 3, M, M)`` observations)
     :param cfg: the scenario (may differ from training in ``n_uavs`` and the UD, not the grid)
@@ -117,11 +122,86 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
         step's and fill the remaining steps in from the cycle (exact for a deterministic
         policy; ignored under ``rb_model="random"``, whose served users vary from step to
         step); ``False`` steps every episode to the end
+    :param refine: fly the model's refinement phase (``model.refinement``) after the network's
+        moves; ``False``: the network alone for the whole episode
     """
+    refinement = refinement_of(model) if refine else None
+    if refinement is None:
+        return _network_episodes(model, cfg, uds, start_positions, seed, fast_layout, stop_on_cycle,
+                                 cfg.episode_steps)
+    network = _network_episodes(model, cfg, uds, start_positions, seed, fast_layout, stop_on_cycle,
+                                refinement.network_moves(cfg))
+    return [refine_episode(ep, cfg, refinement.network_moves(cfg), seed=seed + k, refinement=refinement)
+            for k, ep in enumerate(network)]
+
+
+def rollout_network_and_controller(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
+                                   start_positions: Optional[Sequence[np.ndarray]] = None,
+                                   seed: int = 0) -> Tuple[List[Episode], Optional[List[Episode]]]:
+    """The network alone and the controller (network, then refinement) on each UD, from one
+    batched network rollout: the controller's episode is the network's up to its switch move.
+
+    :param model: an SB3 model (or a wrapper), with or without ``refinement``
+    :param cfg: the scenario
+    :param uds: UDs, each ``(U, 2)`` (m)
+    :param start_positions: per UD ``(I, 2)`` grid indices; default seeded random
+    :param seed: seed of the default start positions
+    :return: the network's episodes, and the controller's (``None`` without a refinement)
+    """
+    network = rollout_many(model, cfg, uds, start_positions, seed=seed, refine=False)
+    refinement = refinement_of(model)
+    if refinement is None:
+        return network, None
+    k = refinement.network_moves(cfg)
+    return network, [refine_episode(ep, cfg, k, seed=seed + j, refinement=refinement) for j, ep in enumerate(network)]
+
+
+def refine_episode(episode: Episode, cfg: MUNConfig, from_step: int, seed: int = 0,
+                   refinement: Optional[Refinement] = None) -> Episode:
+    """The episode with its moves after ``from_step`` replaced by the refinement phase
+    (:class:`sb3_mun.evaluation.controller.RefinementFlight`: best-response sweeps, one per
+    move), flown on the env up to ``cfg.episode_steps`` moves.
+
+    :param episode: an episode of at least ``from_step`` moves
+    :param cfg: the scenario
+    :param from_step: the last move kept (0: refine from the start positions)
+    :param seed: seed of the env's reset (its RB draws under ``rb_model="random"``) and of the
+        sweeps' scoring there
+    :param refinement: the phase (default: :class:`~sb3_mun.evaluation.controller.Refinement`'s)
+    """
+    n_steps = cfg.episode_steps
+    if not 0 <= from_step <= min(n_steps, len(episode.positions) - 1):
+        raise ValueError(f"from_step={from_step}: must lie in [0, {min(n_steps, len(episode.positions) - 1)}]")
+    flight = RefinementFlight(refinement if refinement is not None else Refinement(), cfg, seed=seed)
+    positions = [np.asarray(p) for p in episode.positions[:from_step + 1]]
+    served = [int(v) for v in episode.served_total[:from_step + 1]]
+    serving = episode.serving
+    if from_step < n_steps:
+        users = np.asarray(episode.users_xy)
+        env = MUNParallelEnv(cfg)
+        _, infos = env.reset(seed=seed, options={"users": users, "uav_positions": positions[-1]})
+        serving = env.serving
+        for _ in range(from_step + 1, n_steps + 1):
+            actions = flight.moves(users, env.uav_positions)
+            if cfg.rb_model == "full_load" and np.all(actions == STAY):  # at rest for good
+                positions.extend([positions[-1]] * (n_steps + 1 - len(positions)))
+                served.extend([served[-1]] * (n_steps + 1 - len(served)))
+                break
+            _, _, _, _, infos = env.step({a: int(actions[i]) for i, a in enumerate(env.possible_agents)})
+            positions.append(env.uav_positions)
+            served.append(int(infos["uav_0"]["served_total"]))
+            serving = env.serving
+    return Episode(positions=np.stack(positions), served_total=np.asarray(served, dtype=np.int64),
+                   serving=serving, users_xy=np.asarray(episode.users_xy))
+
+
+def _network_episodes(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
+                      start_positions: Optional[Sequence[np.ndarray]], seed: int, fast_layout: bool,
+                      stop_on_cycle: bool, n_steps: int) -> List[Episode]:
+    """The network's episodes of :func:`rollout_many`, ``n_steps`` moves each."""
     if fast_layout and not getattr(model, "greedy_in_channels_last", False):
         with channels_last(model):
-            return rollout_many(model, cfg, uds, start_positions, seed, fast_layout=False,
-                                stop_on_cycle=stop_on_cycle)
+            return _network_episodes(model, cfg, uds, start_positions, seed, False, stop_on_cycle, n_steps)
     expected = model.observation_space.shape
     envs = [MUNParallelEnv(cfg) for _ in uds]
     if envs and envs[0].observation_space("uav_0").shape != expected:
@@ -131,7 +211,7 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
         start_positions = [start_positions_for(cfg, seed, k) for k in range(len(uds))]
     if len(start_positions) != len(uds):
         raise ValueError(f"start_positions has {len(start_positions)} entries for {len(uds)} UDs")
-    n_uavs, n_steps = cfg.n_uavs, cfg.episode_steps
+    n_uavs = cfg.n_uavs
     skip_cycles = stop_on_cycle and cfg.rb_model == "full_load"
     obs_all, pos_hist, served_hist, serving_hist, seen = [], [], [], [], []
     for k, (env, users, start) in enumerate(zip(envs, uds, start_positions)):
@@ -186,9 +266,11 @@ def _fill_cycle(*histories: List, first: int, repeat: int, n_steps: int) -> None
 
 def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarray] = None,
             seed: int = 0, fleet_events: Optional[Sequence[Sequence]] = None,
-            user_ids_per_move: Optional[Sequence[np.ndarray]] = None):
-    """One deterministic greedy episode of ``model``: on one UD, or through given user
-    positions per move and fleet events (a mission, :mod:`sb3_mun.evaluation.missions`).
+            user_ids_per_move: Optional[Sequence[np.ndarray]] = None, refine: bool = True):
+    """One deterministic greedy episode of ``model``'s controller: on one UD, or through given
+    user positions per move and fleet events (a mission, :mod:`sb3_mun.evaluation.missions`).
+    A model with a refinement phase (``model.refinement``, :mod:`sb3_mun.evaluation.controller`)
+    flies it after the network's moves.
 
     :param model: an SB3 model
     :param cfg: the scenario (``n_uavs``: the initial fleet)
@@ -204,6 +286,7 @@ def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarra
         it flies ``cfg.episode_steps`` moves over the unchanging users
     :param user_ids_per_move: persistent user ids per move (default ``arange(U_t)``), for
         handoff counts
+    :param refine: fly the model's refinement phase; ``False``: the network alone
     :return: an :class:`Episode` (one UD, no events), else a
         :class:`~sb3_mun.evaluation.missions.DynamicEpisode`: the positions, UAV numbers,
         served users and serving UAVs per move
@@ -211,12 +294,12 @@ def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarra
     users = users_xy if isinstance(users_xy, (list, tuple)) else np.asarray(users_xy)
     if isinstance(users, np.ndarray) and users.ndim == 2 and not fleet_events:
         starts = None if start_positions is None else [np.asarray(start_positions)]
-        return rollout_many(model, cfg, [users], starts, seed=seed)[0]
+        return rollout_many(model, cfg, [users], starts, seed=seed, refine=refine)[0]
     trace = [users] * (cfg.episode_steps + 1) if isinstance(users, np.ndarray) and users.ndim == 2 else list(users)
     if start_positions is None:
         start_positions = start_positions_for(cfg, seed)
     mission = trace_mission(cfg, trace, user_ids_per_move, fleet_events, start_positions, seed=seed)
-    return fly_missions(model, cfg, [mission])[0]
+    return fly_missions(model, cfg, [mission], refine=refine)[0]
 
 
 def rollouts_by_uav_count(policy, cfg: MUNConfig, uds: Sequence[np.ndarray], counts: Sequence[int],

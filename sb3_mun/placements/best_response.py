@@ -30,13 +30,13 @@ sweep reports equal :func:`sb3_mun.placements.baselines.placement_served` of its
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Optional, Tuple
 
 import numba as nb
 import numpy as np
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.geometry import MOVES, check_grid_positions
+from sb3_mun.core.geometry import MOVES, Action, check_grid_positions
 from sb3_mun.placements.baselines import (
     _PRUNED,
     _components,
@@ -72,8 +72,25 @@ class BestResponse:
 
 
 @nb.njit(cache=True)
+def _candidates(reach):
+    """Grid steps ``(C, 2)`` a UAV considers: the four moves of :data:`MOVES` for ``reach=1``,
+    else every intersection within ``reach`` cells along both axes (itself excluded)."""
+    if reach == 1:
+        return MOVES[:4].copy()
+    out = np.empty(((2 * reach + 1) ** 2 - 1, 2), dtype=np.int64)
+    c = 0
+    for dx in range(-reach, reach + 1):
+        for dy in range(-reach, reach + 1):
+            if dx != 0 or dy != 0:
+                out[c, 0] = dx
+                out[c, 1] = dy
+                c += 1
+    return out
+
+
+@nb.njit(cache=True)
 def _sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, caps, cp, ap, rb_seed, local, cnt, occ,
-           mark, tick, total, actions):
+           mark, tick, total, actions, reach):
     """One best-response sweep over the UAVs in UAV order, in place.
 
     :param pts: flat intersection ``x * M + y`` of each UAV ``(I,)``, updated
@@ -82,7 +99,8 @@ def _sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, caps, cp, ap, rb_see
     :param occ: per intersection, the UAVs on it ``(P,)``, updated
     :param mark: per user, a stamp ``(U,)``; ``tick`` a one-element counter
     :param total: served users of ``pts``
-    :param actions: ``(I,)`` out: each UAV's move
+    :param actions: ``(I,)`` out: each UAV's candidate (index into :func:`_candidates`, -1: stays)
+    :param reach: the candidates (:func:`_candidates`)
     :return: served users after the sweep, and the UAVs that moved
     """
     n = pts.shape[0]
@@ -96,6 +114,7 @@ def _sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, caps, cp, ap, rb_see
     ws_buf = np.empty(n_users, dtype=np.int64)
     ws_tick = np.zeros(1, dtype=np.int64)
     trial = pts.copy()
+    steps = _candidates(reach)
     comps = _components(pts, keys, users, grid_xy, cov_ptr, cov_users, caps, cp, ap)
     n_moved = 0
     for i in range(n):
@@ -109,11 +128,11 @@ def _sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, caps, cp, ap, rb_see
             mark[u] = stamp
             if cnt[u] == 1:
                 uniq_stay += 1
-        best_a = 4
+        best_a = -1
         best_v = total
         best_uniq = uniq_stay
-        for a in range(4):
-            nx, ny = x + MOVES[a, 0], y + MOVES[a, 1]
+        for a in range(steps.shape[0]):
+            nx, ny = x + steps[a, 0], y + steps[a, 1]
             if nx < 0 or ny < 0 or nx >= grid_m or ny >= grid_m:
                 continue
             d = nx * grid_m + ny
@@ -144,8 +163,8 @@ def _sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, caps, cp, ap, rb_see
                 best_v = v
                 best_uniq = uniq
         actions[i] = best_a
-        if best_a != 4:
-            d = (x + MOVES[best_a, 0]) * grid_m + (y + MOVES[best_a, 1])
+        if best_a >= 0:
+            d = (x + steps[best_a, 0]) * grid_m + (y + steps[best_a, 1])
             for t in range(cov_ptr[cur], cov_ptr[cur + 1]):
                 cnt[cov_users[t]] -= 1
             for t in range(cov_ptr[d], cov_ptr[d + 1]):
@@ -162,18 +181,25 @@ def _sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, caps, cp, ap, rb_see
 
 
 class BestResponseRefiner:
-    """Best-response sweeps on one UD: :meth:`sweep` gives the five-move actions of one sweep
-    from given positions (one env step: every UAV moves at most one intersection).
+    """Best-response sweeps on one UD: :meth:`sweep` gives the placement one sweep reaches from
+    given positions, :meth:`moves` the five-move actions of one sweep of reach 1 (one env step:
+    every UAV moves at most one intersection).
 
     :param users_xy: user positions ``(U, 2)`` (m)
     :param cfg: the scenario (its channel, RBs and ``rb_model`` score the moves)
     :param seed: RB seed of the scoring under ``rb_model="random"``
     :param incremental: score by coverage components under full load (``False``: a full
         association per candidate; the same moves, for checks)
+    :param reach: the intersections a UAV considers: ``1``, the four neighbouring ones (the
+        five moves); ``r > 1``, every intersection within ``r`` cells along both axes
     """
 
-    def __init__(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0, incremental: bool = True) -> None:
+    def __init__(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0, incremental: bool = True,
+                 reach: int = 1) -> None:
+        if isinstance(reach, bool) or not isinstance(reach, (int, np.integer)) or reach < 1:
+            raise ValueError(f"reach={reach!r}: must be an int >= 1 (cells)")
         self.cfg = cfg
+        self.reach = int(reach)
         self.problem = _Problem(users_xy, cfg, _check_seed(seed))
         p = self.problem
         if not p.local:  # the coverage lists (the searches build them under full load only)
@@ -182,40 +208,59 @@ class BestResponseRefiner:
         self._mark = np.zeros(p.users.shape[0], dtype=np.int64)
         self._tick = np.zeros(1, dtype=np.int64)
 
-    def _state(self, positions: np.ndarray):
-        p = self.problem
-        pts = p.flat(check_grid_positions(positions, len(positions), self.cfg.grid_m, name="positions"))
-        occ = np.bincount(pts, minlength=p.n_points).astype(np.int64)
-        cnt = np.zeros(p.users.shape[0], dtype=np.int64)
-        for q in pts:
-            np.add.at(cnt, p.cov_users[p.cov_ptr[q]:p.cov_ptr[q + 1]], 1)
-        return pts, occ, cnt
+    def _flat(self, positions: np.ndarray) -> np.ndarray:
+        pos = check_grid_positions(positions, len(positions), self.cfg.grid_m, name="positions")
+        return self.problem.flat(pos)
 
     def served(self, positions: np.ndarray) -> int:
         """Served users of ``positions`` (UAV order), as the sweeps score them."""
         p = self.problem
-        pts = p.flat(check_grid_positions(positions, len(positions), self.cfg.grid_m, name="positions"))
-        return int(_score(p.users, pts, p.grid_xy, p.cp, p.ap, p.rb_seed))
+        return int(_score(p.users, self._flat(positions), p.grid_xy, p.cp, p.ap, p.rb_seed))
 
-    def sweep(self, positions: np.ndarray):
+    def sweep(self, positions: np.ndarray) -> Tuple[np.ndarray, int, int]:
         """One sweep from ``positions``.
 
         :param positions: ``(I, 2)`` grid indices, in UAV order
-        :return: the actions ``(I,)`` (:data:`~sb3_mun.core.geometry.MOVES`), the positions
-            after them and their served users
+        :return: the positions after it ``(I, 2)``, their served users and the UAVs that moved
         """
         p = self.problem
-        pts, occ, cnt = self._state(positions)
-        actions = np.full(pts.shape[0], STAY, dtype=np.int64)
-        total = self.served(positions)
-        total, _ = _sweep(pts, self.cfg.grid_m, p.users, p.grid_xy, p.cov_ptr, p.cov_users, p.caps, p.cp,
-                          p.ap, p.rb_seed, self.local, cnt, occ, self._mark, self._tick, int(total), actions)
-        return actions, p.grid[pts].copy(), int(total)
+        pts = self._flat(positions)
+        occ = np.bincount(pts, minlength=p.n_points).astype(np.int64)
+        cnt = np.zeros(p.users.shape[0], dtype=np.int64)
+        for q in pts:
+            np.add.at(cnt, p.cov_users[p.cov_ptr[q]:p.cov_ptr[q + 1]], 1)
+        chosen = np.full(pts.shape[0], -1, dtype=np.int64)
+        total, n_moved = _sweep(pts, self.cfg.grid_m, p.users, p.grid_xy, p.cov_ptr, p.cov_users, p.caps, p.cp,
+                                p.ap, p.rb_seed, self.local, cnt, occ, self._mark, self._tick,
+                                self.served(positions), chosen, self.reach)
+        return p.grid[pts].copy(), int(total), int(n_moved)
+
+    def moves(self, positions: np.ndarray) -> np.ndarray:
+        """The actions ``(I,)`` (:data:`~sb3_mun.core.geometry.MOVES`) of one sweep from
+        ``positions``: toward the placement it reaches (:func:`moves_toward`)."""
+        return moves_toward(positions, self.sweep(positions)[0])
+
+
+def moves_toward(positions: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Per UAV the move one intersection toward its target: along x first, then y; staying
+    at the target.
+
+    :param positions: ``(I, 2)`` grid indices
+    :param targets: ``(I, 2)`` grid indices
+    :return: ``(I,)`` actions (:data:`~sb3_mun.core.geometry.MOVES`)
+    """
+    d = np.asarray(targets, dtype=np.int64) - np.asarray(positions, dtype=np.int64)
+    out = np.full(d.shape[0], STAY, dtype=np.int64)
+    out[d[:, 1] > 0] = Action.UP
+    out[d[:, 1] < 0] = Action.DOWN
+    out[d[:, 0] < 0] = Action.LEFT
+    out[d[:, 0] > 0] = Action.RIGHT
+    return out
 
 
 def best_response_search(users_xy: np.ndarray, cfg: MUNConfig, start_positions: np.ndarray,
                          seed: int = 0, max_sweeps: Optional[int] = None,
-                         incremental: bool = True) -> BestResponse:
+                         incremental: bool = True, reach: int = 1) -> BestResponse:
     """Best-response sweeps from ``start_positions`` until one moves no UAV.
 
     :param users_xy: user positions ``(U, 2)`` (m)
@@ -225,17 +270,18 @@ def best_response_search(users_xy: np.ndarray, cfg: MUNConfig, start_positions: 
     :param max_sweeps: stop after this many sweeps (default: until none moves a UAV)
     :param incremental: component-local scoring under full load (``False``: full
         associations, the same result)
+    :param reach: the intersections a UAV considers in a sweep (:class:`BestResponseRefiner`)
     """
     if max_sweeps is not None and (not isinstance(max_sweeps, (int, np.integer)) or max_sweeps < 0):
         raise ValueError(f"max_sweeps={max_sweeps!r}: must be an int >= 0 or None")
-    refiner = BestResponseRefiner(users_xy, cfg, seed, incremental)
+    refiner = BestResponseRefiner(users_xy, cfg, seed, incremental, reach)
     pos = check_grid_positions(start_positions, len(start_positions), cfg.grid_m, name="start_positions")
     served = [refiner.served(pos)]
     history = [pos]
     converged = False
     while max_sweeps is None or len(history) - 1 < max_sweeps:
-        actions, new, total = refiner.sweep(history[-1])
-        if np.all(actions == STAY):
+        new, total, n_moved = refiner.sweep(history[-1])
+        if n_moved == 0:
             converged = True
             break
         history.append(new)

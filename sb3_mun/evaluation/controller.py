@@ -1,0 +1,162 @@
+"""The shipped controller: a trained network, then a refinement phase that finishes its work.
+
+A model folder may hold ``controller.yaml`` beside its ``config.yaml``::
+
+    refinement: best_response   # the finishing phase (sb3_mun.placements.best_response)
+    network_fraction: 0.5       # the network flies this share of the episode's moves first
+
+With it, :func:`sb3_mun.evaluation.rollout.rollout` (and ``rollout_many``, the mission flights)
+fly the network for the first ``round(network_fraction * episode_steps)`` moves, and then
+one best-response sweep per move until the episode ends: every UAV in turn takes its move that
+serves the most users given the moves the UAVs before it announced (one intersection per
+move, as the network's moves). In a mission (moving users, a changing fleet) the network flies
+those moves after the start and again after every fleet event (a UAV lost or arriving, which
+every UAV is told), the refinement in between. ``refine=False`` flies the network alone.
+
+:func:`load_refinement` reads the file; :func:`sb3_mun.evaluation.loading.load_model` attaches
+it to the model it loads (``model.refinement``), so the controller travels with the model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Dict, Optional
+
+import numpy as np
+import yaml
+
+from sb3_mun.common.files import PathLike
+from sb3_mun.config import MUNConfig
+from sb3_mun.placements.best_response import BestResponseRefiner, moves_toward
+
+#: the controller file of a model folder
+CONTROLLER_FILE = "controller.yaml"
+#: the refinement phases a controller can have
+REFINEMENTS = ("best_response",)
+#: the fields of ``controller.yaml``
+FIELDS = ("refinement", "network_fraction", "reach")
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """The refinement phase of a controller.
+
+    :param refinement: the phase's rule (:data:`REFINEMENTS`)
+    :param network_fraction: share of ``cfg.episode_steps`` the network flies first, in ``[0, 1]``
+    :param reach: cells along each axis within which a UAV picks its best-response target
+        (:class:`sb3_mun.placements.best_response.BestResponseRefiner`; 1: the four
+        neighbouring intersections)
+    """
+
+    refinement: str = "best_response"
+    network_fraction: float = 0.5
+    reach: int = 1
+
+    def __post_init__(self) -> None:
+        if self.refinement not in REFINEMENTS:
+            raise ValueError(f"refinement={self.refinement!r}: expected one of {REFINEMENTS}")
+        f = self.network_fraction
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or not 0 <= f <= 1:
+            raise ValueError(f"network_fraction={f!r}: must be a number in [0, 1]")
+        if isinstance(self.reach, bool) or not isinstance(self.reach, int) or self.reach < 1:
+            raise ValueError(f"reach={self.reach!r}: must be an int >= 1 (cells)")
+
+    def network_moves(self, cfg: MUNConfig) -> int:
+        """Moves the network flies before the refinement: ``round(network_fraction * episode_steps)``.
+
+        :param cfg: the scenario
+        """
+        return int(round(self.network_fraction * cfg.episode_steps))
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The fields, as ``controller.yaml`` holds them."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Dict[str, Any], source: str = "controller") -> "Refinement":
+        """A refinement from ``controller.yaml``'s mapping.
+
+        :param data: the mapping
+        :param source: what to name in errors (the file)
+        """
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: expected a mapping with fields of {FIELDS}")
+        unknown = sorted(set(data) - set(FIELDS))
+        if unknown:
+            raise ValueError(f"{source}: unknown field(s) {unknown}; expected fields of {FIELDS}")
+        try:
+            return cls(**data)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+
+
+def load_refinement(folder: PathLike) -> Optional[Refinement]:
+    """The refinement of the model folder ``folder`` (its ``controller.yaml``), or ``None``.
+
+    :param folder: a model's folder
+    :raises ValueError: a file that is not valid YAML or names an unknown field or value
+    """
+    path = Path(folder) / CONTROLLER_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path} is not valid YAML: {exc}") from None
+    return Refinement.from_dict(data, source=str(path))
+
+
+def refinement_of(model: Any) -> Optional[Refinement]:
+    """The refinement a model carries (``model.refinement``, also through a wrapper's
+    ``model.model``, e.g. :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`), or ``None``.
+
+    :param model: an SB3 model or a wrapper of one
+    """
+    for m in (model, getattr(model, "model", None)):
+        ref = getattr(m, "refinement", None)
+        if isinstance(ref, Refinement):
+            return ref
+    return None
+
+
+class RefinementFlight:
+    """The refinement phase of one flight: a best-response target per UAV, improved by one
+    sweep per move, and each UAV's move one intersection toward its target
+    (:func:`sb3_mun.placements.best_response.moves_toward`). With ``reach=1`` a target is
+    always one move away, so each move is the sweep's own.
+
+    :param refinement: the phase
+    :param cfg: the scenario (its channel and RBs score the sweeps)
+    :param seed: RB seed of the sweeps' scoring under ``rb_model="random"``
+    """
+
+    def __init__(self, refinement: Refinement, cfg: MUNConfig, seed: int = 0) -> None:
+        self.refinement = refinement
+        self.cfg = cfg
+        self.seed = seed
+        self.targets: Optional[np.ndarray] = None
+        self._users: Optional[np.ndarray] = None
+        self._refiner: Optional[BestResponseRefiner] = None
+
+    def reset(self) -> None:
+        """Forget the targets (the fleet changed, or the network flies again)."""
+        self.targets = None
+
+    def moves(self, users_xy: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """The fleet's actions ``(I,)`` for one move.
+
+        :param users_xy: the users the UAVs see now ``(U, 2)`` (m)
+        :param positions: the fleet's grid positions ``(I, 2)``, in UAV order
+        """
+        positions = np.asarray(positions, dtype=np.int64)
+        if users_xy is not self._users or self._refiner is None:
+            self._users = users_xy
+            self._refiner = None if len(users_xy) == 0 else BestResponseRefiner(
+                users_xy, self.cfg, seed=self.seed, reach=self.refinement.reach)
+        if self.targets is None or self.targets.shape != positions.shape:
+            self.targets = positions.copy()
+        if self._refiner is not None:
+            self.targets = self._refiner.sweep(self.targets)[0]
+        return moves_toward(positions, self.targets)
