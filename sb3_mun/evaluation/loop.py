@@ -42,12 +42,18 @@ from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell, channel_of, model_cell_cfg
 from sb3_mun.evaluation.loading import LoadedModel
-from sb3_mun.evaluation.rollout import Episode, rollout_many
+from sb3_mun.evaluation.controller import refinement_of
+from sb3_mun.evaluation.rollout import Episode, rollout_network_and_controller, start_positions_for
+from sb3_mun.placements.best_response import best_response_search
 from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_placements
 from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 #: ``results.json``'s schema
 SCHEMA = "sb3_mun.evaluation/1"
+#: the row of a model with a refinement phase flying its network alone (``refine=False``)
+NETWORK_SUFFIX = " (network)"
+#: the row of best response from the models' start positions (``evaluate(best_response=True)``)
+BEST_RESPONSE_ROW = "best response"
 #: the repository holding this package: rows record model paths relative to the working
 #: directory, else to this folder (absolute only outside both)
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -73,7 +79,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
              cache: Optional[BaselineCache] = None,
              budget_s: float = 5.0, max_restarts: Union[int, Callable[[MUNConfig], int]] = 20,
              baseline_seed: int = 0, n_jobs: int = 1,
-             verbose: int = 0) -> Tuple[Dict[str, Any], EvalRun]:
+             verbose: int = 0, best_response: bool = False) -> Tuple[Dict[str, Any], EvalRun]:
     """Roll out every model and place every baseline on every cell's UDs.
 
     :param models: the loaded models (:func:`load_models`)
@@ -95,6 +101,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     :param n_jobs: processes sharing the cells out (each loads the models from their files and
         runs one torch thread); the results are those of one process
     :param verbose: 1: one line per cell
+    :param best_response: add the row :data:`BEST_RESPONSE_ROW`: best response
+        (:func:`sb3_mun.placements.best_response.best_response_search`) from the models' start
+        positions, to its end
     :return: the results dict (the ``results.json`` schema, see :func:`write_results`) and
         the raw :class:`EvalRun`
     """
@@ -111,32 +120,38 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     def from_kmeans(m: LoadedModel, suffix: str) -> bool:
         return kmeans_start if isinstance(kmeans_start, bool) else m.name + suffix in kmeans_start
 
+    refined = {m.name for m in models if refinement_of(m.model) is not None}
     for m in models:
+        alone = [NETWORK_SUFFIX] if m.name in refined else []
         for suffix, _ in variants_of(m):
-            row_names.append(m.name + suffix)
+            row_names += [m.name + suffix + a for a in [""] + alone]
             if from_kmeans(m, suffix):
-                row_names.append(f"K-means + {m.name}{suffix}")
-    row_names += ["greedy", "best known", "random"]
+                row_names += [f"K-means + {m.name}{suffix}" + a for a in [""] + alone]
+    row_names += ([BEST_RESPONSE_ROW] if best_response else []) + ["greedy", "best known", "random"]
     if len(set(row_names)) != len(row_names):
         raise ValueError(f"row names collide: {row_names} (rename a run folder)")
     rows: Dict[str, Dict[str, Any]] = {
-        name: {"name": name, "kind": "baseline" if name in BASELINES else "model", "cells": {}}
+        name: {"name": name, "kind": "baseline" if name in BASELINES or name == BEST_RESPONSE_ROW else "model",
+               "cells": {}}
         for name in row_names}
     bases = (Path.cwd(), REPO_ROOT)  # recorded relative to these: no machine's folders
     for m in models:
         info = {"path": portable_path(m.path, bases), "run_dir": portable_path(m.run_dir, bases),
                 "trained_settings": m.run_config.get("settings"),
                 "trained_n_uavs": m.cfg.n_uavs, "reward_mode": m.cfg.reward_mode}
+        ref = refinement_of(m.model)
         for suffix, sym in variants_of(m):
-            rows[m.name + suffix].update(info, kind="model_symmetrized" if sym else "model")
-            if from_kmeans(m, suffix):
-                rows[f"K-means + {m.name}{suffix}"].update(
-                    info, kind="model_kmeans_start_symmetrized" if sym else "model_kmeans_start")
+            for a in [""] + ([NETWORK_SUFFIX] if ref is not None else []):
+                extra = {} if ref is None else {"refinement": None if a else ref.to_dict()}
+                rows[m.name + suffix + a].update(info, kind="model_symmetrized" if sym else "model", **extra)
+                if from_kmeans(m, suffix):
+                    rows[f"K-means + {m.name}{suffix}" + a].update(
+                        info, kind="model_kmeans_start_symmetrized" if sym else "model_kmeans_start", **extra)
     raw = EvalRun(list(cells), {}, {})
     columns: Dict[str, Dict[str, Any]] = {}
     timings: Dict[str, Dict[str, float]] = {}
     plan = _CellPlan(row_names, [(m.name, m.cfg, variants_of(m), [from_kmeans(m, sx) for sx, _ in variants_of(m)])
-                                 for m in models], seed, budget_s, max_restarts, baseline_seed)
+                                 for m in models], seed, budget_s, max_restarts, baseline_seed, best_response)
     if n_jobs > 1 and len(cells) > 1:
         outcomes = _evaluate_in_processes(plan, models, cells, cache, n_jobs, verbose)
     else:
@@ -191,6 +206,7 @@ class _CellPlan:
     budget_s: float
     max_restarts: Union[int, Callable[[MUNConfig], int]]
     baseline_seed: int
+    best_response: bool = False
 
     def run(self, cell: Cell, sb3_models: Sequence[Any], cache: Optional[BaselineCache], verbose: int):
         """``(stats per row, column info, timings, baselines, episodes)`` of one cell."""
@@ -212,13 +228,22 @@ class _CellPlan:
             mcfg = model_cell_cfg(train_cfg, cell.cfg)
             for (suffix, sym), with_kmeans in zip(variants, from_kmeans):
                 policy = SymmetrizedPolicy(model) if sym else model
-                episodes[name + suffix] = rollout_many(policy, mcfg, list(cell.uds), seed=self.seed)
-                if with_kmeans:
-                    episodes[f"K-means + {name}{suffix}"] = rollout_many(
-                        policy, mcfg, list(cell.uds), start_positions=kmeans_starts, seed=self.seed)
+                for row, starts in [(name + suffix, None)] + (
+                        [(f"K-means + {name}{suffix}", kmeans_starts)] if with_kmeans else []):
+                    network, controller = rollout_network_and_controller(policy, mcfg, list(cell.uds), starts,
+                                                                         seed=self.seed)
+                    if controller is None:
+                        episodes[row] = network
+                    else:
+                        episodes[row], episodes[row + NETWORK_SUFFIX] = controller, network
+        if self.best_response:
+            values[BEST_RESPONSE_ROW] = {"final": np.array(
+                [best_response_search(u, cell.cfg, start_positions_for(cell.cfg, self.seed, k), seed=self.seed).served
+                 for k, u in enumerate(cell.uds)], dtype=np.int64), "episode_mean": None}
         for name, eps in episodes.items():
             values[name] = {"final": np.array([e.final_served for e in eps], dtype=np.int64),
-                            "episode_mean": np.array([e.mean_served for e in eps])}
+                            "episode_mean": np.array([e.mean_served for e in eps]),
+                            "by_move": np.mean([e.served_total for e in eps], axis=0) if eps else None}
         t_models = time.perf_counter() - t1
         stats_by_row = {}
         for name in self.row_names:
@@ -229,6 +254,8 @@ class _CellPlan:
                 em = summarize(v["episode_mean"])
                 stats["episode_mean"] = {"mean": em["mean"], "ci95": em["ci95"]}
                 stats["per_ud_episode_mean"] = [round(float(x), 4) for x in v["episode_mean"]]
+            if v.get("by_move") is not None:  # mean served users over the UDs after each move (0: start)
+                stats["served_by_move"] = [round(float(x), 3) for x in v["by_move"]]
             stats_by_row[name] = stats
         n_optimal = sum(bool(e.get("optimal")) for e in base["best known"]["entries"])
         methods = sorted({e.get("method", "?") for e in base["best known"]["entries"]})
