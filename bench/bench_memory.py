@@ -24,7 +24,7 @@ from sb3_mun.common.memory import retain_freed_memory
 from sb3_mun.evaluation.cells import model_cell_cfg
 from sb3_mun.evaluation.loading import load_model
 from sb3_mun.evaluation.rollout import rollout_many
-from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
 from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 def timed(policy, cfg, uds) -> Tuple[float, int, List[np.ndarray]]:

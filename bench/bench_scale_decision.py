@@ -3,7 +3,7 @@
 A decision of one UAV is its state (:func:`sb3_mun.core.observation.window_into`: its window
 from the UD's map and the UAV counts) and the network's greedy action on it
 (``model.predict`` on one state), on one core (one torch thread). For each (grid, fleet) of
-:data:`sb3_mun.evaluation.scale_benchmark.SCALE_GRIDS` the script draws a scale-benchmark UD,
+:data:`sb3_mun.evaluation.benchmarks.scale.SCALE_GRIDS` the script draws a scale-benchmark UD,
 places the fleet at random, and prints the best of ``--repeats`` milliseconds per decision
 (state, network, both) and its ratio to the paper's grid with 2 UAVs, timed in the same
 process. It also times one step of the whole fleet deciding together (one batched forward
@@ -28,7 +28,7 @@ import torch
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.core.observation import local_windows, observation_map, uav_counts, window_into
-from sb3_mun.evaluation.scale_benchmark import SCALE_GRIDS, scale_pool
+from sb3_mun.evaluation.benchmarks.scale import SCALE_GRIDS, scale_pool
 
 
 def _model(path: Optional[str]):

@@ -4,7 +4,7 @@ Writes ``results/baseline_placements/<cell>.npz`` (:mod:`sb3_mun.placements.comm
 Table II's six cells and the UD benchmark's 50 (or, with ``--scale``, the scale benchmark's):
 K-means, greedy, best known (complete searches: no time budget) and random on each UD, with
 the parameters ``evaluate.py`` uses (seed 0, 20 restarts; on the scale benchmark's large fleets
-one descent, :func:`sb3_mun.evaluation.scale_benchmark.scale_restarts`). ``evaluate.py`` then
+one descent, :func:`sb3_mun.evaluation.benchmarks.scale.scale_restarts`). ``evaluate.py`` then
 reads them instead of placing the baselines again.
 
     python scripts/baseline_placements.py                   # every cell (the disk cache helps)
@@ -24,8 +24,8 @@ from typing import List, Optional
 
 import numpy as np
 
-from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
-from sb3_mun.evaluation.ud_benchmark import default_cells
+from sb3_mun.evaluation.benchmarks.scale import default_scale_cells, scale_restarts
+from sb3_mun.evaluation.benchmarks.ud import default_cells
 from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_cache_names, baseline_placements
 from sb3_mun.placements.committed import COMMITTED_DIR, CommittedPlacements, write_cell
 

@@ -31,7 +31,7 @@ from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
 from sb3_mun.core.heatmap import density_map, user_counts
-from sb3_mun.evaluation.heatmap_sweeps import density_greedy
+from sb3_mun.evaluation.benchmarks.heatmap_sweeps import density_greedy
 from sb3_mun.placements.baselines import placement_served
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
 from sb3_mun.uds import PAPER_POOL_SIZE, make_pool

@@ -29,7 +29,7 @@ from typing import Dict, List
 
 from sb3_mun.common.files import atomic_write_csv, atomic_write_with
 from sb3_mun.evaluation.cells import make_cells
-from sb3_mun.evaluation.heatmap_sweeps import POINTS, TRAIN_MODULE, train_commands
+from sb3_mun.evaluation.benchmarks.heatmap_sweeps import POINTS, TRAIN_MODULE, train_commands
 from sb3_mun.evaluation.loading import load_models
 from sb3_mun.evaluation.loop import evaluate
 from sb3_mun.placements.cache import BaselineCache

@@ -36,7 +36,7 @@ from typing import Dict, List, Sequence, Tuple
 
 from sb3_mun.common.files import atomic_write_csv
 from sb3_mun.config import MUNConfig
-from sb3_mun.evaluation.reward_landscape import DEFAULT_VARIANTS, label, screen
+from sb3_mun.evaluation.benchmarks.reward_landscape import DEFAULT_VARIANTS, label, screen
 from sb3_mun.placements.cache import BaselineCache, baseline_placements
 from sb3_mun.uds import PAPER_POOL_SIZE, make_pool
 

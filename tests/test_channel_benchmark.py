@@ -13,7 +13,7 @@ import pytest
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import PHYSICS_FIELDS, channel_of, channel_text, check_physics, make_cells, \
     model_cell_cfg
-from sb3_mun.evaluation.channel_benchmark import (
+from sb3_mun.evaluation.benchmarks.channels import (
     CHANNEL_NAMES,
     CHANNEL_N_UDS,
     CROSS_CHANNELS,
@@ -22,7 +22,7 @@ from sb3_mun.evaluation.channel_benchmark import (
     cross_channels,
     excess_loss_range_db,
 )
-from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERAL = ROOT / "models" / "general"
@@ -175,7 +175,7 @@ def _rows(results):
 def test_paper_channel_gives_the_ud_benchmark_ud_by_ud(tmp_path):
     """The paper's channel of the cross-channel benchmark is the UD benchmark: the same served
     users on the same UDs, for the policy and every baseline."""
-    from sb3_mun.evaluation.channel_benchmark import channel_evaluate
+    from sb3_mun.evaluation.benchmarks.channels import channel_evaluate
     from sb3_mun.evaluation.loading import load_models
     from sb3_mun.placements.cache import BaselineCache
 

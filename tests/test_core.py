@@ -196,7 +196,7 @@ def test_ud_benchmark_rows_reproduce_per_ud(row, cell):
     from sb3_mun.evaluation.cells import model_cell_cfg
     from sb3_mun.evaluation.loading import load_models
     from sb3_mun.evaluation.rollout import rollout_many
-    from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+    from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     results = json.loads((ROOT / "results" / "ud_benchmark.json").read_text())

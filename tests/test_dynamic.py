@@ -14,7 +14,7 @@ from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, fle
 from sb3_mun.core.mobility import UserChurn, make_mobility
 from sb3_mun.core.observation import observation_map
 from sb3_mun.envs import PaddedFleet, make_dynamic_vec_env, mun_dynamic_v0
-from sb3_mun.evaluation.dynamic_benchmark import dynamic_cells, dynamic_evaluate, dynamic_summary, schedule_events
+from sb3_mun.evaluation.benchmarks.dynamic import dynamic_cells, dynamic_evaluate, dynamic_summary, schedule_events
 from sb3_mun.evaluation.missions import DynamicEpisode, Mission, make_mission, trace_mission
 from sb3_mun.evaluation.rollout import rollout
 from sb3_mun.evaluation.tracking import (
@@ -308,7 +308,7 @@ def test_committed_dynamic_results_reproduce_per_mission(column):
     import json
     from pathlib import Path
 
-    from sb3_mun.evaluation.dynamic_benchmark import run_cell
+    from sb3_mun.evaluation.benchmarks.dynamic import run_cell
     from sb3_mun.evaluation.loading import load_dqn
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 

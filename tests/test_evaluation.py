@@ -1,5 +1,5 @@
 """Model loading, rollouts, the evaluation table / JSON / CSV, the baseline cache, figures and
-the evaluate.py CLI (sb3_mun.evaluation.loop, sb3_mun.evaluation.figures, sb3_mun.cli.evaluate)."""
+the evaluate.py CLI (sb3_mun.evaluation.loop, sb3_mun.evaluation.reports.figures, sb3_mun.cli.evaluate)."""
 
 from __future__ import annotations
 
@@ -19,12 +19,12 @@ import yaml
 import sb3_mun.evaluation.cells as ce
 import sb3_mun.evaluation.loading as mio
 import sb3_mun.evaluation.loop as ev
-import sb3_mun.evaluation.reports as reports
+import sb3_mun.evaluation.reports.results as reports
 import sb3_mun.evaluation.rollout as ro
 import sb3_mun.placements.cache as bc
 from sb3_mun.cli import evaluate as evaluate_cli
 from sb3_mun.config import MUNConfig
-from sb3_mun.evaluation.figures import (
+from sb3_mun.evaluation.reports.figures import (
     convergence_figure,
     deployment_figure,
     epoch_means,
@@ -376,7 +376,7 @@ def test_make_cells_options_and_errors():
 
 # --------------------------------------------------------------------------- figures
 def test_figures_are_written(small_eval, loaded, tmp_path):
-    from sb3_mun.evaluation.figures import evaluation_figures
+    from sb3_mun.evaluation.reports.figures import evaluation_figures
 
     _, run, _, _ = small_eval
     one = ev.EvalRun([c for c in run.cells if c.column == "trS3"], run.baselines, run.episodes)
@@ -390,7 +390,7 @@ def test_figures_are_written(small_eval, loaded, tmp_path):
 
 
 def test_figures_drawn_in_processes_are_the_same_files(small_eval, loaded, tmp_path):
-    from sb3_mun.evaluation.figures import evaluation_figures
+    from sb3_mun.evaluation.reports.figures import evaluation_figures
 
     _, run, _, _ = small_eval
     two = ev.EvalRun(run.cells[:2], run.baselines, run.episodes)

@@ -17,7 +17,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.evaluation.rollout import start_positions_for
-from sb3_mun.evaluation.ud_benchmark import benchmark_cells, benchmark_summary, format_benchmark
+from sb3_mun.evaluation.benchmarks.ud import benchmark_cells, benchmark_summary, format_benchmark
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.uds import HELD_OUT_FAMILIES, sample_stream_ud
 

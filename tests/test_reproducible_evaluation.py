@@ -15,7 +15,7 @@ import torch
 from sb3_mun.evaluation.cells import model_cell_cfg
 from sb3_mun.evaluation.loading import load_models
 from sb3_mun.evaluation.rollout import rollout_many, start_positions_for
-from sb3_mun.evaluation.ud_benchmark import benchmark_cells, default_cells
+from sb3_mun.evaluation.benchmarks.ud import benchmark_cells, default_cells
 from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_cache_names, baseline_placements
 from sb3_mun.placements.committed import COMMITTED_DIR, CommittedPlacements, read_cell, write_cell
 from sb3_mun.policies.greedy import float64_q_net, near_ties, stable_greedy
@@ -108,7 +108,7 @@ def test_symmetrised_episodes_do_not_depend_on_threads_or_batch(torch_threads):
 
 # ------------------------------------------------------------------ committed placements
 def test_committed_placements_cover_the_default_evaluation_and_the_scale_benchmark():
-    from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
+    from sb3_mun.evaluation.benchmarks.scale import default_scale_cells, scale_restarts
 
     committed = CommittedPlacements()
     cells = [(stem, cell, 20) for stem, cell in default_cells()]
@@ -252,7 +252,7 @@ def test_cells_shared_out_over_processes_give_the_same_results(tmp_path):
 
 @pytest.mark.parametrize("stem,uds", [("scale_uniform_11_8", [0]), ("scale_spiral_21_12", [3])])
 def test_committed_scale_placements_equal_a_recomputation(stem, uds):
-    from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
+    from sb3_mun.evaluation.benchmarks.scale import default_scale_cells, scale_restarts
 
     cell = dict(default_scale_cells())[stem]
     restarts = scale_restarts(cell.cfg)

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.observation import capacity_density, local_windows, observation_map, observation_shape
 from sb3_mun.envs.mun_env import MUNParallelEnv, observation_space
-from sb3_mun.evaluation.scale_benchmark import (
+from sb3_mun.evaluation.benchmarks.scale import (
     SCALE_GRIDS,
     scale_cells,
     scale_column,
@@ -287,7 +287,7 @@ def test_load_model_and_replace_fly_every_size(window_model, n_uavs, grid_cells)
 
 
 def test_scale_restarts_one_descent_for_large_fleets():
-    from sb3_mun.evaluation.scale_benchmark import ONE_DESCENT_FROM_UAVS, scale_restarts
+    from sb3_mun.evaluation.benchmarks.scale import ONE_DESCENT_FROM_UAVS, scale_restarts
 
     assert scale_restarts(MUNConfig(n_uavs=10)) == 20 and ONE_DESCENT_FROM_UAVS == 12
     assert scale_restarts(MUNConfig(grid_cells=30, n_uavs=ONE_DESCENT_FROM_UAVS)) == 1

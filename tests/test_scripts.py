@@ -1,8 +1,8 @@
 """The result scripts' logic in the package (fast, on hand-made inputs): the heatmap sweep's
 density-greedy placement and the trained sweep's command lines
-(sb3_mun.evaluation.heatmap_sweeps), the training-cost table
+(sb3_mun.evaluation.benchmarks.heatmap_sweeps), the training-cost table
 (sb3_mun.evaluation.tables.training), the reward landscape's climb
-(sb3_mun.evaluation.reward_landscape) and paired differences (sb3_mun.evaluation.paired);
+(sb3_mun.evaluation.benchmarks.reward_landscape) and paired differences (sb3_mun.evaluation.paired);
 the scripts themselves run as processes."""
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from sb3_mun.cli import train as train_cli
 from sb3_mun.common.statistics import paired_comparison
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import coverage_stencil
-from sb3_mun.evaluation import heatmap_sweeps as hs
+from sb3_mun.evaluation.benchmarks import heatmap_sweeps as hs
 from sb3_mun.evaluation import paired as pr
-from sb3_mun.evaluation import reward_landscape as land
+from sb3_mun.evaluation.benchmarks import reward_landscape as land
 from sb3_mun.evaluation.tables import training as tc
 
 ROOT = Path(__file__).resolve().parent.parent

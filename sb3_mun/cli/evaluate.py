@@ -40,7 +40,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
 
     :param prog: program name in messages (default: from ``sys.argv[0]``)
     """
-    from sb3_mun.evaluation.channel_benchmark import CHANNEL_N_UDS, CHANNEL_NAMES
+    from sb3_mun.evaluation.benchmarks.channels import CHANNEL_N_UDS, CHANNEL_NAMES
     from sb3_mun.uds import FAMILIES, PAPER_POOL_SIZE
 
     p = argparse.ArgumentParser(prog=prog, description="Evaluate MA-CDQL models against placement "
@@ -118,17 +118,17 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--scale", action="store_true",
                    help="only the scale benchmark: benchmark families x grids from 11 x 11 (2-10 UAVs) to "
                         "51 x 51 (64 UAVs), users at 75-125 per km^2 (default model: the shipped general "
-                        "policy; see sb3_mun.evaluation.scale_benchmark)")
+                        "policy; see sb3_mun.evaluation.benchmarks.scale)")
     p.add_argument("--scale-families", default=None,
                    help="families of the scale benchmark, comma separated (default: "
-                        "sb3_mun.evaluation.scale_benchmark.SCALE_FAMILIES)")
+                        "sb3_mun.evaluation.benchmarks.scale.SCALE_FAMILIES)")
     p.add_argument("--scale-grids", default=None,
                    help="grids of the scale benchmark as CELLS:UAVS[+UAVS...], comma separated, e.g. "
                         "10:2+4+6,50:64 (default: 10:2+3+4+5+6+8+10,20:12,30:24,50:64)")
     p.add_argument("--scale-n-uds", type=int, default=None, help="UDs per scale-benchmark cell (default 25)")
     p.add_argument("--channels", nargs="*", default=None, metavar="NAME",
                    help="only the cross-channel benchmark: the UD benchmark (its cells from the --benchmark-* "
-                        "options) under each channel NAME of sb3_mun.evaluation.channel_benchmark.CROSS_CHANNELS "
+                        "options) under each channel NAME of sb3_mun.evaluation.benchmarks.channels.CROSS_CHANNELS "
                         f"({', '.join(CHANNEL_NAMES)}; none given: all), the baselines placed under the same "
                         "channel, plain rows (default model: the shipped general policy); writes "
                         "<out>/channels/results.json")
@@ -136,10 +136,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="only the dynamic benchmark: missions of moving users (static, pedestrians, vehicles, "
                         "Gauss-Markov, drifting groups, roads) x fleets 2-6 on 11 x 11 and 12 on 21 x 21 x fleet "
                         "schedules (none, a loss, a loss and an arrival), the policy against tracking baselines "
-                        "(default model: the shipped general policy; see sb3_mun.evaluation.dynamic_benchmark)")
+                        "(default model: the shipped general policy; see sb3_mun.evaluation.benchmarks.dynamic)")
     p.add_argument("--dynamic-mobility", default=None,
                    help="mobility of the dynamic benchmark, comma separated (default: all of "
-                        "sb3_mun.evaluation.dynamic_benchmark.DYNAMIC_MOBILITY)")
+                        "sb3_mun.evaluation.benchmarks.dynamic.DYNAMIC_MOBILITY)")
     p.add_argument("--dynamic-missions", type=int, default=None, help="missions per dynamic cell (default 25)")
     p.add_argument("--dynamic-moves", type=int, default=None, help="moves per mission (default 45)")
     p.add_argument("--n-jobs", type=int, default=2,
@@ -183,7 +183,7 @@ def _benchmark_options(args: argparse.Namespace, default_n_uds: int) -> Tuple[Li
 
 def _benchmark_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
     """The benchmark's cells from the ``--benchmark-*`` options, under ``physics`` (``--mun``)."""
-    from sb3_mun.evaluation.ud_benchmark import benchmark_cells
+    from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
     from sb3_mun.uds import PAPER_POOL_SIZE
 
     families, counts, n_uds = _benchmark_options(args, PAPER_POOL_SIZE)
@@ -196,7 +196,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     table."""
     from sb3_mun.config import trained_on_stream
     from sb3_mun.evaluation.loop import evaluate
-    from sb3_mun.evaluation.ud_benchmark import benchmark_summary, format_benchmark
+    from sb3_mun.evaluation.benchmarks.ud import benchmark_summary, format_benchmark
 
     general = [m.name for m in models if trained_on_stream(m.run_config)]
     print(f"\nUD benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells "
@@ -212,7 +212,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
 
 def _scale_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
     """The scale benchmark's cells from the ``--scale-*`` options, under ``physics`` (``--mun``)."""
-    from sb3_mun.evaluation.scale_benchmark import SCALE_FAMILIES, SCALE_GRIDS, scale_cells
+    from sb3_mun.evaluation.benchmarks.scale import SCALE_FAMILIES, SCALE_GRIDS, scale_cells
 
     families = csv_list(args.scale_families) if args.scale_families else list(SCALE_FAMILIES)
     grids = SCALE_GRIDS
@@ -234,7 +234,7 @@ def _scale_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any
 def _run_scale(args: argparse.Namespace, models, cells, cache):
     """Score ``models`` on the scale benchmark's cells (plain rows); print the table."""
     from sb3_mun.evaluation.loop import evaluate
-    from sb3_mun.evaluation.scale_benchmark import format_scale, scale_restarts, scale_summary, trained_cells
+    from sb3_mun.evaluation.benchmarks.scale import format_scale, scale_restarts, scale_summary, trained_cells
 
     print(f"\nscale benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
     # plain rows only: "+ sym" takes 8 forward passes per decision, past the decision budget
@@ -256,7 +256,7 @@ def default_out_name(models, shipped: bool, groups: Sequence[str] = ()) -> str:
     :param shipped: the default shipped set was evaluated (no ``--model``)
     :param groups: names of the seed sweeps evaluated
     """
-    from sb3_mun.evaluation.figures import safe_name
+    from sb3_mun.evaluation.reports.figures import safe_name
 
     if shipped:
         return "shipped"
@@ -309,7 +309,7 @@ def _output_folder(args: argparse.Namespace, models, groups, out: Optional[Path]
 def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path],
                 physics: Dict[str, Any]) -> int:
     """``--scale``: the scale benchmark only, into ``<out>/scale``."""
-    from sb3_mun.evaluation.reports import write_results
+    from sb3_mun.evaluation.reports.results import write_results
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only:
@@ -343,7 +343,7 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     import json
 
     from sb3_mun.common.files import atomic_write_text
-    from sb3_mun.evaluation.channel_benchmark import CHANNEL_N_UDS, channel_evaluate, cross_channels, format_channels
+    from sb3_mun.evaluation.benchmarks.channels import CHANNEL_N_UDS, channel_evaluate, cross_channels, format_channels
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
@@ -382,7 +382,7 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Opti
     import json
 
     from sb3_mun.common.files import atomic_write_text
-    from sb3_mun.evaluation.dynamic_benchmark import N_MISSIONS, N_MOVES, dynamic_cells, dynamic_evaluate, \
+    from sb3_mun.evaluation.benchmarks.dynamic import N_MISSIONS, N_MOVES, dynamic_cells, dynamic_evaluate, \
         format_dynamic, rounded
 
     if args.benchmark or args.benchmark_only or args.scale or args.mun:
@@ -413,7 +413,7 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Opti
     atomic_write_text(path, json.dumps(rounded(results), separators=(",", ":")))
     print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s")
     if args.gif:
-        from sb3_mun.evaluation.dynamic_benchmark import mission_gif_of
+        from sb3_mun.evaluation.benchmarks.dynamic import mission_gif_of
 
         gif = mission_gif_of(str(models[0].path), path.parent / "mission.gif", name=models[0].name)
         print(f"wrote {gif}")
@@ -441,10 +441,10 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
                            "or another --out (or none: a new folder under evaluations/)")
     from sb3_mun.evaluation.cells import check_physics, make_cells
-    from sb3_mun.evaluation.channel_benchmark import cross_channels
+    from sb3_mun.evaluation.benchmarks.channels import cross_channels
     from sb3_mun.evaluation.loading import load_models, shipped_models
     from sb3_mun.evaluation.loop import evaluate
-    from sb3_mun.evaluation.reports import format_table, write_results
+    from sb3_mun.evaluation.reports.results import format_table, write_results
     from sb3_mun.evaluation.seed_stats import (
         benchmark_seed_stats,
         format_benchmark_seed_groups,
@@ -546,11 +546,11 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return 0
     written = list(write_results(results, out)) + written
     if not args.no_figures:
-        from sb3_mun.evaluation.figures import evaluation_figures
+        from sb3_mun.evaluation.reports.figures import evaluation_figures
 
         written += evaluation_figures(run, models, out, n_jobs=args.n_jobs)
     if args.gif:
-        from sb3_mun.evaluation.figures import evaluation_gif
+        from sb3_mun.evaluation.reports.figures import evaluation_gif
 
         written.append(evaluation_gif(run, models, out))
     print(f"\nwrote {len(written)} files into {out} (results.json, results.csv"

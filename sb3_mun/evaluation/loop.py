@@ -23,7 +23,7 @@ Protocol (the paper's Table II, with statistics):
 
 The cells are :mod:`sb3_mun.evaluation.cells`, the baselines :mod:`sb3_mun.placements.cache`, the models
 :mod:`sb3_mun.evaluation.loading`, the statistics :mod:`sb3_mun.common.statistics` and the outputs
-:mod:`sb3_mun.evaluation.reports`; this module is the loop that puts them together.
+:mod:`sb3_mun.evaluation.reports.results`; this module is the loop that puts them together.
 """
 
 from __future__ import annotations
@@ -90,7 +90,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     :param cache: baseline cache (``None``: compute everything)
     :param budget_s: wall-time cap of the best-known local search per UD (s)
     :param max_restarts: descents of the best-known local search, or a function of a cell's
-        scenario giving them (e.g. :func:`sb3_mun.evaluation.scale_benchmark.scale_restarts`)
+        scenario giving them (e.g. :func:`sb3_mun.evaluation.benchmarks.scale.scale_restarts`)
     :param baseline_seed: seed of the baselines
     :param n_jobs: processes sharing the cells out (each loads the models from their files and
         runs one torch thread); the results are those of one process

@@ -82,7 +82,7 @@ def benchmark_seed_stats(summary: Dict[str, Any], groups: Mapping[str, Sequence[
     """Each seed group's UD-benchmark summary: per seed, then the mean and its across-seed
     interval.
 
-    :param summary: :func:`sb3_mun.evaluation.ud_benchmark.benchmark_summary`'s output
+    :param summary: :func:`sb3_mun.evaluation.benchmarks.ud.benchmark_summary`'s output
     :param groups: group name -> its members' row names (variants added by :func:`group_rows`)
     :return: group name -> ``pct_best_known`` / ``worst_family_pct`` / ``held_out_pct``, each
         ``{"mean", "ci95_seeds", "per_seed"}``, ``pct_best_known_per_family`` (mean over

@@ -44,7 +44,7 @@ def expected_scenarios(conf: Dict[str, Any], cfg: MUNConfig, n_uds: int
             for k in conf["n_uavs"]:
                 yield f"{family}/{k}", dataclasses.replace(cfg, n_uavs=int(k)), uds
         if cfg.observation == "local":  # a window model flies other grids: one scale cell too
-            from sb3_mun.evaluation.scale_benchmark import scale_pool
+            from sb3_mun.evaluation.benchmarks.scale import scale_pool
 
             g, k = SCALE_CHECK
             yield (f"scale/spiral/{g + 1}x{g + 1}/{k}", dataclasses.replace(cfg, grid_cells=g, n_uavs=k),

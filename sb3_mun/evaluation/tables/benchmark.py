@@ -147,12 +147,12 @@ def benchmark_ablation_table(path: Path) -> str:
 @register("benchmark_summary", "results/ud_benchmark.json", optional=True)
 def benchmark_summary_table(path: Path) -> str:
     """One line per row of the UD benchmark, in the targets' terms (``summary`` of the file,
-    written by :func:`sb3_mun.evaluation.ud_benchmark.benchmark_summary`)."""
+    written by :func:`sb3_mun.evaluation.benchmarks.ud.benchmark_summary`)."""
     results = read_json(path)
     check_results(results, path)
     summary = results.get("summary")
     if not isinstance(summary, dict) or not isinstance(summary.get("rows"), dict):
-        raise ValueError(f"{path}: no 'summary' with 'rows' (written by sb3_mun.evaluation.ud_benchmark.benchmark_summary)")
+        raise ValueError(f"{path}: no 'summary' with 'rows' (written by sb3_mun.evaluation.benchmarks.ud.benchmark_summary)")
     n_weak = len(summary.get("weak_kmeans_cells", []))
     counts = sorted({int(v["n_uavs"]) for v in results["columns"].values()})
     body = []

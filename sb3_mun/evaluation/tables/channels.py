@@ -19,7 +19,7 @@ def _data(path: Path) -> Dict[str, Any]:
     if not isinstance(data.get("channels"), dict) or not isinstance(summary, dict) \
             or not isinstance(summary.get("rows"), dict):
         raise ValueError(f"{path}: expected 'channels' and a 'summary' with 'rows' (written by "
-                         "sb3_mun.evaluation.channel_benchmark.channel_evaluate)")
+                         "sb3_mun.evaluation.benchmarks.channels.channel_evaluate)")
     return data
 
 
@@ -48,7 +48,7 @@ def _excess(s: Dict[str, Any]) -> str:
 
 def _target(s: Dict[str, Any], per_family: Dict[str, Any], model: str) -> str:
     """``met``, or ``missed (...)`` with the numbers that miss."""
-    from sb3_mun.evaluation.channel_benchmark import TARGET_PCT_GREEDY
+    from sb3_mun.evaluation.benchmarks.channels import TARGET_PCT_GREEDY
 
     if s["target_met"][model]:
         return "met"
@@ -65,7 +65,7 @@ def channel_summary_table(path: Path) -> str:
     """One line per channel: fields, excess loss over free space (nadir to the coverage edge),
     K-means / the models / greedy as % of best known, each model's % of greedy, the
     weak-K-means families it beats K-means on, and the target met or missed."""
-    from sb3_mun.evaluation.channel_benchmark import TARGET_PCT_GREEDY
+    from sb3_mun.evaluation.benchmarks.channels import TARGET_PCT_GREEDY
 
     data = _data(path)
     summary = data["summary"]

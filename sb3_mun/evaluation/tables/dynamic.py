@@ -21,7 +21,7 @@ def _load(path: Path) -> Dict[str, Any]:
     results = read_json(path)
     if not isinstance(results.get("cells"), list) or not isinstance(results.get("summary"), dict):
         raise ValueError(f"{path}: no 'cells' and 'summary' (written by "
-                         "sb3_mun.evaluation.dynamic_benchmark.dynamic_evaluate)")
+                         "sb3_mun.evaluation.benchmarks.dynamic.dynamic_evaluate)")
     return results
 
 

@@ -18,7 +18,7 @@ def _summary(results: Dict[str, Any], path: Path) -> Dict[str, Any]:
     summary = results.get("summary")
     if not isinstance(summary, dict) or not isinstance(summary.get("rows"), dict):
         raise ValueError(f"{path}: no 'summary' with 'rows' (written by "
-                         "sb3_mun.evaluation.scale_benchmark.scale_summary)")
+                         "sb3_mun.evaluation.benchmarks.scale.scale_summary)")
     return summary
 
 
@@ -94,7 +94,7 @@ def scale_targets_table(scale: Path, bench: Path, table2: Path, old_bench: Path,
     grid (the UD benchmark), on the scale cells it never trained on, and against the
     whole-area general policy (``results/grid_general/``) on Table II and the UD benchmark."""
     from sb3_mun.common.statistics import paired_difference
-    from sb3_mun.evaluation.ud_benchmark import benchmark_summary
+    from sb3_mun.evaluation.benchmarks.ud import benchmark_summary
 
     res_scale, res_bench, res_t2 = read_json(scale), read_json(bench), read_json(table2)
     old_bench_res, old_t2 = read_json(old_bench), read_json(old_table2)

@@ -2,7 +2,7 @@
 
 A cell is one family's fixed test pool (:func:`sb3_mun.uds.pools.benchmark_pool`,
 75 UDs by default, 50-200 users each) flown by ``k`` UAVs under the paper's physics (Table I; or another
-channel, ``physics=``, :mod:`sb3_mun.evaluation.channel_benchmark`); its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.loop.evaluate`
+channel, ``physics=``, :mod:`sb3_mun.evaluation.benchmarks.channels`); its column is ``<family>/<k>``. Cells are evaluated by :func:`sb3_mun.evaluation.loop.evaluate`
 like Table II's, so every row has a mean with its 95 % interval, % of best known, W/T/L and
 the paired difference to K-means on the same UDs. :func:`benchmark_summary` condenses a
 results dict into the targets' terms (per row: % of best known averaged over the families,

@@ -2,7 +2,7 @@
 :data:`CROSS_CHANNELS`, every baseline placed under that same channel.
 
 A channel is a set of :data:`~sb3_mun.evaluation.cells.PHYSICS_FIELDS` overriding the paper's
-(:class:`CrossChannel`); its cells are :func:`sb3_mun.evaluation.ud_benchmark.benchmark_cells`
+(:class:`CrossChannel`); its cells are :func:`sb3_mun.evaluation.benchmarks.ud.benchmark_cells`
 with those fields (the same UDs and UAV counts as the UD benchmark), so K-means,
 greedy and best known are placed under the channel (the baseline cache keys its fields) and
 the models fly under it (:func:`sb3_mun.evaluation.cells.model_cell_cfg` keeps the cell's
@@ -12,7 +12,7 @@ change. :func:`channel_evaluate` runs :func:`sb3_mun.evaluation.loop.evaluate` o
 channel (plain rows: greedy actions from seeded random starts) and :func:`channel_summary`
 condenses each channel in the targets' terms: the rows' % of best known, each model's % of
 greedy, and the families where K-means is more than one user below best known that the model
-beats K-means on beyond the paired 95 % interval (:func:`~sb3_mun.evaluation.ud_benchmark.benchmark_summary`).
+beats K-means on beyond the paired 95 % interval (:func:`~sb3_mun.evaluation.benchmarks.ud.benchmark_summary`).
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell
-from sb3_mun.evaluation.ud_benchmark import benchmark_cells, benchmark_summary
+from sb3_mun.evaluation.benchmarks.ud import benchmark_cells, benchmark_summary
 from sb3_mun.uds import BENCHMARK_FAMILIES, BENCHMARK_N_UAVS
 
 #: ``results/channel_benchmark.json``'s schema
@@ -112,7 +112,7 @@ def excess_loss_range_db(physics: Dict[str, Any]) -> Dict[str, float]:
 def channel_cells(channel: CrossChannel, families: Sequence[str] = BENCHMARK_FAMILIES,
                   n_uavs: Sequence[int] = BENCHMARK_N_UAVS, n_uds: int = CHANNEL_N_UDS,
                   rb_model: str = "full_load") -> List[Cell]:
-    """The UD benchmark's cells under ``channel`` (:func:`~sb3_mun.evaluation.ud_benchmark.benchmark_cells`).
+    """The UD benchmark's cells under ``channel`` (:func:`~sb3_mun.evaluation.benchmarks.ud.benchmark_cells`).
 
     :param channel: the channel
     :param families: benchmark families
@@ -142,7 +142,7 @@ def channel_evaluate(models, channels: Sequence[CrossChannel] = CROSS_CHANNELS,
     :param verbose: 1: a line per channel and per cell
     :return: ``schema``, ``created``, ``protocol``, ``channels`` (name -> ``label``,
         ``physics`` and ``results``: :func:`~sb3_mun.evaluation.loop.evaluate`'s results with
-        their ``summary``, :func:`~sb3_mun.evaluation.ud_benchmark.benchmark_summary`) and
+        their ``summary``, :func:`~sb3_mun.evaluation.benchmarks.ud.benchmark_summary`) and
         ``summary`` (:func:`channel_summary`)
     """
     from sb3_mun.evaluation.loop import evaluate

@@ -31,7 +31,7 @@ from sb3_mun.common.statistics import paired_difference, summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.mobility import SPEED_CLASSES
 from sb3_mun.evaluation.missions import Mission, fly_missions, make_mission
-from sb3_mun.evaluation.scale_benchmark import scale_pool
+from sb3_mun.evaluation.benchmarks.scale import scale_pool
 from sb3_mun.evaluation.tracking import Scorer, SnapshotBounds, bound_served, fly_baseline, flight_metrics
 
 #: results schema
@@ -334,7 +334,7 @@ def format_dynamic(results: Dict[str, Any], rows: Optional[Sequence[str]] = None
 
 def mission_gif_of(model_path: str, path, mobility: str = "pedestrian", n_uavs: int = 4,
                    schedule: str = "loss+arrival", mission_index: int = 0, name: str = "general"):
-    """The GIF of one benchmark mission flown by a model (:func:`sb3_mun.evaluation.figures.mission_gif`).
+    """The GIF of one benchmark mission flown by a model (:func:`sb3_mun.evaluation.reports.figures.mission_gif`).
 
     :param model_path: the model's ``.zip``
     :param path: destination ``.gif``
@@ -344,7 +344,7 @@ def mission_gif_of(model_path: str, path, mobility: str = "pedestrian", n_uavs: 
     :param mission_index: which of its missions
     :param name: the model's name in the title
     """
-    from sb3_mun.evaluation.figures import mission_gif
+    from sb3_mun.evaluation.reports.figures import mission_gif
     from sb3_mun.evaluation.loading import load_dqn
 
     cell = next(c for c in dynamic_cells(mobility=[mobility], n_missions=max(N_MISSIONS, mission_index + 1))
