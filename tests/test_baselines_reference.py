@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sb3_mun.config import MUNConfig
-from sb3_mun.placements import baselines
+from sb3_mun.placements.baselines import search
 from sb3_mun.placements.baselines import best_known_search, greedy_positions
 from sb3_mun.placements.full_search import (
     reference_best_known_search,
@@ -59,13 +59,13 @@ def test_hill_climb_equals_the_reference(case):
     grid_cells, n_uavs, n_rb, seed, n_cluster, n_uniform, n_on_grid = case
     cfg = make_cfg(grid_cells, min(n_uavs, 8), n_rb)
     users = make_users(cfg, seed, n_cluster, n_uniform, max(n_on_grid, 1))
-    prob = baselines._Problem(users, cfg, 0)
+    prob = search._Problem(users, cfg, 0)
     start = np.random.default_rng(seed).choice(prob.n_points, size=cfg.n_uavs, replace=False)
-    saved, baselines.LOCAL_CLIMB_MIN_PAIRS = baselines.LOCAL_CLIMB_MIN_PAIRS, 0  # component rounds
+    saved, search.LOCAL_CLIMB_MIN_PAIRS = search.LOCAL_CLIMB_MIN_PAIRS, 0  # component rounds
     try:
         val, cur, _, finished = prob.hill_climb(start)
     finally:
-        baselines.LOCAL_CLIMB_MIN_PAIRS = saved
+        search.LOCAL_CLIMB_MIN_PAIRS = saved
     ref_val, ref_cur, _ = reference_hill_climb(users, cfg, start)
     assert finished
     assert val == ref_val and np.array_equal(cur, ref_cur)
@@ -84,14 +84,14 @@ def assert_same_search(users, cfg, **kwargs):
     (5, 4, 3, 0), (10, 3, 5, 1), (10, 6, 3, 2), (10, 9, 20, 3), (15, 5, 3, 4), (15, 10, 5, 5),
 ])
 def test_best_known_local_equals_the_reference(grid_cells, n_uavs, n_rb, seed, monkeypatch):
-    monkeypatch.setattr(baselines, "LOCAL_CLIMB_MIN_PAIRS", 0)
+    monkeypatch.setattr(search, "LOCAL_CLIMB_MIN_PAIRS", 0)
     cfg = make_cfg(grid_cells, n_uavs, n_rb)
     users = make_users(cfg, seed, 60, 40, 8)
     assert_same_search(users, cfg, method="local", max_restarts=4, seed=seed)
 
 
 def test_best_known_with_starts_and_exhaustive_equal_the_reference(monkeypatch):
-    monkeypatch.setattr(baselines, "LOCAL_CLIMB_MIN_PAIRS", 0)
+    monkeypatch.setattr(search, "LOCAL_CLIMB_MIN_PAIRS", 0)
     cfg = make_cfg(10, 4, 3)
     users = make_users(cfg, 7, 50, 30, 6)
     starts = [np.array([[1, 1], [2, 2], [8, 8], [5, 5]]), np.array([[0, 0], [0, 0], [1, 1], [2, 2]])]
@@ -120,12 +120,12 @@ def test_paper_settings_equal_the_reference():
 
 
 def test_a_cut_first_descent_ends_the_search_uncounted(monkeypatch):
-    monkeypatch.setattr(baselines, "LOCAL_CLIMB_MIN_PAIRS", 0)
+    monkeypatch.setattr(search, "LOCAL_CLIMB_MIN_PAIRS", 0)
     cfg = make_cfg(15, 6, 20)
     users = make_users(cfg, 1, 30, 150, 8)  # the greedy placement is not a local optimum here
     r = best_known_search(users, cfg, method="local", descent_budget_s=1e-9)
     assert r.restarts == 0 and not r.optimal
-    assert r.served > baselines.placement_served(users, greedy_positions(users, cfg), cfg)
-    assert r.served == baselines.placement_served(users, r.positions, cfg)
+    assert r.served > search.placement_served(users, greedy_positions(users, cfg), cfg)
+    assert r.served == search.placement_served(users, r.positions, cfg)
     with pytest.raises(ValueError, match="descent_budget_s"):
         best_known_search(users, cfg, descent_budget_s=0)

@@ -550,7 +550,7 @@ def _users(cfg, seed, n):
 
 @pytest.mark.parametrize("name", ["high_rise", "dense_urban sampled+shadowing", "uma_av", "rma_av sampled"])
 def test_baselines_equal_the_full_association_reference(name, monkeypatch):
-    from sb3_mun.placements import baselines
+    from sb3_mun.placements.baselines import search
     from sb3_mun.placements.baselines import (
         best_known_search,
         greedy_positions,
@@ -559,7 +559,7 @@ def test_baselines_equal_the_full_association_reference(name, monkeypatch):
     )
     from sb3_mun.placements.full_search import reference_best_known_search, reference_greedy_positions
 
-    monkeypatch.setattr(baselines, "LOCAL_CLIMB_MIN_PAIRS", 0)  # component-local rounds everywhere
+    monkeypatch.setattr(search, "LOCAL_CLIMB_MIN_PAIRS", 0)  # component-local rounds everywhere
     for grid_cells, n_uavs, n_rb, seed in ((5, 3, 3, 0), (10, 4, 5, 1)):
         cfg = MUNConfig(grid_cells=grid_cells, n_uavs=n_uavs, n_rb=n_rb, **SCENARIOS[name])
         users = _users(cfg, seed, 70)
