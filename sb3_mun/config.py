@@ -10,7 +10,7 @@ import math
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, ClassVar, Dict, Optional, Sequence, Tuple
+from typing import Any, ClassVar, Dict, List, Optional, Sequence, Tuple
 
 import yaml
 
@@ -39,6 +39,12 @@ TR36777_MAX_D2D_M = {"3gpp_uma_av": 4000.0, "3gpp_umi_av": 4000.0, "3gpp_rma_av"
 REWARD_MODES = ("heatmap", "non_hm")
 #: what each UAV observes: the paper's whole-area state, or a window centred on the UAV
 OBSERVATIONS = ("grid", "local")
+
+#: the UD family names ``MUNConfig.ud_family`` accepts, in the order they were registered: each
+#: :func:`sb3_mun.uds.registry.register` adds its family's name (``import sb3_mun`` loads the
+#: registry, so every family of :data:`sb3_mun.uds.registry.FAMILIES` is here before a
+#: ``MUNConfig`` is built); this module imports nothing of :mod:`sb3_mun.uds`
+UD_FAMILY_NAMES: List[str] = []
 #: heatmap pixels per grid cell when ``heatmap_n`` follows the grid (the paper's pitch:
 #: 100 pixels over 10 cells, i.e. 10 m with 100 m cells)
 HEATMAP_PX_PER_CELL = 10
@@ -298,11 +304,8 @@ class MUNConfig:
             bad("local_radius", "must be >= 1")
         if self.coarse_cells < 1 or self.coarse_cells % 2 == 0:
             bad("coarse_cells", "must be an odd int >= 1 (blocks centred on intersections)")
-        # the registry imports this module's type only, so this import is not a circle
-        from sb3_mun.uds.registry import FAMILIES
-
-        if self.ud_family not in FAMILIES:
-            bad("ud_family", f"must be one of {tuple(FAMILIES)}")
+        if self.ud_family not in UD_FAMILY_NAMES:
+            bad("ud_family", f"must be one of {tuple(UD_FAMILY_NAMES)}")
 
     def _validate_channel(self, bad) -> None:
         if self.channel not in CHANNELS:

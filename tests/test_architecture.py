@@ -1,5 +1,6 @@
 """The package's layers as folders: every module in one layer, imports only downward (or
-within a layer, without circles), the model layers free of RL libraries."""
+within a layer), no import circle (lazy imports inside functions counted), the model layers
+free of RL libraries, no module over 600 lines."""
 
 from __future__ import annotations
 
@@ -38,17 +39,38 @@ def room(module: str) -> str:
     return parts[1] if len(parts) > 1 else ""
 
 
+def _is_type_checking(node: ast.AST) -> bool:
+    """An ``if TYPE_CHECKING:`` block (imports for type hints only, never run)."""
+    return isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", None)) == "TYPE_CHECKING"
+
+
+def _run_nodes(tree: ast.AST):
+    """Every node of ``tree`` that can run: ``if TYPE_CHECKING:`` blocks left out."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        if _is_type_checking(node):
+            stack.extend(node.orelse)
+            continue
+        stack.extend(ast.iter_child_nodes(node))
+
+
 def imports_of(path: Path) -> Set[str]:
-    """The ``sb3_mun`` modules a file imports, at module level or inside functions."""
+    """The ``sb3_mun`` modules a file imports, at module level or inside functions (not under
+    ``if TYPE_CHECKING:``), with the packages that importing them runs (``sb3_mun.a.b`` runs
+    ``sb3_mun.a``'s ``__init__`` first)."""
     found: Set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _run_nodes(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):
             found |= {a.name for a in node.names if a.name.startswith("sb3_mun")}
         elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("sb3_mun"):
             found.add(node.module)
             found |= {f"{node.module}.{a.name}" for a in node.names
-                      if (PACKAGE.parent / f"{node.module}.{a.name}".replace(".", "/")).with_suffix(".py").is_file()}
-    return found
+                      if (PACKAGE.parent / f"{node.module}.{a.name}".replace(".", "/")).with_suffix(".py").is_file()
+                      or (PACKAGE.parent / f"{node.module}.{a.name}".replace(".", "/") / "__init__.py").is_file()}
+    parents = {".".join(m.split(".")[:i]) for m in found for i in range(2, m.count(".") + 1)}
+    return found | parents
 
 
 MODULES: Dict[str, Path] = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
@@ -68,7 +90,7 @@ def test_every_module_lies_in_one_layer():
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_imports_go_down_or_sideways(module):
     if module == "sb3_mun":
-        assert GRAPH[module] <= {"sb3_mun.config"}
+        assert GRAPH[module] <= {"sb3_mun.config", "sb3_mun.uds"}
         return
     up = sorted(i for i in GRAPH[module] if room(i) and LAYER_OF[room(i)] > LAYER_OF[room(module)])
     assert not up, f"{module} imports from a higher layer: {up}"
@@ -122,17 +144,35 @@ def test_the_circle_finder_finds_circles():
 
 
 def test_rooms_import_each_other_without_circles():
-    """Between rooms, at module level: a function may import sideways lazily (``MUNConfig``
-    checks its ``ud_family`` against :mod:`sb3_mun.uds.registry` that way)."""
+    """Between rooms, every import counted (module level and inside functions)."""
     edges: Dict[str, Set[str]] = {r: set() for r in LAYER_OF}
-    for m, targets in TOP_GRAPH.items():
+    for m, targets in GRAPH.items():
         edges.setdefault(room(m), set()).update(room(t) for t in targets if room(m) and room(t) and room(t) != room(m))
     assert find_circle(edges) is None
 
 
-def test_modules_import_each_other_without_circles():
-    """Module-level imports only (a function may import lazily from a module that imports it)."""
+def test_modules_import_each_other_without_circles_at_module_level():
     assert find_circle(TOP_GRAPH) is None
+
+
+def test_modules_import_each_other_without_circles_even_lazily():
+    """Every import counted, those inside functions too: no function imports lazily from a
+    module that imports (or will import) its own."""
+    assert find_circle(GRAPH) is None
+
+
+def test_the_graph_sees_lazy_imports_and_packages(tmp_path):
+    code = ("from typing import TYPE_CHECKING\n"
+            "if TYPE_CHECKING:\n    from sb3_mun.envs import mun_env\n"
+            "def f():\n    from sb3_mun.uds.registry import FAMILIES\n    return FAMILIES\n")
+    (tmp_path / "m.py").write_text(code)
+    assert imports_of(tmp_path / "m.py") == {"sb3_mun.uds.registry", "sb3_mun.uds"}
+
+
+def test_config_imports_only_common():
+    """The configuration is the bottom of the model: ``sb3_mun.uds`` imports it, never the
+    other way (the UD families register their names in :data:`sb3_mun.config.UD_FAMILY_NAMES`)."""
+    assert {room(m) for m in GRAPH["sb3_mun.config"]} <= {"common"}
 
 
 def test_the_model_layers_load_no_rl_library():
@@ -141,3 +181,28 @@ def test_the_model_layers_load_no_rl_library():
             + f"print([m for m in {RL_LIBRARIES!r} if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+#: the longest a module of ``sb3_mun/`` may be (lines)
+MAX_LINES = 600
+#: modules over :data:`MAX_LINES` while they are being split (each one is removed from here
+#: with its split; an entry that is no longer long is an error)
+LONG_FOR_NOW = {"experiment/manager.py", "experiment/optimize.py"}
+
+
+def _lines(path: Path) -> int:
+    return len(path.read_text().splitlines())
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_module_is_over_600_lines(module):
+    path = MODULES[module]
+    if path.relative_to(PACKAGE).as_posix() in LONG_FOR_NOW:
+        pytest.skip(f"{path.name}: in LONG_FOR_NOW while it is split")
+    assert _lines(path) <= MAX_LINES, f"{path.relative_to(PACKAGE)}: {_lines(path)} lines (at most {MAX_LINES})"
+
+
+def test_the_long_modules_left_are_still_long():
+    for rel in sorted(LONG_FOR_NOW):
+        path = PACKAGE / rel
+        assert path.is_file() and _lines(path) > MAX_LINES, f"{rel}: split, remove it from LONG_FOR_NOW"

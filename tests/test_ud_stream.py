@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import UD_FAMILY_NAMES, MUNConfig
 from sb3_mun.uds import (
     BENCHMARK_FAMILIES,
     FAMILIES,
@@ -47,6 +50,17 @@ def test_every_family_is_defined_once_under_one_name():
         UDFamily("x", FAMILIES["ring"].generate, stream=True, benchmark=True, held_out=True)
     with pytest.raises(ValueError, match=r"ud_family='moon'"):
         family("moon")
+
+
+def test_the_config_accepts_exactly_the_registered_families():
+    """``MUNConfig`` knows the families from the registry's own list, without importing
+    :mod:`sb3_mun.uds`: in a fresh interpreter, the config alone accepts every family."""
+    assert UD_FAMILY_NAMES == list(FAMILIES)
+    code = ("from sb3_mun.config import MUNConfig\n"
+            f"for name in {list(FAMILIES)!r}:\n    MUNConfig(ud_family=name)\n"
+            "try:\n    MUNConfig(ud_family='moon')\nexcept ValueError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "MUNConfig.ud_family='moon': must be one of ('paper_hotspots'" in out.stdout
 
 
 @pytest.mark.parametrize("name", sorted(FAMILIES))

@@ -14,21 +14,19 @@ whatever the family is called.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Dict, Optional, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
+from sb3_mun.config import UD_FAMILY_NAMES, MUNConfig
 from sb3_mun.uds import shapes
-
-if TYPE_CHECKING:  # pragma: no cover
-    from sb3_mun.config import MUNConfig
 
 #: the splits of every pool and of the stream: training, test, and the validation UDs that
 #: pick ``best_model.zip`` (so that the test UDs stay unseen); no two splits share a UD
 SPLITS = {"train": 0, "test": 1, "val": 2}
 
 #: ``generate(cfg, n_users, rng) -> (n_users, 2)`` positions (m)
-Generator = Callable[["MUNConfig", int, np.random.Generator], np.ndarray]
+Generator = Callable[[MUNConfig, int, np.random.Generator], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -65,13 +63,15 @@ FAMILIES: Dict[str, UDFamily] = {}
 
 
 def register(family: UDFamily) -> UDFamily:
-    """Add a family (its name must be new).
+    """Add a family (its name must be new); ``MUNConfig(ud_family=...)`` then accepts its name
+    (:data:`sb3_mun.config.UD_FAMILY_NAMES`).
 
     :param family: the family
     """
     if family.name in FAMILIES:
         raise ValueError(f"UD family {family.name!r} is already registered")
     FAMILIES[family.name] = family
+    UD_FAMILY_NAMES.append(family.name)
     return family
 
 
