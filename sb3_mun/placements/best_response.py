@@ -13,7 +13,7 @@ left), so ``(served, covered)`` rises with every move. It never lowers the serve
 staying is always a candidate.
 
 A UAV's choice reads only what lies near it: the users its five candidate discs cover, how many
-other UAVs cover each of them, and the coverage components (:mod:`sb3_mun.placements.baselines`)
+other UAVs cover each of them, and the coverage components (:mod:`sb3_mun.placements.baselines.components`)
 those users belong to: under ``rb_model="full_load"`` a move changes the association of those
 components only, so the move is scored by associating them alone (the positions and users of
 the UAVs whose coverage overlaps, directly or through a chain of overlaps, the UAV's discs).
@@ -37,14 +37,8 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import MOVES, Action, check_grid_positions
-from sb3_mun.placements.baselines import (
-    _PRUNED,
-    _components,
-    _cover_lists,
-    _eval_move,
-    _Problem,
-    _check_seed,
-)
+from sb3_mun.placements.baselines.components import _PRUNED, _components, _cover_lists, _eval_move
+from sb3_mun.placements.baselines.search import _check_seed, _Problem
 from sb3_mun.placements.full_search import _score
 
 #: action number of staying (:data:`sb3_mun.core.geometry.MOVES`)
