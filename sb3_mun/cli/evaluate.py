@@ -203,7 +203,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
           f"({len(cells[0].uds)} UDs each)", flush=True)
     results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only
                           symmetrize=general if args.benchmark_symmetrize else [], cache=cache,
-                          budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
+                          budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1, best_response=True)
     results["summary"] = benchmark_summary(results)
     print()
     print(format_benchmark(results))
@@ -239,7 +239,8 @@ def _run_scale(args: argparse.Namespace, models, cells, cache):
     print(f"\nscale benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
     # plain rows only: "+ sym" takes 8 forward passes per decision, past the decision budget
     results, _ = evaluate(models, cells, seed=args.seed, symmetrize=False, cache=cache,
-                          budget_s=args.budget_s, max_restarts=scale_restarts, n_jobs=args.n_jobs, verbose=1)
+                          budget_s=args.budget_s, max_restarts=scale_restarts, n_jobs=args.n_jobs, verbose=1,
+                          best_response=True)
     trained = {m.name: trained_cells(m.run_config, cells) for m in models}
     results["summary"] = scale_summary(results, trained)
     results["summary"]["trained_columns"] = {k: sorted(v) for k, v in trained.items()}

@@ -4,6 +4,8 @@ A model folder may hold ``controller.yaml`` beside its ``config.yaml``::
 
     refinement: best_response   # the finishing phase (sb3_mun.placements.best_response)
     network_fraction: 0.5       # the network flies this share of the episode's moves first
+    reach: 3                    # a UAV's best-response targets lie within 3 cells along each axis
+    shortlist: 4                # of which it scores its 4 neighbours and 4 farther ones
 
 With it, :func:`sb3_mun.evaluation.rollout.rollout` (and ``rollout_many``, the mission flights)
 fly the network for the first ``round(network_fraction * episode_steps)`` moves, and then
@@ -29,14 +31,14 @@ import yaml
 
 from sb3_mun.common.files import PathLike
 from sb3_mun.config import MUNConfig
-from sb3_mun.placements.best_response import BestResponseRefiner, moves_toward
+from sb3_mun.placements.best_response import BestResponseRefiner, hearing_range, moves_toward
 
 #: the controller file of a model folder
 CONTROLLER_FILE = "controller.yaml"
 #: the refinement phases a controller can have
 REFINEMENTS = ("best_response",)
 #: the fields of ``controller.yaml``
-FIELDS = ("refinement", "network_fraction", "reach")
+FIELDS = ("refinement", "network_fraction", "reach", "shortlist")
 
 
 @dataclass(frozen=True)
@@ -48,11 +50,15 @@ class Refinement:
     :param reach: cells along each axis within which a UAV picks its best-response target
         (:class:`sb3_mun.placements.best_response.BestResponseRefiner`; 1: the four
         neighbouring intersections)
+    :param shortlist: with ``reach > 1``, the farther candidates a UAV scores besides its four
+        neighbouring intersections: those covering the most users no other UAV covers
+        (``None``: every candidate)
     """
 
     refinement: str = "best_response"
     network_fraction: float = 0.5
     reach: int = 1
+    shortlist: Optional[int] = None
 
     def __post_init__(self) -> None:
         if self.refinement not in REFINEMENTS:
@@ -62,6 +68,21 @@ class Refinement:
             raise ValueError(f"network_fraction={f!r}: must be a number in [0, 1]")
         if isinstance(self.reach, bool) or not isinstance(self.reach, int) or self.reach < 1:
             raise ValueError(f"reach={self.reach!r}: must be an int >= 1 (cells)")
+        k = self.shortlist
+        if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 0):
+            raise ValueError(f"shortlist={k!r}: must be null or an int >= 0")
+
+    def refiner(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0) -> BestResponseRefiner:
+        """The best-response sweeps of this phase on ``users_xy``: each UAV scores its
+        candidates by what it hears of (the UAVs within
+        :func:`~sb3_mun.placements.best_response.hearing_range` and their users).
+
+        :param users_xy: the users ``(U, 2)`` (m)
+        :param cfg: the scenario
+        :param seed: RB seed of the scoring under ``rb_model="random"``
+        """
+        return BestResponseRefiner(users_xy, cfg, seed=seed, reach=self.reach,
+                                   range_cells=hearing_range(cfg, self.reach), shortlist=self.shortlist)
 
     def network_moves(self, cfg: MUNConfig) -> int:
         """Moves the network flies before the refinement: ``round(network_fraction * episode_steps)``.
@@ -153,10 +174,31 @@ class RefinementFlight:
         positions = np.asarray(positions, dtype=np.int64)
         if users_xy is not self._users or self._refiner is None:
             self._users = users_xy
-            self._refiner = None if len(users_xy) == 0 else BestResponseRefiner(
-                users_xy, self.cfg, seed=self.seed, reach=self.refinement.reach)
+            self._refiner = None if len(users_xy) == 0 else self.refinement.refiner(users_xy, self.cfg, self.seed)
         if self.targets is None or self.targets.shape != positions.shape:
             self.targets = positions.copy()
         if self._refiner is not None:
             self.targets = self._refiner.sweep(self.targets)[0]
         return moves_toward(positions, self.targets)
+
+
+class NetworkAlone:
+    """A policy without its refinement phase: the network's greedy moves for every move
+    (``refine=False`` as a policy object, for code that takes a policy).
+
+    :param policy: an SB3 model or a wrapper with ``predict``
+    """
+
+    refinement = None
+
+    def __init__(self, policy: Any) -> None:
+        self._policy = policy
+
+    @property
+    def observation_space(self):
+        """The policy's observation space."""
+        return self._policy.observation_space
+
+    def predict(self, observation: np.ndarray, deterministic: bool = True, **kwargs: Any):
+        """The policy's actions (``predict`` of SB3)."""
+        return self._policy.predict(observation, deterministic=deterministic, **kwargs)

@@ -12,7 +12,10 @@ observes when it decides move ``t``), scored on the users after the move:
 - ``K-means every k``: K-means targets (:func:`~sb3_mun.placements.baselines.kmeans_positions`)
   recomputed every ``k`` moves and whenever the fleet changes, flown toward the same way;
 - ``held``: the best-known placement of the start, teleported there and held (no tracking;
-  a lost UAV is gone, an arriving one hovers where it arrives).
+  a lost UAV is gone, an arriving one hovers where it arrives);
+- ``best response``: one best-response sweep per move on the users seen
+  (:class:`sb3_mun.placements.best_response.BestResponseRefiner`, the four neighbouring
+  intersections, the whole network's served users), the distributed refinement alone.
 
 The ``upper bound`` is the best placement found for each snapshot (the local search of
 :func:`sb3_mun.placements.baselines.best_known_search`, exhaustive where it can be) with the
@@ -38,6 +41,7 @@ from sb3_mun.core.geometry import apply_moves, grid_to_xy
 from sb3_mun.core.records import pack
 from sb3_mun.evaluation.missions import DynamicEpisode, Mission
 from sb3_mun.placements.baselines import best_known_search, greedy_positions, kmeans_positions
+from sb3_mun.placements.best_response import BestResponseRefiner
 from sb3_mun.placements.teacher import move_labels
 
 #: fraction of the upper bound that counts as service restored after a fleet event
@@ -109,8 +113,8 @@ def fly_baseline(kind: str, mission: Mission, cfg: MUNConfig, scorer: Scorer, bo
     """One flight of a tracking baseline through a mission.
 
     :param kind: ``"greedy"`` (re-planned every move), ``"kmeans"`` (every ``period`` moves),
-        ``"held"`` (the start's best-known placement held) or ``"bound"`` (the per-snapshot
-        upper bound, teleported)
+        ``"held"`` (the start's best-known placement held), ``"best_response"`` (one sweep per
+        move) or ``"bound"`` (the per-snapshot upper bound, teleported)
     :param mission: the mission
     :param cfg: the scenario (``n_uavs``: the initial fleet)
     :param scorer: the scenario's :class:`Scorer`
@@ -118,8 +122,8 @@ def fly_baseline(kind: str, mission: Mission, cfg: MUNConfig, scorer: Scorer, bo
     :param period: K-means re-placement period (moves)
     :param seed: K-means seed
     """
-    if kind not in ("greedy", "kmeans", "held", "bound"):
-        raise ValueError(f"kind={kind!r}: expected 'greedy', 'kmeans', 'held' or 'bound'")
+    if kind not in ("greedy", "kmeans", "held", "bound", "best_response"):
+        raise ValueError(f"kind={kind!r}: expected 'greedy', 'kmeans', 'held', 'bound' or 'best_response'")
     if not (isinstance(period, int) and period >= 1):
         raise ValueError(f"period={period!r}: must be an int >= 1 (moves)")
     grid_m = cfg.grid_m
@@ -152,6 +156,9 @@ def fly_baseline(kind: str, mission: Mission, cfg: MUNConfig, scorer: Scorer, bo
             positions = bounds(mission.users_per_move[t], k)[1].copy()
         elif kind == "greedy" and k:
             positions = _toward(positions, greedy_positions(seen, dataclasses.replace(cfg, n_uavs=k)), grid_m)
+        elif kind == "best_response" and k and len(seen):
+            sweep = BestResponseRefiner(seen, dataclasses.replace(cfg, n_uavs=k), seed=seed).sweep(positions)[0]
+            positions = _toward(positions, sweep, grid_m)
         elif kind == "kmeans" and k:
             if targets is None or (t - 1) % period == 0 or planned_fleet != tuple(numbers):
                 targets = kmeans_positions(seen, dataclasses.replace(cfg, n_uavs=k), seed=seed) \

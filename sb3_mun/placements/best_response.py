@@ -305,9 +305,15 @@ def _heard(i, pts, head, nxt, grid_m, span, cov_ptr, cov_users, candidates_pts, 
 def _ranged_served(i, d, heard, sub_users, pts, users, grid_xy, cp, ap) -> int:
     """Served users among ``sub_users`` associated with the UAVs ``heard`` (UAV order), UAV
     ``i`` at intersection ``d``."""
+    return _ranged_association(i, d, heard, sub_users, pts, users, grid_xy, cp, ap)[0]
+
+
+@nb.njit(cache=True)
+def _ranged_association(i, d, heard, sub_users, pts, users, grid_xy, cp, ap):
+    """:func:`_ranged_served` and the serving index into ``heard`` of each of ``sub_users``."""
     n_u = sub_users.shape[0]
     if n_u == 0:
-        return 0
+        return 0, np.empty(0, dtype=np.int64)
     uxy = np.empty((n_u, 2))
     for t in range(n_u):
         uxy[t, 0] = users[sub_users[t], 0]
@@ -322,7 +328,7 @@ def _ranged_served(i, d, heard, sub_users, pts, users, grid_xy, cp, ap) -> int:
     for t in range(n_u):
         if serving[t] >= 0:
             n += 1
-    return n
+    return n, serving
 
 
 @nb.njit(cache=True)
@@ -331,7 +337,8 @@ def _sweep_ranged(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap,
     """:func:`_sweep` with each candidate scored by :func:`_ranged_served` (what the UAV hears
     of) instead of the whole network's served users; the same ties and moves. With
     ``shortlist >= 0`` only the four neighbouring intersections and the ``shortlist`` farther
-    candidates that cover the most users no other UAV covers are scored."""
+    candidates that cover the most users it could serve without taking them from another UAV
+    (users unserved, or served by it, where it stands) are scored."""
     n = pts.shape[0]
     n_users = users.shape[0]
     steps = _candidates(reach)
@@ -371,7 +378,18 @@ def _sweep_ranged(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap,
             cand[n_cand] = d
             cand_a[n_cand] = a
             n_cand += 1
+        tick[0] += 1
+        heard, sub_users = _heard(i, pts, head, nxt, grid_m, span, cov_ptr, cov_users, cand, n_cand, user_seen,
+                                  tick[0], ubuf, jbuf)
+        best_v, stay_serving = _ranged_association(i, cur, heard, sub_users, pts, users, grid_xy, cp, ap)
         if shortlist >= 0 and reach > 1:
+            # free[u] == stamp: user u is unserved, or served by UAV i, at the stay
+            tick[0] += 1
+            fstamp = tick[0]
+            i_heard = np.searchsorted(heard, i)
+            for t in range(sub_users.shape[0]):
+                if stay_serving[t] < 0 or stay_serving[t] == i_heard:
+                    user_seen[sub_users[t]] = fstamp
             n_near = 1
             far_uniq = np.empty(n_cand, dtype=np.int64)
             for c in range(1, n_cand):
@@ -384,8 +402,7 @@ def _sweep_ranged(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap,
                     q = cand[c]
                     k = 0
                     for t in range(cov_ptr[q], cov_ptr[q + 1]):
-                        u = cov_users[t]
-                        if cnt[u] - (1 if mark[u] == stamp else 0) == 0:
+                        if user_seen[cov_users[t]] == fstamp:
                             k += 1
                     far_uniq[c] = k
             far = np.empty(n_cand, dtype=np.int64)
@@ -401,10 +418,6 @@ def _sweep_ranged(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap,
             for r in range(min(shortlist, n_far)):
                 cand[n_cand], cand_a[n_cand] = far[order[r]], far_a[order[r]]
                 n_cand += 1
-        tick[0] += 1
-        heard, sub_users = _heard(i, pts, head, nxt, grid_m, span, cov_ptr, cov_users, cand, n_cand, user_seen,
-                                  tick[0], ubuf, jbuf)
-        best_v = _ranged_served(i, cur, heard, sub_users, pts, users, grid_xy, cp, ap)
         best_c = 0
         best_uniq = uniq_stay
         for c in range(1, n_cand):

@@ -155,7 +155,7 @@ def channel_evaluate(models, channels: Sequence[CrossChannel] = CROSS_CHANNELS,
             print(f"\nchannel {ch.name} ({ch.label}): {len(cells)} cells", flush=True)
         t1 = time.perf_counter()
         results, _ = evaluate(models, cells, seed=seed, kmeans_start=False, symmetrize=False, cache=cache,
-                              budget_s=budget_s, n_jobs=n_jobs, verbose=verbose)
+                              budget_s=budget_s, n_jobs=n_jobs, verbose=verbose, best_response=True)
         results["summary"] = benchmark_summary(results)
         out["channels"][ch.name] = {"label": ch.label, "physics": dict(ch.physics),
                                     "excess_loss_db": excess_loss_range_db(ch.physics),

@@ -59,7 +59,7 @@ DYNAMIC_GRIDS: Tuple[Tuple[int, Tuple[int, ...], Tuple[str, ...]], ...] = (
 #: K-means re-placement periods tried (moves)
 KMEANS_PERIODS = (5, 15)
 #: rows of the tracking baselines, in order
-BASELINE_ROWS = ("greedy re-planner",) + tuple(f"K-means every {k}" for k in KMEANS_PERIODS) + (
+BASELINE_ROWS = ("greedy re-planner", "best response") + tuple(f"K-means every {k}" for k in KMEANS_PERIODS) + (
     "held", "upper bound")
 
 
@@ -176,7 +176,8 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
                 period = int(name.rsplit(" ", 1)[1])
                 flights[name] = [fly_baseline("kmeans", m, cell.cfg, scorer, bounds, period=period) for m in missions]
             else:
-                kind = {"greedy re-planner": "greedy", "held": "held", "upper bound": "bound"}[name]
+                kind = {"greedy re-planner": "greedy", "best response": "best_response", "held": "held",
+                        "upper bound": "bound"}[name]
                 flights[name] = [fly_baseline(kind, m, cell.cfg, scorer, bounds) for m in missions]
             timings[name] = round(time.perf_counter() - t, 3)
     rows = {}
@@ -196,7 +197,9 @@ def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cell
     import torch
 
     from sb3_mun.common.memory import retain_freed_memory
+    from sb3_mun.evaluation.controller import NetworkAlone, refinement_of
     from sb3_mun.evaluation.loading import load_dqn
+    from sb3_mun.evaluation.loop import NETWORK_SUFFIX
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     torch.set_num_threads(1)
@@ -205,6 +208,8 @@ def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cell
     for name, path in paths:
         model = load_dqn(path)
         policies.append((name, model))
+        if refinement_of(model) is not None:
+            policies.append((name + NETWORK_SUFFIX, NetworkAlone(model)))
         if name in symmetrize:
             policies.append((f"{name} + sym", SymmetrizedPolicy(model)))
     out = []

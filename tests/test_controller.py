@@ -1,0 +1,130 @@
+"""The shipped controller: a network, then its refinement phase (controller.yaml), through
+rollout, rollout_many, the evaluation loop and mission flights; refine=False flies the network
+alone."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sb3_mun import MUNConfig
+from sb3_mun.evaluation.cells import model_cell_cfg
+from sb3_mun.evaluation.controller import CONTROLLER_FILE, Refinement, load_refinement, refinement_of
+from sb3_mun.evaluation.loading import load_model
+from sb3_mun.evaluation.missions import fly_missions, make_mission
+from sb3_mun.evaluation.rollout import refine_episode, rollout, rollout_many, rollout_network_and_controller
+from sb3_mun.placements.baselines import placement_served
+from sb3_mun.uds import benchmark_pool
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERAL = ROOT / "models" / "general"
+
+
+@pytest.fixture(scope="module")
+def general():
+    model, cfg = load_model(GENERAL)
+    return model, cfg
+
+
+def _cell(cfg: MUNConfig, n_uavs: int = 4, n: int = 2):
+    cell_cfg = model_cell_cfg(cfg, MUNConfig(n_uavs=n_uavs))
+    return cell_cfg, benchmark_pool("hotspots", n, split="val", cfg=cell_cfg)
+
+
+def test_the_shipped_general_model_carries_its_refinement(general):
+    model, _ = general
+    ref = refinement_of(model)
+    assert ref == load_refinement(GENERAL) and ref is not None
+    assert ref.refinement == "best_response"
+
+
+def test_refinement_fields_are_checked(tmp_path):
+    for bad, field in [({"network_fraction": 1.5}, "network_fraction"), ({"network_fraction": "half"}, "network_fraction"),
+                       ({"reach": 0}, "reach"), ({"refinement": "magic"}, "refinement"),
+                       ({"shortlist": -1}, "shortlist"), ({"colour": "red"}, "colour")]:
+        with pytest.raises(ValueError, match=field):
+            Refinement.from_dict(bad)
+    (tmp_path / CONTROLLER_FILE).write_text("refinement: [best\n")
+    with pytest.raises(ValueError, match="not valid YAML"):
+        load_refinement(tmp_path)
+    (tmp_path / CONTROLLER_FILE).write_text("reach: 3\nnetwork_fraction: 0.25\n")
+    assert load_refinement(tmp_path) == Refinement(network_fraction=0.25, reach=3)
+    assert Refinement.from_dict(Refinement(reach=2, shortlist=4).to_dict()) == Refinement(reach=2, shortlist=4)
+    assert load_refinement(tmp_path / "nowhere") is None
+
+
+def test_refine_false_flies_the_network_alone(general, tmp_path):
+    """A copy of the model without controller.yaml flies exactly the rows of refine=False."""
+    model, cfg = general
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for name in ("best_model.zip", "config.yaml"):
+        shutil.copy(GENERAL / name, bare / name)
+    plain, _ = load_model(bare)
+    assert refinement_of(plain) is None
+    cell_cfg, uds = _cell(cfg)
+    a = rollout_many(model, cell_cfg, uds, refine=False)
+    b = rollout_many(plain, cell_cfg, uds)
+    for x, y in zip(a, b):
+        assert np.array_equal(x.positions, y.positions) and np.array_equal(x.served_total, y.served_total)
+
+
+def test_the_controller_is_the_network_then_the_refinement(general):
+    model, cfg = general
+    cell_cfg, uds = _cell(cfg, n_uavs=5, n=3)
+    ref = refinement_of(model)
+    k = ref.network_moves(cell_cfg)
+    assert 0 < k < cell_cfg.episode_steps
+    network, controller = rollout_network_and_controller(model, cell_cfg, uds)
+    direct = rollout_many(model, cell_cfg, uds)
+    for net, ctrl, d, users in zip(network, controller, direct, uds):
+        assert np.array_equal(ctrl.positions, d.positions) and np.array_equal(ctrl.served_total, d.served_total)
+        assert np.array_equal(ctrl.positions[:k + 1], net.positions[:k + 1])
+        # the refinement never ends below where the network handed over, and uses the env's moves
+        assert ctrl.final_served >= ctrl.served_total[k]
+        steps = np.abs(np.diff(ctrl.positions, axis=0)).sum(axis=2)
+        assert steps.max() <= 1
+        assert ctrl.positions.min() >= 0 and ctrl.positions.max() < cell_cfg.grid_m
+        assert ctrl.final_served == placement_served(users, ctrl.positions[-1], cell_cfg)
+        assert len(ctrl.served_total) == cell_cfg.episode_steps + 1
+    assert np.mean([c.final_served for c in controller]) >= np.mean([n.final_served for n in network])
+    one = rollout(model, cell_cfg, uds[0])
+    assert np.array_equal(one.positions, controller[0].positions)
+    alone = rollout(model, cell_cfg, uds[0], refine=False)
+    assert np.array_equal(alone.positions, network[0].positions)
+
+
+def test_refine_episode_checks_its_step(general):
+    model, cfg = general
+    cell_cfg, uds = _cell(cfg)
+    ep = rollout_many(model, cell_cfg, uds[:1], refine=False)[0]
+    with pytest.raises(ValueError, match="from_step"):
+        refine_episode(ep, cell_cfg, cell_cfg.episode_steps + 1)
+    same = refine_episode(ep, cell_cfg, cell_cfg.episode_steps)
+    assert np.array_equal(same.positions, ep.positions)
+
+
+def test_missions_fly_the_network_again_after_a_fleet_event(general):
+    model, cfg = general
+    cell_cfg, uds = _cell(cfg, n_uavs=4, n=1)
+    k = refinement_of(model).network_moves(cell_cfg)
+    mission = make_mission(cell_cfg, uds[0], "random_waypoint", n_moves=2 * k + 6, seed=3,
+                           events=[(k + 4, "lose", 1), (k + 5, "arrive", None)])
+    ctrl = fly_missions(model, cell_cfg, [mission])[0]
+    net = fly_missions(model, cell_cfg, [mission], refine=False)[0]
+    for t in range(k + 1):  # the network's moves
+        assert np.array_equal(ctrl.positions[t], net.positions[t])
+    assert len(ctrl.served_total) == mission.n_moves + 1
+    for before, after, nb, na in zip(ctrl.positions[:-1], ctrl.positions[1:], ctrl.uav_numbers[:-1],
+                                     ctrl.uav_numbers[1:]):
+        common = np.intersect1d(nb, na)
+        moved = np.abs(after[np.searchsorted(na, common)] - before[np.searchsorted(nb, common)]).sum(axis=1)
+        assert moved.max(initial=0) <= 1
+    # rollout with users per move is the same flight
+    again = rollout(model, cell_cfg, mission.users_per_move, start_positions=mission.start_positions,
+                    fleet_events=[(e.move, e.kind, e.target) for e in mission.fleet_events],
+                    user_ids_per_move=mission.user_ids_per_move)
+    assert np.array_equal(again.served_total, ctrl.served_total)
