@@ -16,6 +16,7 @@ from sb3_mun.placements.best_response import (
     BestResponseRefiner,
     best_response_positions,
     best_response_search,
+    hearing_range,
     moves_toward,
 )
 from sb3_mun.uds import benchmark_pool
@@ -178,3 +179,42 @@ def test_bad_input():
     with pytest.raises(ValueError, match="max_sweeps"):
         best_response_search(users, cfg, np.array([[0, 0], [1, 0]]), max_sweeps=-1)
     assert best_response_positions(users, cfg, np.array([[0, 0], [1, 0]])).shape == (2, 2)
+
+
+@settings(max_examples=10)
+@given(seed=st.integers(0, 10_000), n_uavs=st.integers(2, 8), reach=st.sampled_from([1, 2, 3]),
+       shortlist=st.sampled_from([None, 0, 2]))
+def test_scoring_by_what_a_uav_hears_of_keeps_the_rules(seed, n_uavs, reach, shortlist):
+    """Scored by the UAVs within the hearing range and their users: the same constraints,
+    it stops, and the served users it reports are the network's."""
+    cfg, uds = _pool(n_uavs, family="hotspots", n=1)
+    users = uds[0]
+    start = random_start_positions(np.random.default_rng(seed), n_uavs, cfg.grid_m)
+    res = best_response_search(users, cfg, start, reach=reach, range_cells=hearing_range(cfg, reach),
+                               shortlist=shortlist, max_sweeps=60)
+    assert res.converged
+    for before, after, served in zip(res.positions_by_sweep[:-1], res.positions_by_sweep[1:], res.served_by_sweep[1:]):
+        assert served == placement_served(users, after, cfg)
+        assert np.abs(after - before).max() <= reach
+        assert len({tuple(p) for p in after}) == n_uavs
+        assert after.min() >= 0 and after.max() < cfg.grid_m
+
+
+@pytest.mark.parametrize("reach", [1, 3])
+def test_a_lone_uav_hears_all_there_is(reach):
+    """One UAV: what it hears of is the whole network, so both scorings agree."""
+    cfg, uds = _pool(1, family="campus_blocks", n=3)
+    for k, users in enumerate(uds):
+        start = random_start_positions(np.random.default_rng(k), 1, cfg.grid_m)
+        exact = best_response_search(users, cfg, start, reach=reach)
+        heard = best_response_search(users, cfg, start, reach=reach, range_cells=hearing_range(cfg, reach))
+        assert np.array_equal(exact.positions_by_sweep, heard.positions_by_sweep)
+
+
+def test_hearing_range():
+    cfg = MUNConfig()  # 202 m radius, 100 m cells: ceil(4.04) = 5 cells
+    assert hearing_range(cfg, 1) == 6 and hearing_range(cfg, 3) == 8
+    with pytest.raises(ValueError, match="range_cells"):
+        BestResponseRefiner(np.array([[1.0, 1.0]]), MUNConfig(n_uavs=1), reach=3, range_cells=2)
+    with pytest.raises(ValueError, match="shortlist"):
+        BestResponseRefiner(np.array([[1.0, 1.0]]), MUNConfig(n_uavs=1), shortlist=2)
