@@ -28,8 +28,9 @@ The renderers, by topic: :mod:`.table2` (Table II), :mod:`.benchmark` (the UD be
 cross-channel benchmark),
 :mod:`.seeds` (rows over training seeds), :mod:`.training` (the shipped models, training
 cost, the general policy's curves, the study), :mod:`.studies` (generalisation, heatmap
-sweeps, reward landscape and alignment) and :mod:`.configuration` (``MUNConfig``, presets,
-hyperparameters, ``ImitationConfig``, search spaces). Importing this package registers them
+sweeps, reward landscape and alignment), :mod:`.configuration` (``MUNConfig``, presets,
+hyperparameters, ``ImitationConfig``, search spaces) and :mod:`.finishing` (the shipped
+controller's targets on every benchmark). Importing this package registers them
 all; none loads torch or matplotlib.
 """
 
@@ -38,6 +39,7 @@ from sb3_mun.evaluation.tables import (  # noqa: F401
     channels,
     configuration,
     dynamic,
+    finishing,
     scale,
     seeds,
     studies,
