@@ -6,7 +6,9 @@ leaves out Adam's moment estimates (half the file; see :func:`slim_copy`).
 ``best_model.zip``; ``expected_episodes.json`` names the source), ``config.yaml``, ``evaluations.jsonl`` (the
 training-time evaluations) and ``expected_episodes.json``: the model's and K-means' final served users
 on the first ``--n-uds`` test UDs of each setting the model was trained on (deterministic, so
-the test compares exactly).
+the test compares exactly); with ``--controller FILE`` also ``controller.yaml``, the refinement
+phase the model flies after its network's moves (:mod:`sb3_mun.evaluation.controller`; a
+shipped folder keeps the one it has).
 
 Run: ``python scripts/ship_model.py runs/setting1_hm_0 setting1_hm`` (``python
 scripts/ship_model.py models/<name> <name>`` only rewrites ``expected_episodes.json``)
@@ -23,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from sb3_mun.common.files import atomic_write_text, atomic_write_with
+from sb3_mun.evaluation.controller import CONTROLLER_FILE, Refinement
 from sb3_mun.evaluation.loading import load_dqn
 from sb3_mun.evaluation.shipped import expected_episodes
 
@@ -61,6 +64,19 @@ def slim_copy(src: Path, dst: Path, half: bool = False) -> None:
     atomic_write_with(dst, write, suffix=".zip")
 
 
+def load_refinement_file(path: Path) -> Refinement:
+    """The refinement of a ``controller.yaml`` file (its errors name the file)."""
+    import yaml
+
+    if not path.is_file():
+        raise ValueError("no such file")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"not valid YAML: {exc}") from None
+    return Refinement.from_dict(data, source=str(path))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path, help="run folder with best_model.zip and config.yaml")
@@ -68,7 +84,14 @@ def main() -> None:
     parser.add_argument("--model-file", default="best_model.zip")
     parser.add_argument("--n-uds", type=int, default=8)
     parser.add_argument("--half", action="store_true", help="store the Q-network's weights in float16")
+    parser.add_argument("--controller", type=Path, default=None,
+                        help="a controller.yaml to ship beside the model (its refinement phase)")
     args = parser.parse_args()
+    if args.controller is not None:
+        try:
+            load_refinement_file(args.controller)
+        except (OSError, ValueError) as exc:
+            parser.error(f"--controller {args.controller}: {exc}")
     dest = ROOT / "models" / args.name
     dest.mkdir(parents=True, exist_ok=True)
     if args.run.resolve() != dest.resolve():  # else: only refresh expected_episodes.json of a shipped model
@@ -76,6 +99,8 @@ def main() -> None:
         shutil.copyfile(args.run / "config.yaml", dest / "config.yaml")
         if (args.run / "evaluations.jsonl").exists():
             shutil.copyfile(args.run / "evaluations.jsonl", dest / "evaluations.jsonl")
+    if args.controller is not None and args.controller.resolve() != (dest / CONTROLLER_FILE).resolve():
+        shutil.copyfile(args.controller, dest / CONTROLLER_FILE)
     expected = expected_episodes(dest / "best_model.zip", args.n_uds)
     previous = dest / "expected_episodes.json"
     if args.run.resolve() != dest.resolve():  # which file of which run was shipped

@@ -185,11 +185,25 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
         per = [flight_metrics(m, e, bound_served(m, e, bounds)) for m, e in zip(missions, episodes)]
         rows[name] = {"mean_served": [p["mean_served"] for p in per], "mean_bound": [p["mean_bound"] for p in per],
                       "handoffs_per_user_min": [p["handoffs_per_user_min"] for p in per],
-                      "recovery": [p["recovery"] for p in per]}
+                      "recovery": [p["recovery"] for p in per],
+                      "served_by_move": served_by_move(episodes, cell.n_moves)}
     return {"column": cell.column, "mobility": cell.mobility, "grid_m": cell.cfg.grid_m,
             "n_uavs": cell.cfg.n_uavs, "schedule": cell.schedule, "n_missions": cell.n_missions,
             "n_moves": cell.n_moves, "rows": rows, "timings": timings,
             "total_s": round(time.perf_counter() - t0, 3)}
+
+
+def served_by_move(episodes: Sequence[Any], n_moves: int) -> List[float]:
+    """Served users after every move (index 0: the start), mean over the flights; a flight
+    that ended early (its whole fleet lost) serves nobody after its end.
+
+    :param episodes: the flights (``served_total`` each)
+    :param n_moves: moves of the missions
+    """
+    out = np.zeros((len(episodes), n_moves + 1))
+    for k, e in enumerate(episodes):
+        out[k, :len(e.served_total)] = e.served_total[:n_moves + 1]
+    return [round(float(v), 3) for v in out.mean(axis=0)] if episodes else []
 
 
 def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cells: Sequence[DynamicCell],

@@ -28,7 +28,8 @@ def _load(path: Path) -> Dict[str, Any]:
 def _policies(results: Dict[str, Any]) -> List[str]:
     models = results["protocol"]["models"]
     first = results["summary"][results["cells"][0]["column"]]["rows"]
-    return [n for n in first if n in models or any(n == f"{m} + sym" for m in models)]
+    variants = {f"{m}{v}" for m in models for v in ("", " + sym", " (network)", " + sym (network)")}
+    return [n for n in first if n in variants]
 
 
 def _cells(results: Dict[str, Any], mobility: Optional[str] = None, grid_m: Optional[int] = None,
@@ -82,15 +83,19 @@ def dynamic_summary_table(path: Path) -> str:
     results = _load(path)
     policies = _policies(results)
     plain = policies[0]
+    br = "best response" in results["cells"][0]["rows"]
     head = (["mobility, grid / UAVs"] + [f"`{p}`" for p in policies]
-            + ["greedy re-planner", "best K-means", "held", f"`{plain}` vs greedy", f"`{plain}` vs best K-means",
+            + ["greedy re-planner"] + (["best response"] if br else []) + ["best K-means", "held",
+                                                                          f"`{plain}` vs greedy",
+                                                                          f"`{plain}` vs best K-means",
                f"handoffs /user/min `{plain}` (greedy)", f"moves to 90 % after the loss `{plain}` (greedy)"])
     body = []
     for label, cells in _groups(results):
         loss = [c for c in cells if c["schedule"] != "none"]
         body.append([label] + [_fmt(_mean(results, cells, p, "pct_bound"), unit=" %") for p in policies]
-                    + [_fmt(_mean(results, cells, "greedy re-planner", "pct_bound"), unit=" %"),
-                       _fmt(_best_kmeans_pct(results, cells), unit=" %"),
+                    + [_fmt(_mean(results, cells, "greedy re-planner", "pct_bound"), unit=" %")]
+                    + ([_fmt(_mean(results, cells, "best response", "pct_bound"), unit=" %")] if br else [])
+                    + [_fmt(_best_kmeans_pct(results, cells), unit=" %"),
                        _fmt(_mean(results, cells, "held", "pct_bound"), unit=" %"),
                        _beyond(results, cells, plain, "vs_greedy"), _beyond(results, cells, plain, "vs_best_kmeans"),
                        f"{_fmt(_mean(results, cells, plain, 'handoffs_per_user_min'), 3)} "

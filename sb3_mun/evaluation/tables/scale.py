@@ -33,7 +33,7 @@ def scale_summary_table(path: Path) -> str:
     results = read_json(path)
     summary = _summary(results, path)
     models = _models(results)
-    shown = ["K-means", *models, "greedy"]
+    shown = ["K-means", *models, *[n for n in ("best response",) if n in summary["rows"]], "greedy"]
     head = (["grid / UAVs", "users"] + [f"{n if n not in models else '`' + n + '`'}" for n in shown]
             + [f"`{m}` % of greedy" for m in models]
             + [f"`{m}` families above K-means" for m in models])
