@@ -73,8 +73,8 @@ def best_older_row(results: Dict[str, Any], column: str, symmetrized: bool) -> O
 
 @register("table2_test", "results/table2.json")
 def table2_test(path: Path) -> str:
-    """Table II's test columns, compactly: K-means, the general policy (plain, ``+ sym``), the
-    best of the other models per column (plain and ``+ sym``, named), greedy, best known."""
+    """Table II's test columns, compactly: K-means, the general policy (plain, ``+ sym``; the
+    shipped controller and its network alone), the best of the other models per column (plain and ``+ sym``, named), greedy, best known."""
     results = read_json(path)
     check_results(results, path)
     cols = [c for c, v in results["columns"].items() if v.get("pool") == "test"]
@@ -85,7 +85,7 @@ def table2_test(path: Path) -> str:
         return ["-" if top is None else f"{results_cell(top['cells'][c])} `{top['name']}`" for top, c in zip(tops, cols)]
 
     body = []
-    for name in ("K-means", "general", "general + sym"):
+    for name in ("K-means", "general", "general (network)", "general + sym", "general + sym (network)"):
         if name in rows:
             body.append([row_label(rows[name])] + [results_cell(rows[name]["cells"].get(c)) for c in cols])
     body.append(["best other model (per column)"] + best_other(False))
