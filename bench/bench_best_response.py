@@ -12,7 +12,11 @@ associations (``incremental=False``, the same moves) and its ratio to the compon
 ``setup`` is the per-UD preparation (coverage lists of every intersection), once per UD, or once
 per move when users move.
 
-Run: ``python bench/bench_best_response.py`` (``--reach 1 3``, ``--repeats 5``).
+``--heard`` scores by what each UAV hears of (``range_cells``, the shipped controller's scoring),
+``--shortlist N`` with it scores only the four neighbours and ``N`` farther candidates.
+
+Run: ``python bench/bench_best_response.py`` (``--reach 1 3``, ``--repeats 5``); the shipped
+controller's refinement: ``python bench/bench_best_response.py --heard --reach 1 3 --shortlist 4``.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import MOVES
-from sb3_mun.evaluation.scale_benchmark import SCALE_GRIDS, scale_pool
+from sb3_mun.evaluation.benchmarks.scale import SCALE_GRIDS, scale_pool
 from sb3_mun.placements.baselines import greedy_positions
 from sb3_mun.placements.best_response import BestResponseRefiner, hearing_range
 
@@ -62,9 +66,13 @@ def main(argv: List[str] | None = None) -> int:
     parser.add_argument("--reach", type=int, nargs="+", default=[1, 3], help="reaches to time (cells)")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--heard", action="store_true", help="score by what each UAV hears of (range_cells)")
+    parser.add_argument("--shortlist", type=int, default=None,
+                        help="with --heard: far candidates scored (models/general/controller.yaml: 4)")
     args = parser.parse_args(argv)
     if any(r < 1 for r in args.reach) or args.repeats < 1:
         parser.error("--reach values and --repeats must be >= 1")
+    if args.shortlist is not None and (args.shortlist < 0 or not args.heard):
+        parser.error("--shortlist takes an int >= 0, with --heard")
     scenarios = list(dict.fromkeys((g, k) for g, fleets in SCALE_GRIDS for k in (fleets[0], fleets[-1])))
     rows = []
     for g, k in scenarios:
@@ -74,7 +82,8 @@ def main(argv: List[str] | None = None) -> int:
         t_setup = best_of(lambda: BestResponseRefiner(users, cfg), args.repeats)
         per_reach, full = [], None
         for r in args.reach:
-            refiner = BestResponseRefiner(users, cfg, reach=r, range_cells=hearing_range(cfg, r) if args.heard else None)
+            refiner = BestResponseRefiner(users, cfg, reach=r, range_cells=hearing_range(cfg, r) if args.heard else None,
+                                          shortlist=args.shortlist if args.heard else None)
             per_reach.append(best_of(lambda: refiner.sweep(start), args.repeats) / k)
             if r == 1 and cfg.grid_m <= MAX_FULL_GRID_M and not args.heard:
                 slow = BestResponseRefiner(users, cfg, reach=r, incremental=False)
@@ -85,7 +94,10 @@ def main(argv: List[str] | None = None) -> int:
     head = f"{'grid/UAVs':14s}{'users':>7s}{'setup (ms)':>12s}"
     for r in args.reach:
         head += f"{f'reach {r} (ms/UAV)':>20s}{'ratio':>8s}"
-    print("best response, one core: milliseconds per UAV decision (a sweep over the fleet / UAVs)")
+    scoring = "what each UAV hears of" if args.heard else "the whole network's served users"
+    if args.shortlist is not None:
+        scoring += f", {args.shortlist} far candidates shortlisted"
+    print(f"best response, one core, scored by {scoring}: milliseconds per UAV decision (a sweep / UAVs)")
     print(head + f"{'full assoc. / local':>21s}")
     for label, n_users, t_setup, per_reach, full in rows:
         line = f"{label:14s}{n_users:7d}{1e3 * t_setup:12.2f}"
