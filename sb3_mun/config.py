@@ -19,7 +19,10 @@ from sb3_mun.common.files import PathLike, atomic_write_text
 RB_MODELS = ("full_load", "random")
 #: the radio channels (``MUNConfig.channel``): the paper's, Al-Hourani et al.'s and TR 36.777's
 #: aerial models (docs/model.md, "Channels")
-CHANNELS = ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av")
+CHANNELS = ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av", "radio_map")
+#: where a radio map's users stand (``MUNConfig.radio_map_users``): in street cells (outside
+#: every building footprint), or anywhere (indoors too, with the ray tracer's gain there)
+RADIO_MAP_USERS = ("streets", "anywhere")
 #: Al-Hourani, Kandeepan and Lardner (IEEE WCL 3(6), 2014): each environment's
 #: ``(a, b, eta_LoS dB, eta_NLoS dB)`` (``MUNConfig.channel_env``)
 AL_HOURANI_ENVS = {
@@ -122,7 +125,14 @@ class MUNConfig:
     :param channel: the path-loss model, a name of :data:`CHANNELS`: ``"paper"`` (free-space
         loss plus ``eta_db``, always line of sight), ``"al_hourani"`` (Al-Hourani et al. 2014,
         in ``channel_env``), ``"3gpp_uma_av"``, ``"3gpp_umi_av"``, ``"3gpp_rma_av"`` (TR 36.777
-        Annex B, for ``altitude_m`` in their height ranges, :data:`TR36777_ALTITUDES_M`)
+        Annex B, for ``altitude_m`` in their height ranges, :data:`TR36777_ALTITUDES_M`),
+        ``"radio_map"`` (a ray-traced table of path gains over a real city, ``radio_map``)
+    :param radio_map: with ``channel="radio_map"``: a committed table's scene (``"munich"``,
+        ``"etoile"``, ``"florence"``; the table at ``altitude_m``) or the path of an ``.npz``
+        (:mod:`sb3_mun.core.radio_map`); ``None`` with the other channels
+    :param radio_map_users: with ``channel="radio_map"``: where the UDs' users stand,
+        ``"streets"`` (every user in a ground cell outside the building footprints; the
+        families' shapes kept, conditioned on the streets) or ``"anywhere"``
     :param channel_env: the Al-Hourani environment, a name of :data:`AL_HOURANI_ENVS`
         (``"suburban"``, ``"urban"``, ``"dense_urban"``, ``"high_rise"``); required with
         ``channel="al_hourani"``, ``None`` with the others
@@ -187,6 +197,8 @@ class MUNConfig:
     channel_form: str = "expected"
     shadowing_db: float = 0.0
     channel_seed: int = 0
+    radio_map: Optional[str] = None
+    radio_map_users: str = "streets"
     # users
     hotspot_sizes: Tuple[int, ...] = (15, 35, 40)
     n_scattered: int = 10
@@ -315,6 +327,21 @@ class MUNConfig:
                                "leave it None")
         if self.channel_form not in CHANNEL_FORMS:
             bad("channel_form", f"must be one of {CHANNEL_FORMS}")
+        if self.radio_map_users not in RADIO_MAP_USERS:
+            bad("radio_map_users", f"must be one of {RADIO_MAP_USERS}")
+        if self.channel == "radio_map":
+            if not isinstance(self.radio_map, str) or not self.radio_map:
+                bad("radio_map", "channel='radio_map' needs a table: a committed scene name or the path of an .npz")
+            if self.channel_form != "expected":
+                bad("channel_form", "channel='radio_map' is a deterministic table: only 'expected'")
+            if self.shadowing_db != 0:
+                bad("shadowing_db", "channel='radio_map' is a ray-traced table: leave it 0")
+            # the table's module imports nothing of this one at module level: not a circle
+            from sb3_mun.core.radio_map import table_of
+
+            table_of(self)
+        elif self.radio_map is not None:
+            bad("radio_map", f"only channel='radio_map' reads a table (channel={self.channel!r}): leave it None")
         if self.channel == "paper" and self.channel_form != "expected":
             bad("channel_form", "channel='paper' is always line of sight: only 'expected'")
         if self.channel_seed >= 2**63:

@@ -18,7 +18,7 @@ LAYERS = (
     ("config", "common", "core", "uds", "testing"),
     ("placements",),
     ("envs", "policies"),
-    ("dqn", "imitation", "evaluation"),
+    ("dqn", "imitation", "evaluation", "raytracing"),
     ("experiment", "cli"),
 )
 LAYER_OF = {room: i for i, rooms in enumerate(LAYERS) for room in rooms}

@@ -32,15 +32,16 @@ import numba as nb
 import numpy as np
 
 from sb3_mun.config import AL_HOURANI_ENVS, MUNConfig
+from sb3_mun.core.radio_map import map_gain, map_params, map_view
 from sb3_mun.core.records import pack
 
 #: RB count that stands for "cannot be served by this UAV" (not covered, zero SINR)
 RB_INFEASIBLE = 2**30
 
 #: ``ChannelParams.channel_kind`` of each ``MUNConfig.channel``
-PAPER, AL_HOURANI, UMA_AV, UMI_AV, RMA_AV = 0, 1, 2, 3, 4
+PAPER, AL_HOURANI, UMA_AV, UMI_AV, RMA_AV, RADIO_MAP = 0, 1, 2, 3, 4, 5
 CHANNEL_KINDS = {"paper": PAPER, "al_hourani": AL_HOURANI, "3gpp_uma_av": UMA_AV, "3gpp_umi_av": UMI_AV,
-                 "3gpp_rma_av": RMA_AV}
+                 "3gpp_rma_av": RMA_AV, "radio_map": RADIO_MAP}
 
 
 class ChannelParams(NamedTuple):
@@ -55,8 +56,8 @@ class ChannelParams(NamedTuple):
     :param noise_psd_mw_hz: noise PSD ``n0`` (mW/Hz)
     :param r_min_bps: minimum user throughput (bit/s)
     :param rb_bandwidth_hz: bandwidth of one RB (Hz)
-    :param channel_kind: :data:`PAPER`, :data:`AL_HOURANI`, :data:`UMA_AV`, :data:`UMI_AV` or
-        :data:`RMA_AV`
+    :param channel_kind: :data:`PAPER`, :data:`AL_HOURANI`, :data:`UMA_AV`, :data:`UMI_AV`,
+        :data:`RMA_AV` or :data:`RADIO_MAP`
     :param los_sampled: each link LoS or NLoS drawn with its LoS probability (else the mean loss)
     :param los_a: Al-Hourani's ``a``
     :param los_b: Al-Hourani's ``b``
@@ -64,6 +65,8 @@ class ChannelParams(NamedTuple):
     :param eta_nlos_db: Al-Hourani's excess loss of an NLoS link (dB)
     :param shadowing_db: standard deviation of the log-normal shadowing (dB; 0: none)
     :param channel_seed: seed of the links' random draws
+    :param map_address: the radio map's fields (:class:`~sb3_mun.core.radio_map.MapParams`;
+        zeros under the formula channels), ``map_address`` to ``map_side_m``
     """
 
     coverage_radius_m: float
@@ -82,6 +85,12 @@ class ChannelParams(NamedTuple):
     eta_nlos_db: float = 0.0
     shadowing_db: float = 0.0
     channel_seed: int = 0
+    map_address: int = 0
+    map_pid: int = 0
+    map_half: int = 0
+    map_cells_per_cell: int = 0
+    map_ground_m: float = 0.0
+    map_side_m: float = 0.0
 
     @classmethod
     def from_config(cls, cfg: MUNConfig) -> "ChannelParams":
@@ -95,7 +104,7 @@ class ChannelParams(NamedTuple):
                    float(cfg.eta_db), dbm_to_mw(cfg.tx_psd_dbm_hz), dbm_to_mw(cfg.noise_psd_dbm_hz),
                    float(cfg.r_min_bps), float(cfg.rb_bandwidth_hz), CHANNEL_KINDS[cfg.channel],
                    cfg.channel_form == "sampled", float(a), float(b), float(eta_los), float(eta_nlos),
-                   float(cfg.shadowing_db), int(cfg.channel_seed))
+                   float(cfg.shadowing_db), int(cfg.channel_seed), *map_params(cfg))
 
 
 def dbm_to_mw(value_dbm: float) -> float:
@@ -446,10 +455,17 @@ def link_loss_db(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray) -> n
     :param uavs_xy: UAV horizontal positions ``(I, 2)`` (m), float64
     :param cp: the channel constants, a packed :class:`ChannelParams`
     """
-    c = _channel_constants(cp[0])
+    p = cp[0]
+    c = _channel_constants(p)
+    radio = p.channel_kind == RADIO_MAP
+    table = map_view(p) if radio else np.empty(0)
     out = np.empty((users_xy.shape[0], uavs_xy.shape[0]))
     for u in range(users_xy.shape[0]):
         for i in range(uavs_xy.shape[0]):
+            if radio:
+                g = map_gain(table, p, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1])
+                out[u, i] = -10.0 * math.log10(g) if g > 0.0 else math.inf
+                continue
             dx = users_xy[u, 0] - uavs_xy[i, 0]
             dy = users_xy[u, 1] - uavs_xy[i, 1]
             out[u, i] = _link_loss_db(c, dx * dx + dy * dy, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0],
@@ -481,6 +497,8 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
     tx_psd, noise_psd, r_min_bps, rb_bandwidth_hz = p.tx_psd_mw_hz, p.noise_psd_mw_hz, p.r_min_bps, p.rb_bandwidth_hz
     # the paper's channel without shadowing: the hoisted gain (every committed result uses it)
     hoisted = p.channel_kind == PAPER and p.shadowing_db == 0.0
+    radio = p.channel_kind == RADIO_MAP
+    table = map_view(p) if radio else np.empty(0)
     consts = _channel_constants(p)
     n_users, n_uavs = users_xy.shape[0], uavs_xy.shape[0]
     gain_at_1m = 10.0 ** (-(20.0 * math.log10(carrier_mhz) - 27.55 + eta_db) / 10.0)
@@ -499,6 +517,9 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
             d2 = dx * dx + dy * dy
             if hoisted:
                 gain[u, i] = gain_at_1m / (d2 + h2)
+            elif radio:
+                gain[u, i] = (map_gain(table, p, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1])
+                              if d2 <= r2 else 0.0)
             elif d2 <= r2:
                 gain[u, i] = 10.0 ** (-0.1 * _link_loss_db(consts, d2, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0],
                                                            uavs_xy[i, 1]))
