@@ -55,7 +55,7 @@ def loss_at(horizontal_m, **kw) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- configuration
 def test_names_and_defaults():
-    assert CHANNELS == ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av")
+    assert CHANNELS == ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av", "radio_map")
     assert tuple(AL_HOURANI_ENVS) == ENVS
     # the published table (a, b, eta_LoS, eta_NLoS)
     assert AL_HOURANI_ENVS == {"suburban": (4.88, 0.43, 0.1, 21.0), "urban": (9.61, 0.16, 1.0, 20.0),

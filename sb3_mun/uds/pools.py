@@ -50,7 +50,7 @@ def sample_ud(cfg: MUNConfig, rng: np.random.Generator) -> np.ndarray:
     :param rng: random generator
     :return: ``(U, 2)`` positions (m)
     """
-    return family(cfg.ud_family).generate(cfg, cfg.n_users, rng)
+    return family(cfg.ud_family).draw(cfg, cfg.n_users, rng)
 
 
 def _family_key(cfg: MUNConfig) -> int:
@@ -136,5 +136,5 @@ def benchmark_pool(name: str, n: int = PAPER_POOL_SIZE, seed: int = 0, split: st
     for k in range(int(n)):
         rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed),
                                                            spawn_key=(SPLITS[split], 0xBE7C, key, k)))
-        out.append(fam.generate(cfg, int(rng.integers(lo, hi + 1)), rng))
+        out.append(fam.draw(cfg, int(rng.integers(lo, hi + 1)), rng))
     return out

@@ -54,6 +54,18 @@ class UDFamily:
         if self.held_out and (self.stream or not self.benchmark):
             raise ValueError(f"UDFamily {self.name!r}: a held-out family is a benchmark family the stream never draws")
 
+    def draw(self, cfg: "MUNConfig", n_users: int, rng: np.random.Generator) -> np.ndarray:
+        """``n_users`` users of the family in ``cfg``'s area, in its streets under a radio map
+        (:func:`sb3_mun.uds.streets.to_streets`).
+
+        :param cfg: the scenario
+        :param n_users: users
+        :param rng: random generator
+        """
+        from sb3_mun.uds.streets import to_streets
+
+        return to_streets(cfg, self.generate(cfg, n_users, rng))
+
     @property
     def key(self) -> str:
         """The text mixed into its pools' seeds."""

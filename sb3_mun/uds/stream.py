@@ -60,7 +60,7 @@ def sample_stream_ud(rng: np.random.Generator, cfg: Optional[MUNConfig] = None,
         raise ValueError(f"kind={kind!r}: expected one of {STREAM_KINDS}")
     n = int(rng.integers(lo, hi + 1))
     cfg = cfg if cfg is not None else MUNConfig()
-    return family(kind).generate(cfg, n, rng), kind
+    return family(kind).draw(cfg, n, rng), kind
 
 
 def stream_rng(seed: int, split: str, index: int) -> np.random.Generator:
