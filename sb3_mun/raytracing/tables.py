@@ -3,7 +3,9 @@
 For a scene, the area is the largest square of whole grid cells that fits inside the scene's
 buildings' bounding box, centred on it. A transmitter (an isotropic, vertically polarised
 antenna) hovers at every intersection at the UAV altitude; Sionna RT's ``RadioMapSolver``
-computes each one's path gain over a plane of ground cells at the users' height (line of sight,
+computes each one's path gain over the ground cells at the users' height (a plane over flat
+ground; over terrain, San Francisco's, a mesh of two triangles per cell following it, and each
+UAV at its altitude above the terrain under its intersection) (line of sight,
 specular reflections and refraction through the ITU materials, ``max_depth`` bounces,
 ``samples_per_tx`` rays per transmitter, a fixed seed), and a second, line-of-sight-only solve
 gives each cell's line-of-sight flag. The ground mask comes from rays cast straight down onto a
@@ -132,6 +134,55 @@ def ground_mask(scene, origin: Tuple[float, float], n_ground: int, ground_cell_m
     return on_ground.reshape(x.shape).all(axis=(2, 3))
 
 
+def terrain_heights(scene, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Heights (m) of the ground objects under points ``(x, y)`` (scene coordinates): a ray cast
+    straight down, continued through every other object; 0 where there is no ground object.
+
+    :param scene: a Sionna RT scene
+    :param x: x coordinates (m)
+    :param y: y coordinates (m), the same shape
+    """
+    _, mi = _rt()
+    grounds = [obj.mi_mesh for name, obj in scene.objects.items() if name.lower() in GROUND_OBJECTS]
+    x, y = np.asarray(x, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
+    out = np.zeros(x.size)
+    if not grounds:
+        return out.reshape(np.shape(x))
+    z = np.full(x.size, 10_000.0)
+    todo = np.arange(x.size)
+    for _ in range(64):
+        ray = mi.Ray3f(mi.Point3f(mi.Float(x[todo]), mi.Float(y[todo]), mi.Float(z[todo])), mi.Vector3f(0.0, 0.0, -1.0))
+        hit = scene.mi_scene.ray_intersect(ray)
+        hz, valid = hit.p.z.numpy(), hit.is_valid().numpy()
+        on = np.zeros(todo.size, dtype=bool)
+        for mesh in grounds:
+            on |= (hit.shape == mi.ShapePtr(mesh)).numpy()
+        done = on & valid
+        out[todo[done]] = hz[done]
+        z[todo] = hz - 1e-3
+        todo = todo[valid & ~done]
+        if not todo.size:
+            break
+    return out
+
+
+def _surface(mi, origin, n_g: int, ground_cell_m: float, heights: np.ndarray, user_height_m: float):
+    """A measurement mesh ``user_height_m`` above the terrain: two triangles per ground cell,
+    cell ``(gx, gy)``'s faces ``2 (gx n_g + gy)`` and the next."""
+    i, j = np.meshgrid(np.arange(n_g + 1), np.arange(n_g + 1), indexing="ij")
+    verts = np.stack([origin[0] + i * ground_cell_m, origin[1] + j * ground_cell_m, heights + user_height_m], axis=-1)
+    gx, gy = np.meshgrid(np.arange(n_g), np.arange(n_g), indexing="ij")
+    a, b = gx * (n_g + 1) + gy, (gx + 1) * (n_g + 1) + gy
+    faces = np.stack([np.stack([a, b, b + 1], -1), np.stack([a, b + 1, a + 1], -1)], axis=2).reshape(-1, 3)
+    mesh = mi.Mesh("measurement_surface", vertex_count=verts.size // 3, face_count=len(faces),
+                   has_vertex_normals=False, has_vertex_texcoords=False)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(verts.reshape(-1).astype(np.float32))
+    params["faces"] = mi.UInt32(faces.reshape(-1).astype(np.uint32))
+    params.update()
+    return mesh
+
+
 def solve_windows(scene, origin: Tuple[float, float], grid_cells: int, cell_m: float, altitude_m: float,
                   carrier_mhz: float, half: int, user_height_m: float = USER_HEIGHT_M,
                   ground_cell_m: float = GROUND_CELL_M, solver: Optional[Dict[str, Any]] = None,
@@ -142,10 +193,11 @@ def solve_windows(scene, origin: Tuple[float, float], grid_cells: int, cell_m: f
     :param origin: the square's corner in scene coordinates (m)
     :param grid_cells: grid cells per side
     :param cell_m: grid cell side (m)
-    :param altitude_m: UAV altitude above the ground plane z = 0 (m)
+    :param altitude_m: UAV altitude above the ground under its intersection (m)
     :param carrier_mhz: carrier (MHz)
     :param half: window cells on each side of an intersection
-    :param user_height_m: the measurement plane's height (m)
+    :param user_height_m: the users' height above the ground (m): a plane where the ground is
+        flat, else a mesh following the terrain
     :param ground_cell_m: ground cell side (m)
     :param solver: ``RadioMapSolver`` settings (default :data:`SOLVER`)
     :param los_only: the main solve is line of sight only too (a validation)
@@ -156,24 +208,35 @@ def solve_windows(scene, origin: Tuple[float, float], grid_cells: int, cell_m: f
     for name in list(scene.transmitters):
         scene.remove(name)
     m = grid_cells + 1
-    for ix in range(m):
-        for iy in range(m):
-            scene.add(rt.Transmitter(name=f"uav_{ix}_{iy}", position=[origin[0] + ix * cell_m,
-                                                                      origin[1] + iy * cell_m, altitude_m]))
     side = grid_cells * cell_m
     n_g = int(round(side / ground_cell_m))
-    plane = dict(center=mi.Point3f(origin[0] + side / 2, origin[1] + side / 2, user_height_m),
-                 orientation=mi.Point3f(0.0, 0.0, 0.0), size=mi.Point2f(side, side),
-                 cell_size=mi.Point2f(ground_cell_m, ground_cell_m))
+    lattice = np.arange(n_g + 1) * ground_cell_m
+    vx, vy = np.meshgrid(origin[0] + lattice, origin[1] + lattice, indexing="ij")
+    heights = terrain_heights(scene, vx, vy).reshape(vx.shape)
+    c = int(round(cell_m / ground_cell_m))
+    for ix in range(m):
+        for iy in range(m):
+            scene.add(rt.Transmitter(name=f"uav_{ix}_{iy}", position=[float(origin[0] + ix * cell_m), float(origin[1] + iy * cell_m),
+                                                                      float(altitude_m + heights[ix * c, iy * c])]))
+    terrain = float(np.ptp(heights)) > 0.5
+    if terrain:
+        plane = dict(measurement_surface=_surface(mi, origin, n_g, ground_cell_m, heights, user_height_m))
+    else:
+        plane = dict(center=mi.Point3f(origin[0] + side / 2, origin[1] + side / 2, user_height_m),
+                     orientation=mi.Point3f(0.0, 0.0, 0.0), size=mi.Point2f(side, side),
+                     cell_size=mi.Point2f(ground_cell_m, ground_cell_m))
+
+    def grid_of(radio_map) -> np.ndarray:  # (tx, y, x), as the planar map
+        pg = np.asarray(radio_map.path_gain.numpy(), dtype=np.float64)
+        return pg.reshape(m * m, n_g, n_g, 2).mean(axis=-1).transpose(0, 2, 1) if terrain else pg
+
     los_settings = dict(solver, max_depth=0, specular_reflection=False, refraction=False, diffuse_reflection=False)
     start = time.perf_counter()
-    full = rt.RadioMapSolver()(scene, **plane, **(los_settings if los_only else solver))
-    gain = np.asarray(full.path_gain.numpy(), dtype=np.float64)  # (tx, y, x)
+    gain = grid_of(rt.RadioMapSolver()(scene, **plane, **(los_settings if los_only else solver)))
     seconds = time.perf_counter() - start
-    sight = np.asarray(rt.RadioMapSolver()(scene, **plane, **los_settings).path_gain.numpy()) > 0
+    sight = grid_of(rt.RadioMapSolver()(scene, **plane, **los_settings)) > 0
     if gain.shape != (m * m, n_g, n_g):
         raise RuntimeError(f"radio map of shape {gain.shape}, expected {(m * m, n_g, n_g)}")
-    c = int(round(cell_m / ground_cell_m))
     w = 2 * half
     excess = np.full((m * m, w, w), np.nan)
     los = np.zeros((m * m, w, w), dtype=bool)
@@ -186,6 +249,7 @@ def solve_windows(scene, origin: Tuple[float, float], grid_cells: int, cell_m: f
             sub = np.ix_(okx, oky)
             g = gain[k][np.ix_(gy[oky], gx[okx])].T  # [gx, gy]
             cx, cy = np.meshgrid((gx[okx] + 0.5) * ground_cell_m, (gy[oky] + 0.5) * ground_cell_m, indexing="ij")
+            # the reader's free-space reference (flat ground): the excess holds the terrain's share
             d = np.sqrt((cx - ix * cell_m) ** 2 + (cy - iy * cell_m) ** 2 + (altitude_m - user_height_m) ** 2)
             with np.errstate(divide="ignore"):
                 ex = -10.0 * np.log10(g) - free_space_loss_db(d, carrier_mhz)
