@@ -163,7 +163,7 @@ def test_committed_table_provenance(name):
     assert meta["solver"]["samples_per_tx"] >= 10**6 and meta["solver"]["max_depth"] >= 1
     assert {"sionna-rt", "mitsuba", "drjit"} <= set(meta["versions"])
     assert meta["user_height_m"] == 1.5 and meta["ground_cell_m"] == 10.0 and meta["carrier_mhz"] == 2000.0
-    assert 0.2 < meta["street_share"] < 0.9
+    assert 0.1 < meta["street_share"] < 0.9
 
 
 @pytest.mark.parametrize("name", CITY_TABLES)

@@ -25,6 +25,7 @@ kernels take holds the gains' address (kept alive by this module for the life of
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 import os
@@ -221,6 +222,21 @@ def load(path: PathLike) -> RadioMapTable:
     """
     path = Path(path).resolve()
     return _load(path, path.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=None)
+def _digest(path: Path, mtime_ns: int) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def digest_of(cfg) -> str:
+    """The first 16 hex digits of the SHA-256 of a scenario's table file (the baseline cache
+    keys it, so that a remade table is placed again).
+
+    :param cfg: a ``MUNConfig(channel="radio_map")``
+    """
+    path = resolve(cfg.radio_map, cfg.altitude_m).resolve()
+    return _digest(path, path.stat().st_mtime_ns)
 
 
 def table_of(cfg) -> RadioMapTable:

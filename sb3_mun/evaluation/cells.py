@@ -39,9 +39,9 @@ _SCENARIO_FIELDS = ("n_uavs", "hotspot_sizes", "n_scattered", "hotspot_std_m",
 #: them (:class:`sb3_mun.placements.cache.BaselineCache`)
 PHYSICS_FIELDS = ("altitude_m", "aperture_deg", "carrier_mhz", "eta_db", "tx_psd_dbm_hz", "noise_psd_dbm_hz",
                   "rb_bandwidth_hz", "n_rb", "r_min_bps", "channel", "channel_env", "channel_form",
-                  "shadowing_db", "channel_seed")
+                  "shadowing_db", "channel_seed", "radio_map")
 #: the channel's fields (recorded in an evaluation's ``protocol``)
-CHANNEL_FIELDS = ("channel", "channel_env", "channel_form", "shadowing_db", "channel_seed")
+CHANNEL_FIELDS = ("channel", "channel_env", "channel_form", "shadowing_db", "channel_seed", "radio_map")
 
 
 def check_physics(physics: Optional[Dict[str, Any]]) -> Dict[str, Any]:
@@ -77,6 +77,8 @@ def channel_text(channel: Dict[str, Any]) -> str:
     text = str(channel.get("channel", "paper"))
     if channel.get("channel_env"):
         text += f" {channel['channel_env']}"
+    if channel.get("radio_map"):
+        text += f" {channel['radio_map']}"
     if channel.get("channel_form", "expected") != "expected" or text != "paper":
         text += f" ({channel.get('channel_form', 'expected')})"
     drawn = bool(channel.get("shadowing_db")) or channel.get("channel_form") == "sampled"

@@ -42,7 +42,7 @@ _BASELINE_FIELDS = ("grid_cells", "cell_m", "n_uavs", "altitude_m", "aperture_de
 #: the channel's fields, keyed only where one differs from the paper's channel (so that the
 #: paper's keys, and the committed placements under them, stay as they are)
 _CHANNEL_FIELDS = {"channel": "paper", "channel_env": None, "channel_form": "expected", "shadowing_db": 0.0,
-                   "channel_seed": 0}
+                   "channel_seed": 0, "radio_map": None}
 
 
 def cache_dir() -> Path:
@@ -99,6 +99,10 @@ class BaselineCache:
         channel = {name: getattr(cfg, name) for name in _CHANNEL_FIELDS}
         if channel != _CHANNEL_FIELDS:
             fields.update(channel)
+        if cfg.channel == "radio_map":  # the table's content, not only its name
+            from sb3_mun.core.radio_map import digest_of
+
+            fields["radio_map_sha256"] = digest_of(cfg)
         h.update(json.dumps(fields, sort_keys=True).encode())
         return h.hexdigest()
 
