@@ -7,6 +7,7 @@ K-means, greedy, best-known and random placements.
     sb3-mun-evaluate --model A.zip --ud ring --n-uavs 4 --kmeans-start --gif
     sb3-mun-evaluate --benchmark-only --mun channel=al_hourani channel_env=high_rise
     sb3-mun-evaluate --channels                        # the general policy under each channel
+    sb3-mun-evaluate --cities                          # over real cities, ray-traced radio maps
 
 Prints the paper's Table II layout (rows K-means / models / "<model> + sym" (the model's
 Q-values averaged over the area's 8 rotations/reflections; --no-symmetrize drops them) /
@@ -132,6 +133,16 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         f"({', '.join(CHANNEL_NAMES)}; none given: all), the baselines placed under the same "
                         "channel, plain rows (default model: the shipped general policy); writes "
                         "<out>/channels/results.json")
+    p.add_argument("--cities", action="store_true",
+                   help="only the city benchmark: the committed ray-traced radio maps (Munich, Etoile, Florence, "
+                        "San Francisco at 350 m and 120 m) x UD families in streets, fleets sized to the area, "
+                        "every baseline placed under the ray-traced channel (default model: the shipped general "
+                        "policy; see sb3_mun.evaluation.city_benchmark); writes <out>/cities/results.json")
+    p.add_argument("--city-scenes", default=None,
+                   help="scenes of the city benchmark, comma separated (default: every committed one)")
+    p.add_argument("--city-n-uds", type=int, default=None, help="UDs per city cell (default 6)")
+    p.add_argument("--city-users", default="streets", choices=("streets", "anywhere"),
+                   help="where the city UDs' users stand (MUNConfig.radio_map_users)")
     p.add_argument("--dynamic", action="store_true",
                    help="only the dynamic benchmark: missions of moving users (static, pedestrians, vehicles, "
                         "Gauss-Markov, drifting groups, roads) x fleets 2-6 on 11 x 11 and 12 on 21 x 21 x fleet "
@@ -377,6 +388,51 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     return 0
 
 
+def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
+    """``--cities``: the city benchmark only, into ``<out>/cities/results.json``."""
+    import json
+
+    from sb3_mun.common.files import atomic_write_text
+    from sb3_mun.evaluation.city_benchmark import CITY_N_UDS, city_cells, city_evaluate, format_cities
+    from sb3_mun.placements.cache import BaselineCache
+
+    if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
+        return _fail(prog, "--cities runs the city benchmark only (each table sets its own grid, altitude and "
+                           "channel): drop --benchmark / --benchmark-only / --scale / --dynamic / --mun")
+    models = _general_unless_given(args, models)
+    if not models:
+        return _fail(prog, "no shipped general model in models/ for the city benchmark: pass --model PATH")
+    flat = [m.name for m in models if m.cfg.observation != "local"]
+    if flat:
+        return _fail(prog, f"{flat}: the city grids are not the paper's; pass models trained with "
+                           "MUNConfig(observation='local')")
+    try:
+        cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None,
+                           n_uds=args.city_n_uds or CITY_N_UDS, rb_model=args.rb_model or models[0].cfg.rb_model,
+                           users=args.city_users)
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    cache = BaselineCache(enabled=not args.no_cache)
+    t0 = time.perf_counter()
+    print(f"city benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
+    results = city_evaluate(models, cells, seed=args.seed, symmetrize=not args.no_symmetrize, cache=cache,
+                            budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
+    print()
+    print(format_cities(results))
+    out = _output_folder(args, models, groups, out)
+    path = out / "cities" / "results.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(results, indent=1))
+    print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s, baseline cache {_cache_line(cache)}")
+    if not args.no_figures:
+        from sb3_mun.evaluation.city_figures import city_figure
+
+        for scene in dict.fromkeys(c.cfg.radio_map for c in cells):
+            fig = city_figure(models[0], scene, path.parent / f"{scene}.png")
+            print(f"wrote {fig}")
+    return 0
+
+
 def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
     """``--dynamic``: the dynamic benchmark only, into ``<out>/dynamic/results.json``."""
     import json
@@ -498,6 +554,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _channels_main(args, prog, models, groups, out)
     if args.dynamic:
         return _dynamic_main(args, prog, models, groups, out)
+    if args.cities:
+        return _cities_main(args, prog, models, groups, out)
     if args.scale:
         return _scale_main(args, prog, models, groups, out, physics)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
