@@ -1,7 +1,8 @@
 """Place the baselines on every cell of ``evaluate.py``'s default call and commit them.
 
 Writes ``results/baseline_placements/<cell>.npz`` (:mod:`sb3_mun.placements.committed`) for
-Table II's six cells and the UD benchmark's 50 (or, with ``--scale``, the scale benchmark's):
+Table II's six cells and the UD benchmark's 50 (or, with ``--scale``, the scale benchmark's; with
+``--cities``, the city benchmark's, under the ray-traced radio maps):
 K-means, greedy, best known (complete searches: no time budget) and random on each UD, with
 the parameters ``evaluate.py`` uses (seed 0, 20 restarts; on the scale benchmark's large fleets
 one descent, :func:`sb3_mun.evaluation.scale_benchmark.scale_restarts`). ``evaluate.py`` then
@@ -12,6 +13,7 @@ reads them instead of placing the baselines again.
     python scripts/baseline_placements.py --cells ring_6,table2_teS3
     python scripts/baseline_placements.py --check 2         # recompute 2 UDs per cell, compare
     python scripts/baseline_placements.py --scale --cells _51_   # the scale benchmark's 51 x 51 cells
+    python scripts/baseline_placements.py --cities              # the city benchmark's cells
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from sb3_mun.evaluation.city_benchmark import default_city_cells
 from sb3_mun.evaluation.scale_benchmark import default_scale_cells, scale_restarts
 from sb3_mun.evaluation.ud_benchmark import default_cells
 from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_cache_names, baseline_placements
@@ -48,8 +51,11 @@ def main(argv: Optional[List[str]] = None) -> int:
                    help="write nothing: recompute the first N UDs of each cell without any cache and "
                         "compare them with the committed files")
     p.add_argument("--scale", action="store_true", help="the scale benchmark's cells (evaluate.py --scale)")
+    p.add_argument("--cities", action="store_true", help="the city benchmark's cells (evaluate.py --cities)")
     args = p.parse_args(argv)
-    cells = default_scale_cells() if args.scale else default_cells()
+    if args.scale and args.cities:
+        p.error("--scale and --cities: one benchmark at a time")
+    cells = default_scale_cells() if args.scale else default_city_cells() if args.cities else default_cells()
     if args.cells:
         wanted = [w for w in args.cells.split(",") if w]
         cells = [(stem, c) for stem, c in cells if any(w in stem for w in wanted)]
