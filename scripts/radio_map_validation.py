@@ -27,10 +27,10 @@ def main(argv=None) -> int:
     atomic_write_text(args.out, json.dumps(data, indent=1))
     validation_figure(data, args.figure)
     for name, t in data["tables"].items():
-        s, i = t["streets"], t["indoors"]
+        s, i = t["streets"], t["footprints"]
         print(f"{name}: streets LoS {100 * s['los_share']:.1f} %, excess median {s['excess_median_db']:+.1f} dB, "
               f"fit a={s['fit']['a']:.2f} b={s['fit']['b']:.3f} (nearest {s['fit']['nearest_env']}); "
-              f"indoors LoS {100 * i['los_share']:.1f} %, excess median {i['excess_median_db']:+.1f} dB")
+              f"footprints LoS {100 * i['los_share']:.1f} %, excess median {i['excess_median_db']:+.1f} dB")
     print(f"wrote {args.out} and {args.figure}")
     return 0
 

@@ -140,7 +140,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         "policy; see sb3_mun.evaluation.city_benchmark); writes <out>/cities/results.json")
     p.add_argument("--city-scenes", default=None,
                    help="scenes of the city benchmark, comma separated (default: every committed one)")
-    p.add_argument("--city-n-uds", type=int, default=None, help="UDs per city cell (default 6)")
+    p.add_argument("--city-n-uds", type=int, default=None, help="UDs per city cell (default 15)")
     p.add_argument("--city-users", default="streets", choices=("streets", "anywhere"),
                    help="where the city UDs' users stand (MUNConfig.radio_map_users)")
     p.add_argument("--dynamic", action="store_true",

@@ -38,7 +38,7 @@ CITY_ALTITUDES_M = (350.0, 120.0)
 #: the families: hot spots and uniform users of the broad stream, in streets
 CITY_FAMILIES = ("hotspots", "uniform")
 #: UDs per cell (the first of each family's fixed test pool over the scene)
-CITY_N_UDS = 6
+CITY_N_UDS = 15
 #: UAVs per km^2 of the scene's square (at least 2)
 UAVS_PER_KM2 = 5.0
 #: the target: a model's served users at least this % of greedy's under the ray-traced channel

@@ -1,7 +1,7 @@
 """What the ray tracer shows that the formulas do not: per committed radio map, the share of
 line-of-sight links by elevation angle against Al-Hourani et al.'s curve (fitted, and the
 published environment nearest to it), and the excess loss over free space by elevation, for
-users in streets and for users indoors.
+links to street cells and to cells touching a building footprint.
 
 A link is a (UAV intersection, ground cell) pair of the table's windows, the cell inside the
 mapped square; its elevation is ``atan2(H - h_user, d)`` from the cell's centre. The windows
@@ -96,12 +96,17 @@ def binned(elevation_deg: np.ndarray, values: np.ndarray, bins: Sequence[float] 
 
 
 def table_validation(table: RadioMapTable) -> Dict[str, Any]:
-    """One table's numbers: per place (``streets``, ``indoors``) the line-of-sight share by
+    """One table's numbers: per place (``streets``, ``footprints``: cells touching a building footprint) the line-of-sight share by
     elevation, Al-Hourani's fit, and the median excess loss by elevation of its line-of-sight
     and other links; the shares of links that no ray reached."""
     links = links_of(table)
-    out: Dict[str, Any] = {"altitude_m": table.meta["altitude_m"], "scene": table.meta["scene"]}
-    for place, sel in (("streets", links["street"]), ("indoors", ~links["street"])):
+    m = table.meta
+    out: Dict[str, Any] = {"altitude_m": m["altitude_m"], "scene": m["scene"],
+                           "meta": {k: m[k] for k in ("scene", "grid_cells", "cell_m", "ground_cell_m", "altitude_m",
+                                                      "user_height_m", "origin_m", "quant_db", "solver", "versions",
+                                                      "solve_s", "total_s", "street_share")},
+                           "file_kb": round(table.path.stat().st_size / 1000.0, 1)}
+    for place, sel in (("streets", links["street"]), ("footprints", ~links["street"])):
         el, los, ex = links["elevation_deg"][sel], links["los"][sel], links["excess_db"][sel]
         out[place] = {
             "links": int(sel.sum()), "los_share": float(los.mean()),
@@ -130,9 +135,10 @@ def validation(names: Sequence[str] = ()) -> Dict[str, Any]:
 
 
 def validation_figure(data: Dict[str, Any], path: PathLike):
-    """Two panels: line-of-sight share of street links by elevation per table, with each table's
-    fitted curve (dashed) and the published environments (grey); median excess loss of street
-    links by elevation."""
+    """Two panels: line-of-sight share by elevation per table (circles: street links; squares,
+    thin: links to cells touching a footprint; solid 350 m, dashed 120 m) and the published
+    Al-Hourani environments (grey, dotted); median excess loss of street links without line of
+    sight by elevation."""
     from sb3_mun.evaluation.figures import _new_figure, save_png
 
     fig = _new_figure(11.0, 4.4)
@@ -148,15 +154,19 @@ def validation_figure(data: Dict[str, Any], path: PathLike):
         xs = [float(x) for x, v in s["los_by_elevation"].items() if v is not None]
         ys = [v for v in s["los_by_elevation"].values() if v is not None]
         ax1.plot(xs, ys, marker="o", ms=3, color=colour, ls=style, label=name)
+        ind = t["footprints"]["los_by_elevation"]
+        ax1.plot([float(x) for x, v in ind.items() if v is not None], [v for v in ind.values() if v is not None],
+                 marker="s", ms=2, color=colour, ls=style, lw=0.8, alpha=0.6)
         ex = s["excess_nlos_by_elevation"]
         xe = [float(x) for x, v in ex.items() if v is not None]
         ax2.plot(xe, [v for v in ex.values() if v is not None], marker="o", ms=3, color=colour, ls=style,
                  label=f"{name} NLoS")
     ax1.set_xlabel("elevation (degrees)")
-    ax1.set_ylabel("line-of-sight share of street links")
+    ax1.set_ylabel("line-of-sight share (o streets, □ touching a footprint)")
     ax1.set_ylim(0, 1.02)
     ax1.legend(fontsize=6, ncol=2)
     ax2.set_xlabel("elevation (degrees)")
-    ax2.set_ylabel("median excess loss over free space (dB), street links without line of sight")
+    ax2.set_ylabel("median excess loss over free space (dB)")
+    ax2.set_title("street links without line of sight", fontsize=9)
     ax2.legend(fontsize=6, ncol=2)
     return save_png(fig, path)

@@ -44,7 +44,7 @@ def city_summary_table(path: Path) -> str:
     s = data["summary"]
     model = s["models"][0]
     names = s["rows"]
-    head = ["scene", "UAV altitude", "users", "UAVs", *[f"`{n}`" if n in s["models"] else n for n in names],
+    head = ["scene", "UAV altitude", "family", "UAVs", *[f"`{n}`" if n in s["models"] else n for n in names],
             f"`{model}` % of greedy", f"`{model}` − K-means", "target"]
     body = []
     for c in s["cells"].values():
@@ -62,19 +62,53 @@ def city_summary_table(path: Path) -> str:
     return f"{md_table(head, body)}\n\n{note}{created_note(data)}"
 
 
-@register("radio_map_tables", SOURCE, optional=True)
+@register("radio_map_tables", "results/radio_map_validation.json", optional=True)
 def radio_map_tables(path: Path) -> str:
-    """The committed radio maps: scene, square, altitude, solver settings, solve time, street share."""
-    data = _data(path)
-    head = ["table", "square", "UAV altitude", "users' height", "rays per UAV", "bounces", "seed", "solve (s)",
-            "street cells", "Sionna RT / Mitsuba / Dr.Jit"]
+    """The committed radio maps: scene, square, altitude, solver settings, solve time, street
+    share, file size (``scripts/radio_map_validation.py`` copies each table's provenance)."""
+    data = read_json(path)
+    if not isinstance(data.get("tables"), dict):
+        raise ValueError(f"{path}: expected 'tables' (written by scripts/radio_map_validation.py)")
+    head = ["table", "square", "UAV altitude", "users' height", "rays per UAV", "bounces", "interactions",
+            "seed", "solve (s)", "street cells", "file (kB)", "Sionna RT / Mitsuba / Dr.Jit"]
     body = []
-    for name, m in data["scenes"].items():
+    for name, t in data["tables"].items():
+        m = t["meta"]
         sv, v = m["solver"], m["versions"]
         side = m["grid_cells"] * 100
         body.append([f"`{name}`", f"{side / 1000:g} km × {side / 1000:g} km", f"{m['altitude_m']:g} m",
                      f"{m['user_height_m']:g} m", f"{sv['samples_per_tx']:.0e}".replace("e+0", "e"), sv["max_depth"],
-                     sv["seed"], f"{m['solve_s']:.0f}", f"{100 * m['street_share']:.1f} %",
+                     ", ".join(k.replace("_", " ") for k in ("los", "specular_reflection", "diffuse_reflection",
+                                                              "refraction", "diffraction") if sv.get(k)),
+                     sv["seed"], f"{m['solve_s']:.0f}", f"{100 * m['street_share']:.1f} %", f"{t['file_kb']:.0f}",
                      f"{v['sionna-rt']} / {v['mitsuba']} / {v['drjit']}"])
-    return md_table(head, body) + ("\n\nSolve: the two `RadioMapSolver` calls' first (the full solve) on the "
-                                   "machine that made the tables, shared with other jobs.")
+    total = sum(t["file_kb"] for t in data["tables"].values())
+    return md_table(head, body) + (f"\n\n{total:.0f} kB in all. Solve: the full `RadioMapSolver` call (the "
+                                   "line-of-sight one comes on top), on the 2-core machine that made the tables "
+                                   "while other jobs ran on it.")
+
+
+@register("radio_map_validation", "results/radio_map_validation.json", optional=True)
+def radio_map_validation_table(path: Path) -> str:
+    """Per committed table: line-of-sight share and median excess loss over free space (with its
+    10th-90th percentiles) of the links to street cells and to cells touching a footprint, and
+    Al-Hourani's curve fitted to the street links (``a``, ``b``, the nearest published environment)."""
+    data = read_json(path)
+    if not isinstance(data.get("tables"), dict):
+        raise ValueError(f"{path}: expected 'tables' (written by scripts/radio_map_validation.py)")
+    head = ["table", "street links: LoS", "excess (dB), median [p10, p90]", "no ray",
+            "Al-Hourani fit a, b (nearest)", "cells touching a footprint: LoS", "excess (dB), median [p10, p90]",
+            "no ray"]
+    body = []
+    for name, t in data["tables"].items():
+        s, f = t["streets"], t["footprints"]
+        fit = s["fit"]
+        body.append([f"`{name}`", f"{100 * s['los_share']:.1f} %", _excess(s), f"{100 * s['no_ray_share']:.1f} %",
+                     f"{fit['a']:.2f}, {fit['b']:.3f} ({fit['nearest_env']})", f"{100 * f['los_share']:.1f} %",
+                     _excess(f), f"{100 * f['no_ray_share']:.1f} %"])
+    return md_table(head, body)
+
+
+def _excess(place: Dict[str, Any]) -> str:
+    lo, hi = place["excess_p10_p90_db"]
+    return f"{place['excess_median_db']:+.1f} [{lo:+.1f}, {hi:+.1f}]"
