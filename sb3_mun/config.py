@@ -23,6 +23,10 @@ CHANNELS = ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av", 
 #: where a radio map's users stand (``MUNConfig.radio_map_users``): in street cells (outside
 #: every building footprint), or anywhere (indoors too, with the ray tracer's gain there)
 RADIO_MAP_USERS = ("streets", "anywhere")
+#: building-entry loss of 3GPP TR 38.901 Table 7.4.3-1's low-loss O2I model at 2 GHz (dB):
+#: 5 - 10 log10(0.3 10^(-L_glass/10) + 0.7 10^(-L_concrete/10)), L_glass = 2 + 0.2 f,
+#: L_concrete = 5 + 4 f, f = 2 GHz (the indoor term 0.5 d_in left out)
+TR38901_LOW_LOSS_O2I_DB = 11.8
 #: Al-Hourani, Kandeepan and Lardner (IEEE WCL 3(6), 2014): each environment's
 #: ``(a, b, eta_LoS dB, eta_NLoS dB)`` (``MUNConfig.channel_env``)
 AL_HOURANI_ENVS = {
@@ -131,8 +135,12 @@ class MUNConfig:
         ``"etoile"``, ``"florence"``; the table at ``altitude_m``) or the path of an ``.npz``
         (:mod:`sb3_mun.core.radio_map`); ``None`` with the other channels
     :param radio_map_users: with ``channel="radio_map"``: where the UDs' users stand,
-        ``"streets"`` (every user in a ground cell outside the building footprints; the
-        families' shapes kept, conditioned on the streets) or ``"anywhere"``
+        ``"streets"`` (every user in a ground cell outside the building footprints, moved
+        there from where the family put it) or ``"anywhere"`` (indoors too)
+    :param indoor_loss_db: with ``channel="radio_map"``: a penetration loss added to the
+        ray-traced loss of a user in a ground cell touching a building footprint (dB; default
+        :data:`TR38901_LOW_LOSS_O2I_DB`, 3GPP TR 38.901's low-loss building entry at 2 GHz);
+        no user stands there with ``radio_map_users="streets"``
     :param channel_env: the Al-Hourani environment, a name of :data:`AL_HOURANI_ENVS`
         (``"suburban"``, ``"urban"``, ``"dense_urban"``, ``"high_rise"``); required with
         ``channel="al_hourani"``, ``None`` with the others
@@ -199,6 +207,7 @@ class MUNConfig:
     channel_seed: int = 0
     radio_map: Optional[str] = None
     radio_map_users: str = "streets"
+    indoor_loss_db: float = TR38901_LOW_LOSS_O2I_DB
     # users
     hotspot_sizes: Tuple[int, ...] = (15, 35, 40)
     n_scattered: int = 10
@@ -269,7 +278,7 @@ class MUNConfig:
         for name in ("cell_m", "altitude_m", "aperture_deg", "carrier_mhz", "eta_db",
                      "tx_psd_dbm_hz", "noise_psd_dbm_hz", "rb_bandwidth_hz", "r_min_bps",
                      "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m",
-                     "alpha1", "alpha2", "alpha3", "d_p", "shadowing_db"):
+                     "alpha1", "alpha2", "alpha3", "d_p", "shadowing_db", "indoor_loss_db"):
             if not is_num(getattr(self, name)):
                 bad(name, "must be a finite number")
         for name in ("grid_cells", "n_uavs", "n_rb", "episode_steps"):
@@ -280,7 +289,7 @@ class MUNConfig:
                 bad(name, "must be > 0")
         for name in ("n_scattered", "broad_r", "heatmap_iters", "hotspot_std_m",
                      "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m", "d_p",
-                     "alpha1", "alpha2", "alpha3", "shadowing_db", "channel_seed"):
+                     "alpha1", "alpha2", "alpha3", "shadowing_db", "channel_seed", "indoor_loss_db"):
             if getattr(self, name) < 0:
                 bad(name, "must be >= 0")
         if not 0.0 < self.aperture_deg < 180.0:

@@ -226,3 +226,27 @@ def test_sionna_solve_matches_the_reader(tmp_path):
     assert both.sum() > 50
     assert np.all(np.abs(10 * np.log10(got[both] / want[both])) <= 0.026)
     assert np.all(got[near & (want == 0)] == 0)
+
+
+def test_indoor_users_get_the_penetration_loss():
+    """With users anywhere, a user in a cell touching a footprint gets the ray-traced gain less
+    ``indoor_loss_db`` (default TR 38.901's low-loss building entry at 2 GHz, 11.8 dB); a street
+    user gets the ray-traced gain."""
+    from sb3_mun.config import TR38901_LOW_LOSS_O2I_DB
+
+    # 5 - 10 log10(0.3 10^(-2.4/10) + 0.7 10^(-13/10)) = 5 - 10 log10(0.1726 + 0.0351) = 11.83 dB
+    assert TR38901_LOW_LOSS_O2I_DB == pytest.approx(5 - 10 * math.log10(0.3 * 10 ** -0.24 + 0.7 * 10 ** -1.3), abs=0.05)
+    base = city_cfg("munich_350m", radio_map_users="anywhere")
+    table = load(resolve("munich", 350.0))
+    g = table.meta["ground_cell_m"]
+    street = np.argwhere(table.ground)[100] * g + 5.0
+    indoor = np.argwhere(~table.ground)[100] * g + 5.0
+    users = np.array([street, indoor])
+    uav = np.round(users[:1] / 100.0) * 100.0
+    uavs = np.array([uav[0], np.round(indoor / 100.0) * 100.0])
+    plain = gain_of(dataclasses.replace(base, indoor_loss_db=0.0), users, uavs)
+    lossy = gain_of(base, users, uavs)
+    assert lossy[0, 0] == plain[0, 0] > 0
+    assert lossy[1, 1] == pytest.approx(plain[1, 1] * 10 ** (-TR38901_LOW_LOSS_O2I_DB / 10))
+    with pytest.raises(ValueError, match=r"MUNConfig\.indoor_loss_db=-1.0: must be >= 0"):
+        dataclasses.replace(base, indoor_loss_db=-1.0)

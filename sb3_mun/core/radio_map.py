@@ -289,6 +289,37 @@ class MapParams(NamedTuple):
     map_side_m: float = 0.0
 
 
+def footprint_cells(table: RadioMapTable) -> np.ndarray:
+    """Whether each window cell ``(I_grid, W, W)`` touches a building footprint (not a street;
+    cells outside the square: false)."""
+    g, n = float(table.meta["ground_cell_m"]), table.ground.shape[0]
+    out = np.zeros(table.gain.shape, dtype=bool)
+    for k in range(out.shape[0]):
+        cx, cy = table.cell_centres(k)
+        gx, gy = np.floor(cx / g).astype(np.int64), np.floor(cy / g).astype(np.int64)
+        inside = (gx >= 0) & (gx < n) & (gy >= 0) & (gy < n)
+        out[k][inside] = ~table.ground[gx[inside], gy[inside]]
+    return out
+
+
+_INDOOR: Dict[Tuple[Path, float], np.ndarray] = {}
+
+
+def indoor_gain(table: RadioMapTable, indoor_loss_db: float) -> np.ndarray:
+    """The table's gains with ``indoor_loss_db`` added to the loss of every cell touching a
+    footprint (made once per process and loss, and kept).
+
+    :param table: the table
+    :param indoor_loss_db: the penetration loss (dB)
+    """
+    key = (table.path, float(indoor_loss_db))
+    if key not in _INDOOR:
+        gain = np.where(footprint_cells(table), table.gain * 10.0 ** (-indoor_loss_db / 10.0), table.gain)
+        gain.setflags(write=False)
+        _INDOOR[key] = gain
+    return _INDOOR[key]
+
+
 def map_params(cfg) -> MapParams:
     """The record fields of a scenario's radio map (:class:`MapParams`; zeros without one).
 
@@ -297,7 +328,8 @@ def map_params(cfg) -> MapParams:
     if cfg.channel != "radio_map":
         return MapParams()
     table = table_of(cfg)
-    return MapParams(int(table.gain.ctypes.data), _getpid(), table.half, table.cells_per_cell,
+    gain = indoor_gain(table, float(cfg.indoor_loss_db))
+    return MapParams(int(gain.ctypes.data), _getpid(), table.half, table.cells_per_cell,
                      float(table.meta["ground_cell_m"]), table.side_m)
 
 

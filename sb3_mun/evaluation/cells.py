@@ -39,7 +39,7 @@ _SCENARIO_FIELDS = ("n_uavs", "hotspot_sizes", "n_scattered", "hotspot_std_m",
 #: them (:class:`sb3_mun.placements.cache.BaselineCache`)
 PHYSICS_FIELDS = ("altitude_m", "aperture_deg", "carrier_mhz", "eta_db", "tx_psd_dbm_hz", "noise_psd_dbm_hz",
                   "rb_bandwidth_hz", "n_rb", "r_min_bps", "channel", "channel_env", "channel_form",
-                  "shadowing_db", "channel_seed", "radio_map")
+                  "shadowing_db", "channel_seed", "radio_map", "indoor_loss_db")
 #: the channel's fields (recorded in an evaluation's ``protocol``)
 CHANNEL_FIELDS = ("channel", "channel_env", "channel_form", "shadowing_db", "channel_seed", "radio_map")
 

@@ -19,7 +19,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from sb3_mun.common.files import PathLike, atomic_write_text
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import TR38901_LOW_LOSS_O2I_DB, MUNConfig
 from sb3_mun.placements.committed import COMMITTED_DIR, CommittedPlacements
 from sb3_mun.placements.baselines import (
     best_known_search,
@@ -103,6 +103,8 @@ class BaselineCache:
             from sb3_mun.core.radio_map import digest_of
 
             fields["radio_map_sha256"] = digest_of(cfg)
+            if cfg.indoor_loss_db != TR38901_LOW_LOSS_O2I_DB:
+                fields["indoor_loss_db"] = cfg.indoor_loss_db
         h.update(json.dumps(fields, sort_keys=True).encode())
         return h.hexdigest()
 
