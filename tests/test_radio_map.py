@@ -21,7 +21,7 @@ from sb3_mun.core import MUNModel
 from sb3_mun.core.channel import ChannelParams, link, link_loss_db
 from sb3_mun.core.radio_map import available_tables, free_space_loss_db, gain_of, load, resolve
 from sb3_mun.core.records import pack
-from sb3_mun.uds import make_pool
+from sb3_mun.uds import benchmark_pool, make_pool
 from sb3_mun.uds.registry import BENCHMARK_FAMILIES
 from sb3_mun.uds.streets import to_streets
 
@@ -167,15 +167,18 @@ def test_committed_table_provenance(name):
 
 
 @pytest.mark.parametrize("name", CITY_TABLES)
-@pytest.mark.parametrize("fam", ["paper_hotspots", *BENCHMARK_FAMILIES[:3]])
+@pytest.mark.parametrize("fam", ["hotspots", "uniform", *BENCHMARK_FAMILIES[:4]])
 def test_users_never_inside_a_building(name, fam):
-    """Every user of a family's UDs stands in a street cell of the scene's ground mask."""
+    """Every user of a family's UDs over the scene stands in a street cell of its ground mask."""
     cfg = city_cfg(name, ud_family=fam)
     table = load(resolve(cfg.radio_map, cfg.altitude_m))
-    for users in make_pool(cfg, 3):
+    uds = benchmark_pool(fam, 3, cfg=cfg, min_users=2)
+    for users in uds:
         assert table.street(users).all()
         assert np.all((users >= 0) & (users <= cfg.side_m))
-    assert not table.street(make_pool(dataclasses.replace(cfg, radio_map_users="anywhere"), 3).reshape(-1, 2)).all()
+    anywhere = benchmark_pool(fam, 3, cfg=dataclasses.replace(cfg, radio_map_users="anywhere"), min_users=2)
+    assert not table.street(np.concatenate(anywhere)).all()
+    assert len(make_pool(dataclasses.replace(cfg, n_uavs=2), 1)[0]) == cfg.n_users
 
 
 def test_to_streets_moves_only_indoor_users():
@@ -214,7 +217,8 @@ def test_sionna_solve_matches_the_reader(tmp_path):
     rm = rt.RadioMapSolver()(scene, center=mi.Point3f(x0 + 50, y0 + 50, 1.5), orientation=mi.Point3f(0, 0, 0),
                              size=mi.Point2f(100, 100), cell_size=mi.Point2f(10, 10), **solver)
     pg = rm.path_gain.numpy()  # (tx, y, x)
-    cfg = MUNConfig(grid_cells=1, altitude_m=120.0, channel="radio_map", radio_map=str(path), hotspot_sizes=(3,),
+    cfg = MUNConfig(grid_cells=1, altitude_m=120.0, channel="radio_map", radio_map=str(path), indoor_loss_db=0.0,
+                    hotspot_sizes=(3,),
                     n_scattered=0, hotspot_margin_m=10.0)
     xs = (np.arange(10) + 0.5) * 10.0
     users = np.array([(x, y) for x in xs for y in xs])

@@ -112,3 +112,24 @@ def radio_map_validation_table(path: Path) -> str:
 def _excess(place: Dict[str, Any]) -> str:
     lo, hi = place["excess_p10_p90_db"]
     return f"{place['excess_median_db']:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+
+@register("city_brief", SOURCE, optional=True)
+def city_brief_table(path: Path) -> str:
+    """One line per scene: its square and fleet, and at each altitude K-means, the first model and
+    the channel-blind greedy as % of greedy on the ray-traced map (mean over the families)."""
+    data = _data(path)
+    s = data["summary"]
+    model = s["models"][0]
+    shown = ["K-means", model, "greedy (formula)"]
+    alts = sorted({c["altitude_m"] for c in s["cells"].values()}, reverse=True)
+    head = ["scene", "UAVs"] + [f"{a:g} m: {n}" if n != model else f"{a:g} m: `{n}`" for a in alts for n in shown]
+    body = []
+    for scene in dict.fromkeys(c["scene"] for c in s["cells"].values()):
+        cells = [c for c in s["cells"].values() if c["scene"] == scene]
+        row = [scene.replace("_", " "), cells[0]["n_uavs"]]
+        for a in alts:
+            at = [c for c in cells if c["altitude_m"] == a]
+            row += [f"{sum(c['pct_greedy'][n] for c in at) / len(at):.1f} %" for n in shown]
+        body.append(row)
+    return md_table(head, body)
