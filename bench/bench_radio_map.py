@@ -26,7 +26,7 @@ import numpy as np
 
 from sb3_mun.core.channel import ChannelParams, link
 from sb3_mun.core.records import pack
-from sb3_mun.evaluation.city_benchmark import scene_cfg
+from sb3_mun.evaluation.benchmarks.cities import scene_cfg
 from sb3_mun.uds import benchmark_pool
 
 

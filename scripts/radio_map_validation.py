@@ -1,6 +1,6 @@
 """The committed radio maps against the formulas: line-of-sight share by elevation against
 Al-Hourani's curve, excess loss over free space by elevation
-(:mod:`sb3_mun.evaluation.radio_map_validation`).
+(:mod:`sb3_mun.evaluation.benchmarks.radio_maps`).
 
     python scripts/radio_map_validation.py     # results/radio_map_validation.json, docs/radio_map_validation.png
 """
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from sb3_mun.common.files import atomic_write_text
-from sb3_mun.evaluation.radio_map_validation import validation, validation_figure
+from sb3_mun.evaluation.benchmarks.radio_maps import validation, validation_figure
 
 ROOT = Path(__file__).resolve().parent.parent
 

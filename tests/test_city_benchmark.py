@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sb3_mun.core.radio_map import load, resolve
-from sb3_mun.evaluation.city_benchmark import CITY_SCENES, city_cells, city_evaluate, city_fleet, city_scenes, \
+from sb3_mun.evaluation.benchmarks.cities import CITY_SCENES, city_cells, city_evaluate, city_fleet, city_scenes, \
     format_cities, scene_cfg
 
 

@@ -17,12 +17,12 @@ def _data(path: Path) -> Dict[str, Any]:
     data = read_json(path)
     if not isinstance(data.get("summary"), dict) or not isinstance(data["summary"].get("cells"), dict):
         raise ValueError(f"{path}: expected a 'summary' with 'cells' (written by "
-                         "sb3_mun.evaluation.city_benchmark.city_evaluate)")
+                         "sb3_mun.evaluation.benchmarks.cities.city_evaluate)")
     return data
 
 
 def _target(c: Dict[str, Any], model: str) -> str:
-    from sb3_mun.evaluation.city_benchmark import TARGET_PCT_GREEDY
+    from sb3_mun.evaluation.benchmarks.cities import TARGET_PCT_GREEDY
 
     if c["target_met"] is None:
         return "(350 m only)"

@@ -130,7 +130,7 @@ def validation(names: Sequence[str] = ()) -> Dict[str, Any]:
     for name in names or available_tables():
         scene, alt = name.rsplit("_", 1)
         out[name] = table_validation(load(resolve(scene, float(alt[:-1]))))
-    return {"schema": "sb3_mun.evaluation.radio_map_validation/1", "tables": out,
+    return {"schema": "sb3_mun.evaluation.benchmarks.radio_maps/1", "tables": out,
             "al_hourani_envs": {k: list(v) for k, v in AL_HOURANI_ENVS.items()}}
 
 
@@ -139,7 +139,7 @@ def validation_figure(data: Dict[str, Any], path: PathLike):
     thin: links to cells touching a footprint; solid 350 m, dashed 120 m) and the published
     Al-Hourani environments (grey, dotted); median excess loss of street links without line of
     sight by elevation."""
-    from sb3_mun.evaluation.figures import _new_figure, save_png
+    from sb3_mun.evaluation.reports.figures import _new_figure, save_png
 
     fig = _new_figure(11.0, 4.4)
     ax1, ax2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)

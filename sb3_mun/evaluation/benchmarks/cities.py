@@ -30,7 +30,7 @@ from sb3_mun.evaluation.cells import Cell
 from sb3_mun.uds import benchmark_pool
 
 #: ``results/city_benchmark.json``'s schema
-SCHEMA = "sb3_mun.evaluation.city_benchmark/1"
+SCHEMA = "sb3_mun.evaluation.benchmarks.cities/1"
 #: the city scenes (Sionna RT's), in the tables' order
 CITY_SCENES = ("munich", "etoile", "florence", "san_francisco")
 #: UAV altitudes of the committed tables (m): the paper's, and the usual legal ceiling for drones

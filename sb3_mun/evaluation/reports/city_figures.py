@@ -10,8 +10,8 @@ import numpy as np
 
 from sb3_mun.common.files import PathLike
 from sb3_mun.evaluation.cells import model_cell_cfg
-from sb3_mun.evaluation.city_benchmark import CITY_ALTITUDES_M, scene_cfg
-from sb3_mun.evaluation.figures import _new_figure, save_png
+from sb3_mun.evaluation.benchmarks.cities import CITY_ALTITUDES_M, scene_cfg
+from sb3_mun.evaluation.reports.figures import _new_figure, save_png
 from sb3_mun.uds import benchmark_pool
 
 
