@@ -15,6 +15,7 @@ from typing import Any, ClassVar, Dict, List, Optional, Sequence, Tuple
 import yaml
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.common.radio_tables import check as check_radio_table
 
 RB_MODELS = ("full_load", "random")
 #: the radio channels (``MUNConfig.channel``): the paper's, Al-Hourani et al.'s and TR 36.777's
@@ -348,10 +349,7 @@ class MUNConfig:
                 bad("channel_form", "channel='radio_map' is a deterministic table: only 'expected'")
             if self.shadowing_db != 0:
                 bad("shadowing_db", "channel='radio_map' is a ray-traced table: leave it 0")
-            # the table's module imports nothing of this one at module level: not a circle
-            from sb3_mun.core.radio_map import table_of
-
-            table_of(self)
+            check_radio_table(self)
         elif self.radio_map is not None:
             bad("radio_map", f"only channel='radio_map' reads a table (channel={self.channel!r}): leave it None")
         if self.channel == "paper" and self.channel_form != "expected":

@@ -134,12 +134,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         "channel, plain rows (default model: the shipped general policy); writes "
                         "<out>/channels/results.json")
     p.add_argument("--cities", action="store_true",
-                   help="only the city benchmark: the committed ray-traced radio maps (Munich, Etoile, Florence, "
-                        "San Francisco at 350 m and 120 m) x UD families in streets, fleets sized to the area, "
-                        "every baseline placed under the ray-traced channel (default model: the shipped general "
-                        "policy; see sb3_mun.evaluation.benchmarks.cities); writes <out>/cities/results.json")
-    p.add_argument("--city-scenes", default=None,
-                   help="scenes of the city benchmark, comma separated (default: every committed one)")
+                   help="only the city benchmark: ray-traced radio maps of four cities at 350 m and 120 m x UD "
+                        "families in streets, baselines placed under them (default model: the shipped general "
+                        "policy; sb3_mun.evaluation.benchmarks.cities); writes <out>/cities/")
+    p.add_argument("--city-scenes", default=None, help="city scenes, comma separated (default: all)")
     p.add_argument("--city-n-uds", type=int, default=None, help="UDs per city cell (default 15)")
     p.add_argument("--city-users", default="streets", choices=("streets", "anywhere"),
                    help="where the city UDs' users stand (MUNConfig.radio_map_users)")
@@ -389,23 +387,18 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
 
 
 def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
-    """``--cities``: the city benchmark only, into ``<out>/cities/results.json``."""
-    import json
-
-    from sb3_mun.common.files import atomic_write_text
-    from sb3_mun.evaluation.benchmarks.cities import CITY_N_UDS, city_cells, city_evaluate, format_cities
+    """``--cities``: the city benchmark only, into ``<out>/cities/`` (results.json, a figure per scene)."""
+    from sb3_mun.evaluation.benchmarks.cities import CITY_N_UDS, city_cells, run_cities
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
         return _fail(prog, "--cities runs the city benchmark only (each table sets its own grid, altitude and "
                            "channel): drop --benchmark / --benchmark-only / --scale / --dynamic / --mun")
     models = _general_unless_given(args, models)
-    if not models:
-        return _fail(prog, "no shipped general model in models/ for the city benchmark: pass --model PATH")
     flat = [m.name for m in models if m.cfg.observation != "local"]
-    if flat:
-        return _fail(prog, f"{flat}: the city grids are not the paper's; pass models trained with "
-                           "MUNConfig(observation='local')")
+    if not models or flat:
+        return _fail(prog, f"{flat or 'no shipped general model'}: the city benchmark flies models trained with "
+                           "MUNConfig(observation='local') (default: the shipped general policy); pass --model PATH")
     try:
         cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None,
                            n_uds=args.city_n_uds or CITY_N_UDS, rb_model=args.rb_model or models[0].cfg.rb_model,
@@ -414,22 +407,10 @@ def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optio
         return _fail(prog, str(exc))
     cache = BaselineCache(enabled=not args.no_cache)
     t0 = time.perf_counter()
-    print(f"city benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
-    results = city_evaluate(models, cells, seed=args.seed, symmetrize=not args.no_symmetrize, cache=cache,
-                            budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
-    print()
-    print(format_cities(results))
-    out = _output_folder(args, models, groups, out)
-    path = out / "cities" / "results.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, json.dumps(results, indent=1))
-    print(f"\nwrote {path}; {time.perf_counter() - t0:.1f} s, baseline cache {_cache_line(cache)}")
-    if not args.no_figures:
-        from sb3_mun.evaluation.reports.city_figures import city_figure
-
-        for scene in dict.fromkeys(c.cfg.radio_map for c in cells):
-            fig = city_figure(models[0], scene, path.parent / f"{scene}.png")
-            print(f"wrote {fig}")
+    run_cities(models, cells, lambda: _output_folder(args, models, groups, out) / "cities", seed=args.seed,
+               symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s, n_jobs=args.n_jobs,
+               figures=not args.no_figures)
+    print(f"{time.perf_counter() - t0:.1f} s, baseline cache {_cache_line(cache)}")
     return 0
 
 

@@ -40,13 +40,10 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from sb3_mun.common.files import PathLike, atomic_path
+from sb3_mun.common.radio_tables import FORMAT, TABLES_DIR, available_tables, check_meta, resolve
 
-#: folder of the committed tables, ``<scene>_<altitude>m.npz``
-TABLES_DIR = Path(__file__).resolve().parent / "radio_maps"
 #: code of a cell no ray reached (gain 0)
 NO_PATH = -32768
-#: the file format's version (``meta["format"]``)
-FORMAT = 1
 #: speed of light (m/s), as Sionna RT uses it
 SPEED_OF_LIGHT_M_S = 299792458.0
 
@@ -165,30 +162,6 @@ def write_table(path: PathLike, meta: Dict[str, Any], excess_db: np.ndarray, los
     return path
 
 
-def available_tables() -> Tuple[str, ...]:
-    """The committed tables' names, ``<scene>_<altitude>m``."""
-    return tuple(sorted(p.stem for p in TABLES_DIR.glob("*.npz")))
-
-
-def resolve(radio_map: str, altitude_m: float) -> Path:
-    """The file of a table: a committed scene name (the table at ``altitude_m``) or a path.
-
-    :param radio_map: ``MUNConfig.radio_map``
-    :param altitude_m: the UAV altitude (m)
-    :raises ValueError: no such table
-    """
-    path = Path(radio_map)
-    if path.suffix == ".npz":
-        if not path.is_file():
-            raise ValueError(f"MUNConfig.radio_map={radio_map!r}: no such file")
-        return path
-    committed = TABLES_DIR / f"{radio_map}_{altitude_m:g}m.npz"
-    if not committed.is_file():
-        raise ValueError(f"MUNConfig.radio_map={radio_map!r}: no committed table for altitude_m={altitude_m:g} "
-                         f"(committed: {', '.join(available_tables()) or 'none'}; or give a path to an .npz)")
-    return committed
-
-
 @functools.lru_cache(maxsize=None)
 def _load(path: Path, mtime_ns: int) -> RadioMapTable:
     with np.load(path) as data:
@@ -251,22 +224,13 @@ def table_of(cfg) -> RadioMapTable:
 
 
 def check(table: RadioMapTable, cfg) -> None:
-    """Raise a ``ValueError`` naming the field where a table does not fit a scenario.
+    """Raise a ``ValueError`` naming the field where a table does not fit a scenario
+    (:func:`sb3_mun.common.radio_tables.check_meta`).
 
     :param table: the table
     :param cfg: the scenario (a ``MUNConfig``)
     """
-    m = table.meta
-    where = f"the radio map {table.path.name} ({m['scene']})"
-    for name, mine in (("grid_cells", cfg.grid_cells), ("cell_m", cfg.cell_m), ("altitude_m", cfg.altitude_m),
-                       ("carrier_mhz", cfg.carrier_mhz)):
-        if not math.isclose(float(mine), float(m[name]), rel_tol=0.0, abs_tol=1e-9):
-            raise ValueError(f"MUNConfig.{name}={mine!r}: {where} was made for {name}={m[name]!r}")
-    reach = table.half * m["ground_cell_m"]
-    if cfg.coverage_radius_m >= reach:
-        raise ValueError(f"MUNConfig.aperture_deg={cfg.aperture_deg!r}: the coverage radius "
-                         f"{cfg.coverage_radius_m:.1f} m reaches past {where}'s windows ({reach:g} m, made for "
-                         f"aperture_deg={m['aperture_deg']:g})")
+    check_meta(table.meta, table.path, cfg)
 
 
 # --------------------------------------------------------------------------- compiled lookup
@@ -443,3 +407,8 @@ def meta_of(radio_map: str, altitude_m: Optional[float] = None) -> Dict[str, Any
     :param altitude_m: the UAV altitude (m), for a name
     """
     return load(resolve(radio_map, altitude_m if altitude_m is not None else float("nan"))).meta
+
+
+__all__ = ["FORMAT", "NO_PATH", "TABLES_DIR", "MapParams", "RadioMapTable", "available_tables", "check", "digest_of",
+           "free_space_loss_db", "gain_of", "indoor_gain", "load", "map_gain", "map_params", "map_view", "meta_of",
+           "resolve", "street_users", "table_meta", "table_of", "write_table"]

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -181,6 +182,44 @@ def city_evaluate(models, cells: Sequence[Cell], seed: int = 0, symmetrize: bool
     out["summary"] = city_summary(out)
     out["wall_s"] = round(time.perf_counter() - t0, 1)
     return out
+
+
+def run_cities(models, cells: Sequence[Cell], out_dir, seed: int = 0, symmetrize: bool = True, cache=None,
+               budget_s: float = 5.0, n_jobs: int = 1, figures: bool = True) -> Path:
+    """:func:`city_evaluate`, printed (:func:`format_cities`), written to ``<out_dir>/results.json``
+    with a figure per scene (:func:`sb3_mun.evaluation.reports.city_figures.city_figure`).
+
+    :param models: loaded models (the first one drawn in the figures)
+    :param cells: :func:`city_cells`
+    :param out_dir: the folder, or a function returning it (called once the results exist)
+    :param seed: see :func:`city_evaluate`
+    :param symmetrize: see :func:`city_evaluate`
+    :param cache: see :func:`city_evaluate`
+    :param budget_s: see :func:`city_evaluate`
+    :param n_jobs: see :func:`city_evaluate`
+    :param figures: draw the figures
+    :return: the results file
+    """
+    import json
+
+    from sb3_mun.common.files import atomic_write_text
+
+    print(f"city benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
+    results = city_evaluate(models, cells, seed=seed, symmetrize=symmetrize, cache=cache, budget_s=budget_s,
+                            n_jobs=n_jobs, verbose=1)
+    print(f"\n{format_cities(results)}")
+    folder = Path(out_dir() if callable(out_dir) else out_dir)
+    path = folder / "results.json"
+    atomic_write_text(path, json.dumps(results, indent=1))
+    print(f"\nwrote {path}")
+    if figures and models:
+        from sb3_mun.evaluation.reports.city_figures import city_figure
+
+        for scene in dict.fromkeys(c.cfg.radio_map for c in cells):
+            alts = dict.fromkeys(c.cfg.altitude_m for c in cells if c.cfg.radio_map == scene)
+            cfgs = [scene_cfg(scene, a, cells[0].cfg.rb_model, ud_family="hotspots") for a in alts]
+            print(f"wrote {city_figure(models[0], cfgs, folder / f'{scene}.png')}")
+    return path
 
 
 def _mean_ci(values: Sequence[float]) -> Dict[str, Any]:

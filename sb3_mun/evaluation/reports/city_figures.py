@@ -10,22 +10,20 @@ import numpy as np
 
 from sb3_mun.common.files import PathLike
 from sb3_mun.evaluation.cells import model_cell_cfg
-from sb3_mun.evaluation.benchmarks.cities import CITY_ALTITUDES_M, scene_cfg
 from sb3_mun.evaluation.reports.figures import _new_figure, save_png
 from sb3_mun.uds import benchmark_pool
 
 
-def city_figure(model, scene: str, path: PathLike, altitudes_m: Sequence[float] = CITY_ALTITUDES_M,
-                family: str = "hotspots", ud_index: int = 0, name: Optional[str] = None) -> Path:
-    """One panel per altitude: the ground mask (buildings dark), the UD's users coloured by
-    their serving UAV (unserved: black crosses), the policy's final UAVs with their coverage
-    discs, and in the title its served users against greedy's under the ray-traced channel.
+def city_figure(model, cfgs: Sequence, path: PathLike, ud_index: int = 0, name: Optional[str] = None) -> Path:
+    """One panel per scenario (a scene at each altitude,
+    :func:`sb3_mun.evaluation.benchmarks.cities.scene_cfg`): the ground mask (buildings dark), a
+    UD's users coloured by their serving UAV (unserved: black crosses), the policy's final UAVs
+    with their coverage discs, and in the title its served users against greedy's under the
+    ray-traced channel.
 
     :param model: a :class:`~sb3_mun.evaluation.loading.LoadedModel`
-    :param scene: a scene with committed tables at ``altitudes_m``
+    :param cfgs: ``MUNConfig(channel="radio_map")`` scenarios; the UD is of each one's ``ud_family``
     :param path: the ``.png``
-    :param altitudes_m: UAV altitudes (m)
-    :param family: the UD's family
     :param ud_index: the UD of the family's test pool over the scene
     :param name: the policy's name in the titles (default the model's)
     """
@@ -34,15 +32,15 @@ def city_figure(model, scene: str, path: PathLike, altitudes_m: Sequence[float] 
     from sb3_mun.placements.baselines import greedy_positions, placement_served
 
     name = name or model.name
-    fig = _new_figure(5.2 * len(altitudes_m), 5.4)
-    for k, alt in enumerate(altitudes_m):
-        cfg = scene_cfg(scene, float(alt), ud_family=family)
-        users = benchmark_pool(family, ud_index + 1, cfg=cfg, min_users=cfg.n_uavs)[ud_index]
+    fig = _new_figure(5.2 * len(cfgs), 5.4)
+    for k, cfg in enumerate(cfgs):
+        scene, alt = cfg.radio_map, cfg.altitude_m
+        users = benchmark_pool(cfg.ud_family, ud_index + 1, cfg=cfg, min_users=cfg.n_uavs)[ud_index]
         play = model_cell_cfg(model.cfg, cfg)
         episode = rollout(model.model, play, users)
         greedy = placement_served(users, greedy_positions(users, cfg), cfg)
         table = table_of(cfg)
-        ax = fig.add_subplot(1, len(altitudes_m), k + 1)
+        ax = fig.add_subplot(1, len(cfgs), k + 1)
         side = cfg.side_m
         ax.imshow(np.where(table.ground.T, 1.0, 0.35), origin="lower", extent=(0, side, 0, side), cmap="gray",
                   vmin=0.0, vmax=1.0, interpolation="nearest")
