@@ -18,8 +18,8 @@ import pytest
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core import MUNModel
-from sb3_mun.core.channel import ChannelParams, link, link_loss_db
-from sb3_mun.core.radio_map import available_tables, free_space_loss_db, gain_of, load, resolve
+from sb3_mun.core.channel import ChannelParams, link, link_loss_db, map_gains
+from sb3_mun.core.radio_map import available_tables, free_space_loss_db, load, resolve
 from sb3_mun.core.records import pack
 from sb3_mun.uds import benchmark_pool, make_pool
 from sb3_mun.uds.registry import BENCHMARK_FAMILIES
@@ -84,7 +84,7 @@ def test_link_reads_the_cell_the_user_stands_in():
     # user 2 stands in ground cell (13, 9): window cell (13 - 10 + 7, 9 - 10 + 7) of intersection (1, 1)
     assert gain[2, 0] == table.gain[1 * 3 + 1, 10, 6]
     assert gain[0, 1] == gain[3, 0] == 0.0
-    assert np.array_equal(gain, gain_of(cfg, users, uavs) * covers)
+    assert np.array_equal(gain, map_gains(cfg, users, uavs) * covers)
     loss = link_loss_db(users, uavs, cp)
     assert loss[2, 0] == pytest.approx(-10 * math.log10(gain[2, 0]))
     # one UAV, no interference: SINR = P G / n0
@@ -223,7 +223,7 @@ def test_sionna_solve_matches_the_reader(tmp_path):
     xs = (np.arange(10) + 0.5) * 10.0
     users = np.array([(x, y) for x in xs for y in xs])
     uavs = np.array([[0.0, 0.0], [0.0, 100.0], [100.0, 0.0], [100.0, 100.0]])
-    got = gain_of(cfg, users, uavs)
+    got = map_gains(cfg, users, uavs)
     want = np.array([[pg[k, int(u[1] // 10), int(u[0] // 10)] for k in range(4)] for u in users])
     near = np.hypot(users[:, None, 0] - uavs[None, :, 0], users[:, None, 1] - uavs[None, :, 1]) < cfg.coverage_radius_m
     both = near & (want > 0)
@@ -248,8 +248,8 @@ def test_indoor_users_get_the_penetration_loss():
     users = np.array([street, indoor])
     uav = np.round(users[:1] / 100.0) * 100.0
     uavs = np.array([uav[0], np.round(indoor / 100.0) * 100.0])
-    plain = gain_of(dataclasses.replace(base, indoor_loss_db=0.0), users, uavs)
-    lossy = gain_of(base, users, uavs)
+    plain = map_gains(dataclasses.replace(base, indoor_loss_db=0.0), users, uavs)
+    lossy = map_gains(base, users, uavs)
     assert lossy[0, 0] == plain[0, 0] > 0
     assert lossy[1, 1] == pytest.approx(plain[1, 1] * 10 ** (-TR38901_LOW_LOSS_O2I_DB / 10))
     with pytest.raises(ValueError, match=r"MUNConfig\.indoor_loss_db=-1.0: must be >= 0"):

@@ -65,8 +65,8 @@ class ChannelParams(NamedTuple):
     :param eta_nlos_db: Al-Hourani's excess loss of an NLoS link (dB)
     :param shadowing_db: standard deviation of the log-normal shadowing (dB; 0: none)
     :param channel_seed: seed of the links' random draws
-    :param map_address: the radio map's fields (:class:`~sb3_mun.core.radio_map.MapParams`;
-        zeros under the formula channels), ``map_address`` to ``map_side_m``
+    :param map_address: the radio map's fields, ``map_address`` to ``map_side_m``
+        (:func:`~sb3_mun.core.radio_map.map_params`; zeros under the formula channels)
     """
 
     coverage_radius_m: float
@@ -546,6 +546,29 @@ def link(users_xy: np.ndarray, uavs_xy: np.ndarray, cp: np.ndarray):
                 sinr[u, i] = s
                 n_need[u, i] = _rbs_needed_scalar(s, r_min_bps, rb_bandwidth_hz)
     return covers, gain, sinr, n_need
+
+
+def map_gains(cfg: MUNConfig, users_xy: np.ndarray, uavs_xy: np.ndarray) -> np.ndarray:
+    """A radio map's gains ``(U, I)`` for users and UAVs at intersections (m), every pair within
+    the table's windows (0 beyond; :func:`sb3_mun.core.radio_map.map_gain`): a reference for tests.
+
+    :param cfg: a ``MUNConfig(channel="radio_map")``
+    :param users_xy: user positions ``(U, 2)`` (m)
+    :param uavs_xy: UAV positions ``(I, 2)`` (m)
+    """
+    return _map_gains(np.ascontiguousarray(users_xy, dtype=np.float64), np.ascontiguousarray(uavs_xy, dtype=np.float64),
+                      pack(ChannelParams.from_config(cfg)))
+
+
+@nb.njit(cache=True)
+def _map_gains(users_xy, uavs_xy, cp):
+    p = cp[0]
+    table = map_view(p)
+    out = np.zeros((users_xy.shape[0], uavs_xy.shape[0]))
+    for u in range(users_xy.shape[0]):
+        for i in range(uavs_xy.shape[0]):
+            out[u, i] = map_gain(table, p, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1])
+    return out
 
 
 class PathLossChannel:

@@ -234,25 +234,6 @@ def check(table: RadioMapTable, cfg) -> None:
 
 
 # --------------------------------------------------------------------------- compiled lookup
-class MapParams(NamedTuple):
-    """The radio-map fields of the channel record (zeros under the formula channels).
-
-    :param map_address: address of the table's linear gains (float64, C order)
-    :param map_pid: the process that loaded them (the address is valid there only)
-    :param map_half: ground cells of a window on each side of its intersection
-    :param map_cells_per_cell: ground cells per grid cell's side
-    :param map_ground_m: side of one ground cell (m)
-    :param map_side_m: side of the mapped square (m)
-    """
-
-    map_address: int = 0
-    map_pid: int = 0
-    map_half: int = 0
-    map_cells_per_cell: int = 0
-    map_ground_m: float = 0.0
-    map_side_m: float = 0.0
-
-
 def footprint_cells(table: RadioMapTable) -> np.ndarray:
     """Whether each window cell ``(I_grid, W, W)`` touches a building footprint (not a street;
     cells outside the square: false)."""
@@ -284,17 +265,22 @@ def indoor_gain(table: RadioMapTable, indoor_loss_db: float) -> np.ndarray:
     return _INDOOR[key]
 
 
-def map_params(cfg) -> MapParams:
-    """The record fields of a scenario's radio map (:class:`MapParams`; zeros without one).
+def map_params(cfg) -> Tuple[int, int, int, int, float, float]:
+    """The radio-map fields of the channel record (:class:`~sb3_mun.core.channel.ChannelParams`),
+    zeros without a radio map: ``map_address`` (of the table's linear gains, float64, C order),
+    ``map_pid`` (the process that loaded them: the address is valid there only), ``map_half``
+    (ground cells of a window on each side of its intersection), ``map_cells_per_cell`` (ground
+    cells per grid cell's side), ``map_ground_m`` (ground cell side, m), ``map_side_m`` (side of
+    the mapped square, m).
 
     :param cfg: the scenario
     """
     if cfg.channel != "radio_map":
-        return MapParams()
+        return 0, 0, 0, 0, 0.0, 0.0
     table = table_of(cfg)
     gain = indoor_gain(table, float(cfg.indoor_loss_db))
-    return MapParams(int(gain.ctypes.data), _getpid(), table.half, table.cells_per_cell,
-                     float(table.meta["ground_cell_m"]), table.side_m)
+    return (int(gain.ctypes.data), _getpid(), table.half, table.cells_per_cell, float(table.meta["ground_cell_m"]),
+            table.side_m)
 
 
 def _getpid() -> int:
@@ -365,32 +351,6 @@ def map_gain(table, p, ux: float, uy: float, vx: float, vy: float) -> float:
     return table[((ix * m + iy) * w + a) * w + b]
 
 
-def gain_of(cfg, users_xy: np.ndarray, uavs_xy: np.ndarray) -> np.ndarray:
-    """The table's gains ``(U, I)`` for users and UAVs at intersections (m), every pair within
-    the window's reach (0 beyond): a reference for tests and figures.
-
-    :param cfg: a ``MUNConfig(channel="radio_map")``
-    :param users_xy: user positions ``(U, 2)`` (m)
-    :param uavs_xy: UAV positions ``(I, 2)`` (m)
-    """
-    from sb3_mun.core.records import pack
-
-    rec = pack(map_params(cfg))
-    return _gains(np.ascontiguousarray(users_xy, dtype=np.float64), np.ascontiguousarray(uavs_xy, dtype=np.float64),
-                  rec)
-
-
-@nb.njit(cache=True)
-def _gains(users_xy, uavs_xy, rec):
-    p = rec[0]
-    table = map_view(p)
-    out = np.zeros((users_xy.shape[0], uavs_xy.shape[0]))
-    for u in range(users_xy.shape[0]):
-        for i in range(uavs_xy.shape[0]):
-            out[u, i] = map_gain(table, p, users_xy[u, 0], users_xy[u, 1], uavs_xy[i, 0], uavs_xy[i, 1])
-    return out
-
-
 def street_users(cfg, users_xy: np.ndarray) -> np.ndarray:
     """Whether each user stands in a street cell of the scenario's radio map.
 
@@ -409,6 +369,6 @@ def meta_of(radio_map: str, altitude_m: Optional[float] = None) -> Dict[str, Any
     return load(resolve(radio_map, altitude_m if altitude_m is not None else float("nan"))).meta
 
 
-__all__ = ["FORMAT", "NO_PATH", "TABLES_DIR", "MapParams", "RadioMapTable", "available_tables", "check", "digest_of",
-           "free_space_loss_db", "gain_of", "indoor_gain", "load", "map_gain", "map_params", "map_view", "meta_of",
+__all__ = ["FORMAT", "NO_PATH", "TABLES_DIR", "RadioMapTable", "available_tables", "check", "digest_of",
+           "free_space_loss_db", "indoor_gain", "load", "map_gain", "map_params", "map_view", "meta_of",
            "resolve", "street_users", "table_meta", "table_of", "write_table"]
