@@ -66,3 +66,20 @@ def test_cli_refuses_mixed_benchmarks(capsys):
 
     assert main(["--cities", "--scale"]) == 2
     assert "--cities runs the city benchmark only" in capsys.readouterr().err
+
+
+def test_general_flies_over_munich():
+    """The shipped general policy over Munich's ray-traced map: a UD in the streets, one episode,
+    its served users those the channel gives its final placement."""
+    import dataclasses
+
+    from sb3_mun.evaluation.loading import load_model
+    from sb3_mun.evaluation.rollout import rollout
+    from sb3_mun.placements.baselines import placement_served
+    from sb3_mun.uds import benchmark_pool
+
+    model, cfg = load_model("models/general")
+    munich = dataclasses.replace(cfg, grid_cells=11, channel="radio_map", radio_map="munich")
+    users = benchmark_pool("hotspots", 1, cfg=munich)[0]
+    episode = rollout(model, munich, users)
+    assert episode.final_served == placement_served(users, episode.positions[-1], munich) > 0

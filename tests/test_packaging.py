@@ -47,6 +47,11 @@ def _third_party_imports():
     return sorted(found - set(sys.stdlib_module_names) - {"sb3_mun", "__future__"})
 
 
+#: modules of the optional extras (imported inside functions of their own modules, never pinned
+#: in requirements.txt): module -> (extra, distribution)
+EXTRA_MODULES = {"sionna": ("raytracing", "sionna-rt"), "mitsuba": ("raytracing", "mitsuba")}
+
+
 def test_every_imported_distribution_is_declared_and_pinned():
     dists = importlib.metadata.packages_distributions()
     declared = {_name(r) for r in PYPROJECT["project"]["dependencies"]}
@@ -55,7 +60,11 @@ def test_every_imported_distribution_is_declared_and_pinned():
               if "==" in line and not line.startswith("#")}
     modules = _third_party_imports()
     assert {"scipy", "joblib", "torch", "stable_baselines3"} <= set(modules)
-    for module in modules:
+    extras = PYPROJECT["project"]["optional-dependencies"]
+    for module, (extra, dist) in EXTRA_MODULES.items():
+        assert dist in {_name(r) for r in extras[extra]}, f"{module}: not in the {extra!r} extra"
+        assert dist not in pinned, f"{dist}: an optional extra, not pinned in requirements.txt"
+    for module in (m for m in modules if m not in EXTRA_MODULES):
         names = {_name(d) for d in dists.get(module, [])}
         assert names, f"{module}: imported by sb3_mun but not installed"
         assert names & declared, f"{module} ({names}): not in pyproject's dependencies"

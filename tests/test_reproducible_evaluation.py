@@ -107,12 +107,14 @@ def test_symmetrised_episodes_do_not_depend_on_threads_or_batch(torch_threads):
 
 
 # ------------------------------------------------------------------ committed placements
-def test_committed_placements_cover_the_default_evaluation_and_the_scale_benchmark():
+def test_committed_placements_cover_the_default_evaluation_and_the_scale_and_city_benchmarks():
+    from sb3_mun.evaluation.benchmarks.cities import default_city_cells
     from sb3_mun.evaluation.benchmarks.scale import default_scale_cells, scale_restarts
 
     committed = CommittedPlacements()
     cells = [(stem, cell, 20) for stem, cell in default_cells()]
     cells += [(stem, cell, scale_restarts(cell.cfg)) for stem, cell in default_scale_cells()]
+    cells += [(stem, cell, 20) for stem, cell in default_city_cells()]
     assert {p.stem for p in COMMITTED_DIR.glob("*.npz")} == {stem for stem, _, _ in cells}
     for _, cell, restarts in cells:
         names = baseline_cache_names(max_restarts=restarts)

@@ -67,8 +67,9 @@ def check_physics(physics: Optional[Dict[str, Any]]) -> Dict[str, Any]:
 
 
 def channel_of(cfg: MUNConfig) -> Dict[str, Any]:
-    """The channel's fields of ``cfg`` (:data:`CHANNEL_FIELDS`) -> value."""
-    return {f: getattr(cfg, f) for f in CHANNEL_FIELDS}
+    """The channel's fields of ``cfg`` (:data:`CHANNEL_FIELDS`) -> value (``radio_map`` only when
+    one is set)."""
+    return {f: getattr(cfg, f) for f in CHANNEL_FIELDS if f != "radio_map" or cfg.radio_map is not None}
 
 
 def channel_text(channel: Dict[str, Any]) -> str:
