@@ -268,7 +268,8 @@ def format_cities(data: Dict[str, Any]) -> str:
     s = data.get("summary") or city_summary(data)
     names = s["rows"]
     cw = max(10, *(len(n) + 2 for n in names))
-    lines = ["mean served users per cell (users in streets, ray-traced channel)",
+    users = data.get("protocol", {}).get("users", "streets")
+    lines = [f"mean served users per cell (users {'in streets' if users == 'streets' else users}, ray-traced channel)",
              "cell".ljust(28) + "UAVs".rjust(6) + "".join(n.rjust(cw) for n in names)]
     for column, c in s["cells"].items():
         lines.append(column.ljust(28) + str(c["n_uavs"]).rjust(6)

@@ -40,6 +40,16 @@ def _target(c: Dict[str, Any], model: str) -> str:
 def city_summary_table(path: Path) -> str:
     """One line per city cell: the UAVs, every row's mean served users (the channel-blind greedy
     beside them), the first model's % of greedy, its paired difference to K-means and the target."""
+    return _cells_table(path)
+
+
+@register("city_anywhere", "results/city_benchmark_anywhere.json", optional=True)
+def city_anywhere_table(path: Path) -> str:
+    """:func:`city_summary_table` of the run with users anywhere (indoors too)."""
+    return _cells_table(path)
+
+
+def _cells_table(path: Path) -> str:
     data = _data(path)
     s = data["summary"]
     model = s["models"][0]
@@ -53,8 +63,10 @@ def city_summary_table(path: Path) -> str:
                      *[f"{c['served'][n]['mean']:.1f}" for n in names], f"{c['pct_greedy'][model]:.1f} %",
                      mean_ci(vs["mean"], vs["ci95"], signed=True), _target(c, model)])
     proto = data.get("protocol", {})
+    where = ("every user in a street" if proto.get("users", "streets") == "streets" else
+             "users where the family put them, indoors too, with the penetration loss")
     note = (f"Mean served users over {proto.get('n_uds_per_cell', '?')} UDs per cell (the family's fixed test UDs "
-            "over the scene's square, 50-200 users per km², every user in a street); fleets of "
+            f"over the scene's square, 50-200 users per km², {where}); fleets of "
             f"{proto.get('fleet', '?')}. Every baseline is placed under the ray-traced channel; greedy (formula) is "
             "greedy placed under the paper's formula channel: as the formula counts its served users, and as the ray "
             f"tracer does. `{model}` − K-means: paired difference with its 95 % interval. Target (at 350 m): at "
