@@ -59,7 +59,7 @@ DYNAMIC_GRIDS: Tuple[Tuple[int, Tuple[int, ...], Tuple[str, ...]], ...] = (
 #: K-means re-placement periods tried (moves)
 KMEANS_PERIODS = (5, 15)
 #: rows of the tracking baselines, in order
-BASELINE_ROWS = ("greedy re-planner",) + tuple(f"K-means every {k}" for k in KMEANS_PERIODS) + (
+BASELINE_ROWS = ("greedy re-planner", "best response") + tuple(f"K-means every {k}" for k in KMEANS_PERIODS) + (
     "held", "upper bound")
 
 
@@ -176,7 +176,8 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
                 period = int(name.rsplit(" ", 1)[1])
                 flights[name] = [fly_baseline("kmeans", m, cell.cfg, scorer, bounds, period=period) for m in missions]
             else:
-                kind = {"greedy re-planner": "greedy", "held": "held", "upper bound": "bound"}[name]
+                kind = {"greedy re-planner": "greedy", "best response": "best_response", "held": "held",
+                        "upper bound": "bound"}[name]
                 flights[name] = [fly_baseline(kind, m, cell.cfg, scorer, bounds) for m in missions]
             timings[name] = round(time.perf_counter() - t, 3)
     rows = {}
@@ -184,11 +185,25 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
         per = [flight_metrics(m, e, bound_served(m, e, bounds)) for m, e in zip(missions, episodes)]
         rows[name] = {"mean_served": [p["mean_served"] for p in per], "mean_bound": [p["mean_bound"] for p in per],
                       "handoffs_per_user_min": [p["handoffs_per_user_min"] for p in per],
-                      "recovery": [p["recovery"] for p in per]}
+                      "recovery": [p["recovery"] for p in per],
+                      "served_by_move": served_by_move(episodes, cell.n_moves)}
     return {"column": cell.column, "mobility": cell.mobility, "grid_m": cell.cfg.grid_m,
             "n_uavs": cell.cfg.n_uavs, "schedule": cell.schedule, "n_missions": cell.n_missions,
             "n_moves": cell.n_moves, "rows": rows, "timings": timings,
             "total_s": round(time.perf_counter() - t0, 3)}
+
+
+def served_by_move(episodes: Sequence[Any], n_moves: int) -> List[float]:
+    """Served users after every move (index 0: the start), mean over the flights; a flight
+    that ended early (its whole fleet lost) serves nobody after its end.
+
+    :param episodes: the flights (``served_total`` each)
+    :param n_moves: moves of the missions
+    """
+    out = np.zeros((len(episodes), n_moves + 1))
+    for k, e in enumerate(episodes):
+        out[k, :len(e.served_total)] = e.served_total[:n_moves + 1]
+    return [round(float(v), 3) for v in out.mean(axis=0)] if episodes else []
 
 
 def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cells: Sequence[DynamicCell],
@@ -196,7 +211,9 @@ def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cell
     import torch
 
     from sb3_mun.common.memory import retain_freed_memory
+    from sb3_mun.evaluation.controller import NetworkAlone, refinement_of
     from sb3_mun.evaluation.loading import load_dqn
+    from sb3_mun.evaluation.loop import NETWORK_SUFFIX
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     torch.set_num_threads(1)
@@ -205,6 +222,8 @@ def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cell
     for name, path in paths:
         model = load_dqn(path)
         policies.append((name, model))
+        if refinement_of(model) is not None:
+            policies.append((name + NETWORK_SUFFIX, NetworkAlone(model)))
         if name in symmetrize:
             policies.append((f"{name} + sym", SymmetrizedPolicy(model)))
     out = []
