@@ -406,8 +406,7 @@ def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optio
                            users=args.city_users)
     except ValueError as exc:
         return _fail(prog, str(exc))
-    cache = BaselineCache(enabled=not args.no_cache)
-    t0 = time.perf_counter()
+    cache, t0 = BaselineCache(enabled=not args.no_cache), time.perf_counter()
     run_cities(models, cells, lambda: _output_folder(args, models, groups, out) / "cities", seed=args.seed,
                symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s, n_jobs=args.n_jobs,
                figures=not args.no_figures)
