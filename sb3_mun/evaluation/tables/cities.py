@@ -133,9 +133,10 @@ def city_brief_table(path: Path) -> str:
     data = _data(path)
     s = data["summary"]
     model = s["models"][0]
-    shown = ["K-means", model, "greedy (formula)"]
+    shown = ["K-means", model, *[n for n in (f"{model} (network)",) if n in s["rows"]], "greedy (formula)"]
     alts = sorted({c["altitude_m"] for c in s["cells"].values()}, reverse=True)
-    head = ["scene", "UAVs"] + [f"{a:g} m: {n}" if n != model else f"{a:g} m: `{n}`" for a in alts for n in shown]
+    head = ["scene", "UAVs"] + [f"{a:g} m: {n}" if n not in s["models"] else f"{a:g} m: `{n}`" for a in alts
+                                for n in shown]
     body = []
     for scene in dict.fromkeys(c["scene"] for c in s["cells"].values()):
         cells = [c for c in s["cells"].values() if c["scene"] == scene]
