@@ -15,11 +15,19 @@ from typing import Any, ClassVar, Dict, List, Optional, Sequence, Tuple
 import yaml
 
 from sb3_mun.common.files import PathLike, atomic_write_text
+from sb3_mun.common.radio_tables import check as check_radio_table
 
 RB_MODELS = ("full_load", "random")
 #: the radio channels (``MUNConfig.channel``): the paper's, Al-Hourani et al.'s and TR 36.777's
 #: aerial models (docs/model.md, "Channels")
-CHANNELS = ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av")
+CHANNELS = ("paper", "al_hourani", "3gpp_uma_av", "3gpp_umi_av", "3gpp_rma_av", "radio_map")
+#: where a radio map's users stand (``MUNConfig.radio_map_users``): in street cells (outside
+#: every building footprint), or anywhere (indoors too, with the ray tracer's gain there)
+RADIO_MAP_USERS = ("streets", "anywhere")
+#: building-entry loss of 3GPP TR 38.901 Table 7.4.3-1's low-loss O2I model at 2 GHz (dB):
+#: 5 - 10 log10(0.3 10^(-L_glass/10) + 0.7 10^(-L_concrete/10)), L_glass = 2 + 0.2 f,
+#: L_concrete = 5 + 4 f, f = 2 GHz (the indoor term 0.5 d_in left out)
+TR38901_LOW_LOSS_O2I_DB = 11.8
 #: Al-Hourani, Kandeepan and Lardner (IEEE WCL 3(6), 2014): each environment's
 #: ``(a, b, eta_LoS dB, eta_NLoS dB)`` (``MUNConfig.channel_env``)
 AL_HOURANI_ENVS = {
@@ -128,7 +136,18 @@ class MUNConfig:
     :param channel: the path-loss model, a name of :data:`CHANNELS`: ``"paper"`` (free-space
         loss plus ``eta_db``, always line of sight), ``"al_hourani"`` (Al-Hourani et al. 2014,
         in ``channel_env``), ``"3gpp_uma_av"``, ``"3gpp_umi_av"``, ``"3gpp_rma_av"`` (TR 36.777
-        Annex B, for ``altitude_m`` in their height ranges, :data:`TR36777_ALTITUDES_M`)
+        Annex B, for ``altitude_m`` in their height ranges, :data:`TR36777_ALTITUDES_M`),
+        ``"radio_map"`` (a ray-traced table of path gains over a real city, ``radio_map``)
+    :param radio_map: with ``channel="radio_map"``: a committed table's scene (``"munich"``,
+        ``"etoile"``, ``"florence"``; the table at ``altitude_m``) or the path of an ``.npz``
+        (:mod:`sb3_mun.core.radio_map`); ``None`` with the other channels
+    :param radio_map_users: with ``channel="radio_map"``: where the UDs' users stand,
+        ``"streets"`` (every user in a ground cell outside the building footprints, moved
+        there from where the family put it) or ``"anywhere"`` (indoors too)
+    :param indoor_loss_db: with ``channel="radio_map"``: a penetration loss added to the
+        ray-traced loss of a user in a ground cell touching a building footprint (dB; default
+        :data:`TR38901_LOW_LOSS_O2I_DB`, 3GPP TR 38.901's low-loss building entry at 2 GHz);
+        no user stands there with ``radio_map_users="streets"``
     :param channel_env: the Al-Hourani environment, a name of :data:`AL_HOURANI_ENVS`
         (``"suburban"``, ``"urban"``, ``"dense_urban"``, ``"high_rise"``); required with
         ``channel="al_hourani"``, ``None`` with the others
@@ -193,6 +212,9 @@ class MUNConfig:
     channel_form: str = "expected"
     shadowing_db: float = 0.0
     channel_seed: int = 0
+    radio_map: Optional[str] = None
+    radio_map_users: str = "streets"
+    indoor_loss_db: float = TR38901_LOW_LOSS_O2I_DB
     # users
     hotspot_sizes: Tuple[int, ...] = (15, 35, 40)
     n_scattered: int = 10
@@ -263,7 +285,7 @@ class MUNConfig:
         for name in ("cell_m", "altitude_m", "aperture_deg", "carrier_mhz", "eta_db",
                      "tx_psd_dbm_hz", "noise_psd_dbm_hz", "rb_bandwidth_hz", "r_min_bps",
                      "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m",
-                     "alpha1", "alpha2", "alpha3", "d_p", "shadowing_db"):
+                     "alpha1", "alpha2", "alpha3", "d_p", "shadowing_db", "indoor_loss_db"):
             if not is_num(getattr(self, name)):
                 bad(name, "must be a finite number")
         for name in ("grid_cells", "n_uavs", "n_rb", "episode_steps"):
@@ -274,7 +296,7 @@ class MUNConfig:
                 bad(name, "must be > 0")
         for name in ("n_scattered", "broad_r", "heatmap_iters", "hotspot_std_m",
                      "hotspot_min_sep_m", "hotspot_margin_m", "coh_r_m", "d_p",
-                     "alpha1", "alpha2", "alpha3", "shadowing_db", "channel_seed"):
+                     "alpha1", "alpha2", "alpha3", "shadowing_db", "channel_seed", "indoor_loss_db"):
             if getattr(self, name) < 0:
                 bad(name, "must be >= 0")
         if not 0.0 < self.aperture_deg < 180.0:
@@ -318,6 +340,18 @@ class MUNConfig:
                                "leave it None")
         if self.channel_form not in CHANNEL_FORMS:
             bad("channel_form", f"must be one of {CHANNEL_FORMS}")
+        if self.radio_map_users not in RADIO_MAP_USERS:
+            bad("radio_map_users", f"must be one of {RADIO_MAP_USERS}")
+        if self.channel == "radio_map":
+            if not isinstance(self.radio_map, str) or not self.radio_map:
+                bad("radio_map", "channel='radio_map' needs a table: a committed scene name or the path of an .npz")
+            if self.channel_form != "expected":
+                bad("channel_form", "channel='radio_map' is a deterministic table: only 'expected'")
+            if self.shadowing_db != 0:
+                bad("shadowing_db", "channel='radio_map' is a ray-traced table: leave it 0")
+            check_radio_table(self)
+        elif self.radio_map is not None:
+            bad("radio_map", f"only channel='radio_map' reads a table (channel={self.channel!r}): leave it None")
         if self.channel == "paper" and self.channel_form != "expected":
             bad("channel_form", "channel='paper' is always line of sight: only 'expected'")
         if self.channel_seed >= 2**63:

@@ -7,6 +7,7 @@ K-means, greedy, best-known and random placements.
     sb3-mun-evaluate --model A.zip --ud ring --n-uavs 4 --kmeans-start --gif
     sb3-mun-evaluate --benchmark-only --mun channel=al_hourani channel_env=high_rise
     sb3-mun-evaluate --channels                        # the general policy under each channel
+    sb3-mun-evaluate --cities                          # over real cities, ray-traced radio maps
 
 Prints the paper's Table II layout (rows K-means / models / "<model> + sym" (the model's
 Q-values averaged over the area's 8 rotations/reflections; --no-symmetrize drops them) /
@@ -132,6 +133,14 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         f"({', '.join(CHANNEL_NAMES)}; none given: all), the baselines placed under the same "
                         "channel, plain rows (default model: the shipped general policy); writes "
                         "<out>/channels/results.json")
+    p.add_argument("--cities", action="store_true",
+                   help="only the city benchmark: ray-traced radio maps of four cities at 350 m and 120 m x UD "
+                        "families in streets, baselines placed under them (default model: the shipped general "
+                        "policy; sb3_mun.evaluation.benchmarks.cities); writes <out>/cities/")
+    p.add_argument("--city-scenes", default=None, help="city scenes, comma separated (default: all)")
+    p.add_argument("--city-n-uds", type=int, default=None, help="UDs per city cell (default 15)")
+    p.add_argument("--city-users", default="streets", choices=("streets", "anywhere"),
+                   help="where the city UDs' users stand (MUNConfig.radio_map_users)")
     p.add_argument("--dynamic", action="store_true",
                    help="only the dynamic benchmark: missions of moving users (static, pedestrians, vehicles, "
                         "Gauss-Markov, drifting groups, roads) x fleets 2-6 on 11 x 11 and 12 on 21 x 21 x fleet "
@@ -378,6 +387,33 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     return 0
 
 
+def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
+    """``--cities``: the city benchmark only, into ``<out>/cities/`` (results.json, a figure per scene)."""
+    from sb3_mun.evaluation.benchmarks.cities import CITY_N_UDS, city_cells, run_cities
+    from sb3_mun.placements.cache import BaselineCache
+
+    if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
+        return _fail(prog, "--cities runs the city benchmark only (each table sets its own grid, altitude and "
+                           "channel): drop --benchmark / --benchmark-only / --scale / --dynamic / --mun")
+    models = _general_unless_given(args, models)
+    flat = [m.name for m in models if m.cfg.observation != "local"]
+    if not models or flat:
+        return _fail(prog, f"{flat or 'no shipped general model'}: the city benchmark flies models trained with "
+                           "MUNConfig(observation='local') (default: the shipped general policy); pass --model PATH")
+    try:
+        cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None,
+                           n_uds=args.city_n_uds or CITY_N_UDS, rb_model=args.rb_model or models[0].cfg.rb_model,
+                           users=args.city_users)
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    cache, t0 = BaselineCache(enabled=not args.no_cache), time.perf_counter()
+    run_cities(models, cells, lambda: _output_folder(args, models, groups, out) / "cities", seed=args.seed,
+               symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s, n_jobs=args.n_jobs,
+               figures=not args.no_figures)
+    print(f"{time.perf_counter() - t0:.1f} s, baseline cache {_cache_line(cache)}")
+    return 0
+
+
 def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
     """``--dynamic``: the dynamic benchmark only, into ``<out>/dynamic/results.json``."""
     import json
@@ -499,6 +535,8 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _channels_main(args, prog, models, groups, out)
     if args.dynamic:
         return _dynamic_main(args, prog, models, groups, out)
+    if args.cities:
+        return _cities_main(args, prog, models, groups, out)
     if args.scale:
         return _scale_main(args, prog, models, groups, out, physics)
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)

@@ -19,7 +19,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from sb3_mun.common.files import PathLike, atomic_write_text
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import TR38901_LOW_LOSS_O2I_DB, MUNConfig
 from sb3_mun.placements.committed import COMMITTED_DIR, CommittedPlacements
 from sb3_mun.placements.baselines import (
     best_known_search,
@@ -42,7 +42,7 @@ _BASELINE_FIELDS = ("grid_cells", "cell_m", "n_uavs", "altitude_m", "aperture_de
 #: the channel's fields, keyed only where one differs from the paper's channel (so that the
 #: paper's keys, and the committed placements under them, stay as they are)
 _CHANNEL_FIELDS = {"channel": "paper", "channel_env": None, "channel_form": "expected", "shadowing_db": 0.0,
-                   "channel_seed": 0}
+                   "channel_seed": 0, "radio_map": None}
 
 
 def cache_dir() -> Path:
@@ -99,6 +99,12 @@ class BaselineCache:
         channel = {name: getattr(cfg, name) for name in _CHANNEL_FIELDS}
         if channel != _CHANNEL_FIELDS:
             fields.update(channel)
+        if cfg.channel == "radio_map":  # the table's content, not only its name
+            from sb3_mun.core.radio_map import digest_of
+
+            fields["radio_map_sha256"] = digest_of(cfg)
+            if cfg.indoor_loss_db != TR38901_LOW_LOSS_O2I_DB:
+                fields["indoor_loss_db"] = cfg.indoor_loss_db
         h.update(json.dumps(fields, sort_keys=True).encode())
         return h.hexdigest()
 

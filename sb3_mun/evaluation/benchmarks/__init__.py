@@ -4,6 +4,8 @@
 - :mod:`.scale`: families x (grid, fleet) cells up to 5 km and 64 UAVs (``--scale``);
 - :mod:`.channels`: the UD benchmark under each radio channel (``--channels``);
 - :mod:`.dynamic`: missions of moving users and a changing fleet (``--dynamic``);
+- :mod:`.cities`: real city districts under ray-traced radio maps, users in streets (``--cities``);
+- :mod:`.radio_maps`: the radio maps against free space and Al-Hourani's curve (``scripts/radio_map_validation.py``);
 - :mod:`.heatmap_sweeps`: the heatmap parameter sweeps (``scripts/heatmap_sweep*.py``);
 - :mod:`.reward_landscape`: one-move climbs of a reward (``scripts/reward_landscape.py``).
 
