@@ -58,8 +58,8 @@ def _run_nodes(tree: ast.AST):
 
 def imports_of(path: Path) -> Set[str]:
     """The ``sb3_mun`` modules a file imports, at module level or inside functions (not under
-    ``if TYPE_CHECKING:``), with the packages that importing them runs (``sb3_mun.a.b`` runs
-    ``sb3_mun.a``'s ``__init__`` first)."""
+    ``if TYPE_CHECKING:``), with the packages that importing them runs (importing a module
+    runs the ``__init__`` of every package above it first)."""
     found: Set[str] = set()
     for node in _run_nodes(ast.parse(path.read_text())):
         if isinstance(node, ast.Import):

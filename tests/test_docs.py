@@ -228,14 +228,18 @@ def _resolves(ref: str) -> bool:
 
 def test_every_package_name_the_docs_and_docstrings_mention_exists():
     """The README, docs/, the hyperparameter files and every module speak of names that exist
-    (CHANGELOG.md, which records where names moved, is exempt)."""
+    (CHANGELOG.md, which records where names moved, is exempt; so are results schemas,
+    ``sb3_mun.<name>/<version>``, which name a file format that stays as it was written)."""
     files = subprocess.run(["git", "ls-files", "*.md", "*.py", "*.yml"], cwd=ROOT, capture_output=True,
                            text=True, check=True).stdout.split()
     missing = {}
     for f in files:
         if f == "CHANGELOG.md":
             continue
-        for ref in sorted(set(re.findall(r"\bsb3_mun(?:\.[A-Za-z_]\w*)+", (ROOT / f).read_text()))):
+        text = (ROOT / f).read_text()
+        refs = {m.group(0) for m in re.finditer(r"\bsb3_mun(?:\.[A-Za-z_]\w*)+", text)
+                if not re.match(r"/\d", text[m.end():m.end() + 2])}
+        for ref in sorted(refs):
             if not _resolves(ref):
                 missing.setdefault(ref, f)
     assert not missing, f"names that do not exist: {missing}"

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sb3_mun.cli import HelpFormatter, csv_list, parse_params
+from sb3_mun.common.runner import connect_ray
 
 #: base folder of the default output folders (relative to the working directory)
 EVALUATIONS_DIR = Path("evaluations")
@@ -145,6 +146,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--n-jobs", type=int, default=2,
                    help="processes sharing the cells out (each loads the models and runs one torch "
                         "thread; the results are those of one process); 1: everything here")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="share the work out over the Ray cluster at ADDRESS instead of --n-jobs "
+                        "processes: 'auto' (the cluster `ray start --head` started on this machine) or "
+                        "HOST:PORT; the results are those of one process (pip install 'sb3_mun[cluster]')")
     p.add_argument("--device", default="cpu", help="torch device of the models")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
@@ -203,7 +208,7 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
           f"({len(cells[0].uds)} UDs each)", flush=True)
     results, _ = evaluate(models, cells, seed=args.seed, kmeans_start=general,  # plain rows only
                           symmetrize=general if args.benchmark_symmetrize else [], cache=cache,
-                          budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
+                          budget_s=args.budget_s, n_jobs=args.n_jobs, ray_address=args.ray, verbose=1)
     results["summary"] = benchmark_summary(results)
     print()
     print(format_benchmark(results))
@@ -239,7 +244,8 @@ def _run_scale(args: argparse.Namespace, models, cells, cache):
     print(f"\nscale benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
     # plain rows only: "+ sym" takes 8 forward passes per decision, past the decision budget
     results, _ = evaluate(models, cells, seed=args.seed, symmetrize=False, cache=cache,
-                          budget_s=args.budget_s, max_restarts=scale_restarts, n_jobs=args.n_jobs, verbose=1)
+                          budget_s=args.budget_s, max_restarts=scale_restarts, n_jobs=args.n_jobs,
+                          ray_address=args.ray, verbose=1)
     trained = {m.name: trained_cells(m.run_config, cells) for m in models}
     results["summary"] = scale_summary(results, trained)
     results["summary"]["trained_columns"] = {k: sorted(v) for k, v in trained.items()}
@@ -364,7 +370,7 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     try:
         results = channel_evaluate(models, channels, families, counts, n_uds,
                                    rb_model=args.rb_model or models[0].cfg.rb_model, seed=args.seed, cache=cache,
-                                   budget_s=args.budget_s, n_jobs=args.n_jobs, verbose=1)
+                                   budget_s=args.budget_s, n_jobs=args.n_jobs, ray_address=args.ray, verbose=1)
     except ValueError as exc:  # e.g. a family or UAV count the UD benchmark refuses
         return _fail(prog, str(exc))
     print()
@@ -404,7 +410,7 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Opti
     print(f"dynamic benchmark: {', '.join(m.name for m in models)} on {len(cells)} cells", flush=True)
     results = dynamic_evaluate([(m.name, str(m.path)) for m in models], cells,
                                symmetrize=[] if args.no_symmetrize else [m.name for m in models],
-                               n_jobs=args.n_jobs, verbose=1)
+                               n_jobs=args.n_jobs, ray_address=args.ray, verbose=1)
     print()
     print(format_dynamic(results))
     out = _output_folder(args, models, groups, out)
@@ -470,6 +476,11 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         return _fail(prog, f"--threads={args.threads}: must be >= 1")
     if args.n_jobs < 1:
         return _fail(prog, f"--n-jobs={args.n_jobs}: must be >= 1")
+    if args.ray is not None:
+        try:
+            connect_ray(args.ray)
+        except (ValueError, ConnectionError, RuntimeError) as exc:
+            return _fail(prog, f"--ray {args.ray}: {exc}")
     try:  # before loading the models
         physics = check_physics(parse_params(args.mun, "--mun"))
         if args.channels:
@@ -522,7 +533,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
               f"{', '.join(c.column for c in cells)} ({args.n_uds} UDs each)", flush=True)
         results, run = evaluate(models, cells, seed=args.seed, kmeans_start=args.kmeans_start,
                                 symmetrize=not args.no_symmetrize, cache=cache, budget_s=args.budget_s,
-                                n_jobs=args.n_jobs, verbose=1)
+                                n_jobs=args.n_jobs, ray_address=args.ray, verbose=1)
         print()
         print(format_table(results))
         if groups:

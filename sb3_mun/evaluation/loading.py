@@ -74,6 +74,44 @@ def load_dqn(path: PathLike, env: Any = None, device: str = "cpu",
     return model
 
 
+@dataclass(frozen=True)
+class ShippedModel:
+    """A model file as bytes, with its refinement phase, for a worker on another machine (no
+    shared filesystem): :meth:`load` gives the model :func:`load_dqn` gives from the file.
+
+    :param name: the file's name
+    :param data: the file's bytes
+    :param refinement: the model folder's refinement phase (``controller.yaml``), or ``None``
+    """
+
+    name: str
+    data: bytes
+    refinement: Any = None
+
+    @classmethod
+    def of(cls, path: PathLike) -> "ShippedModel":
+        """The model file at ``path``, read.
+
+        :param path: the model ``.zip``
+        """
+        path = check_model_file(path)
+        return cls(path.name, path.read_bytes(), load_refinement(run_folder(path)))
+
+    def load(self, device: str = "cpu") -> MUNDQN:
+        """The model (:func:`load_dqn` of the bytes, written to a temporary folder).
+
+        :param device: torch device
+        """
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / self.name
+            path.write_bytes(self.data)
+            model = load_dqn(path, device=device)
+        model.refinement = self.refinement
+        return model
+
+
 @dataclass
 class LoadedModel:
     """A model with its training config and where it came from.

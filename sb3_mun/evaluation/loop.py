@@ -37,13 +37,13 @@ import numpy as np
 
 from sb3_mun.common.files import portable_path
 from sb3_mun.common.memory import retain_freed_memory
-from sb3_mun.common.scheduling import share_out
+from sb3_mun.common.runner import Engine
 from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell, channel_of, model_cell_cfg
-from sb3_mun.evaluation.loading import LoadedModel
+from sb3_mun.evaluation.loading import LoadedModel, ShippedModel
 from sb3_mun.evaluation.rollout import Episode, rollout_many
-from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_placements
+from sb3_mun.placements.cache import BASELINES, BaselineCache, baseline_cache_names, baseline_placements
 from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 #: ``results.json``'s schema
@@ -72,7 +72,7 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
              symmetrize: Union[bool, Sequence[str]] = False,
              cache: Optional[BaselineCache] = None,
              budget_s: float = 5.0, max_restarts: Union[int, Callable[[MUNConfig], int]] = 20,
-             baseline_seed: int = 0, n_jobs: int = 1,
+             baseline_seed: int = 0, n_jobs: int = 1, ray_address: Optional[str] = None,
              verbose: int = 0) -> Tuple[Dict[str, Any], EvalRun]:
     """Roll out every model and place every baseline on every cell's UDs.
 
@@ -92,8 +92,11 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     :param max_restarts: descents of the best-known local search, or a function of a cell's
         scenario giving them (e.g. :func:`sb3_mun.evaluation.benchmarks.scale.scale_restarts`)
     :param baseline_seed: seed of the baselines
-    :param n_jobs: processes sharing the cells out (each loads the models from their files and
-        runs one torch thread); the results are those of one process
+    :param n_jobs: processes sharing the cells out (each loads the models once and runs one
+        torch thread); the results are those of one process
+    :param ray_address: share the cells out over the Ray cluster at this address instead
+        (``"auto"``, ``"host:6379"``; :mod:`sb3_mun.common.runner`); the results are those of
+        one process
     :param verbose: 1: one line per cell
     :return: the results dict (the ``results.json`` schema, see :func:`write_results`) and
         the raw :class:`EvalRun`
@@ -137,8 +140,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     timings: Dict[str, Dict[str, float]] = {}
     plan = _CellPlan(row_names, [(m.name, m.cfg, variants_of(m), [from_kmeans(m, sx) for sx, _ in variants_of(m)])
                                  for m in models], seed, budget_s, max_restarts, baseline_seed)
-    if n_jobs > 1 and len(cells) > 1:
-        outcomes = _evaluate_in_processes(plan, models, cells, cache, n_jobs, verbose)
+    engine = Engine(n_jobs, ray_address)
+    if engine.kind == "ray" or (engine.kind == "processes" and len(cells) > 1):
+        outcomes = _evaluate_on(engine, plan, models, cells, cache, verbose)
     else:
         outcomes = [plan.run(cell, [m.model for m in models], cache, verbose) for cell in cells]
     for cell, (stats_by_row, column, timing, base, episodes) in zip(cells, outcomes):
@@ -256,41 +260,52 @@ def _cell_cost(cell: Cell, plan: _CellPlan) -> float:
     return len(cell.uds) * cell.cfg.n_uavs * cell.cfg.episode_steps * max(passes, 1)
 
 
-def _worker(plan: _CellPlan, paths: List[str], device: str, cells: List[Cell], cache_args, verbose: int):
-    import torch
+@dataclass
+class _Shipped:
+    """What every worker of :func:`evaluate` needs, sent once per worker: the plan and the
+    models as their files' bytes (no shared filesystem assumed)."""
 
-    from sb3_mun.evaluation.loading import load_dqn
+    plan: _CellPlan
+    models: List[ShippedModel]
+    device: str
+
+
+def _setup(shipped: _Shipped):
+    """A worker's context: the plan and the models, loaded once per worker process (one torch
+    thread each)."""
+    import torch
 
     torch.set_num_threads(1)
     retain_freed_memory()
-    sb3_models = [load_dqn(p, device=device) for p in paths]
-    cache = None if cache_args is None else BaselineCache(**cache_args)
-    out = [plan.run(cell, sb3_models, cache, verbose) for cell in cells]
-    hits = (cache.hits, cache.committed_hits, cache.misses) if cache is not None else (0, 0, 0)
-    return out, hits
+    return shipped.plan, [m.load(shipped.device) for m in shipped.models]
 
 
-def _evaluate_in_processes(plan: _CellPlan, models: Sequence[LoadedModel], cells: Sequence[Cell],
-                           cache: Optional[BaselineCache], n_jobs: int, verbose: int):
-    """:meth:`_CellPlan.run` of every cell in ``n_jobs`` processes (each loads the models once
-    and runs one torch thread), cells shared out by their rollout work (longest first); the
-    outcomes in the cells' order, and the workers' cache counts added to ``cache``'s."""
-    from joblib import Parallel, delayed
+def _run_cell(context, task):
+    """One cell on a worker: its outcome and its carried baseline cache (new entries, counts)."""
+    plan, models = context
+    cell, carried, verbose = task
+    return plan.run(cell, models, carried, verbose), carried
 
-    bins = share_out([_cell_cost(c, plan) for c in cells], n_jobs)
-    cache_args = None if cache is None else dict(folder=cache.folder, enabled=cache.enabled,
-                                                 committed_dir=None if cache.committed is None
-                                                 else cache.committed.folder)
-    paths = [str(m.path) for m in models]
-    device = str(models[0].model.device) if models else "cpu"
-    parts = Parallel(n_jobs=len(bins))(
-        delayed(_worker)(plan, paths, device, [cells[i] for i in b], cache_args, verbose) for b in bins)
-    outcomes: List[Any] = [None] * len(cells)
-    for b, (out, hits) in zip(bins, parts):
-        for i, o in zip(b, out):
-            outcomes[i] = o
-        if cache is not None:
-            cache.hits += hits[0]
-            cache.committed_hits += hits[1]
-            cache.misses += hits[2]
+
+def _evaluate_on(engine: Engine, plan: _CellPlan, models: Sequence[LoadedModel], cells: Sequence[Cell],
+                 cache: Optional[BaselineCache], verbose: int):
+    """:meth:`_CellPlan.run` of every cell on ``engine`` (:class:`sb3_mun.common.runner.Engine`):
+    the models and each cell's baseline-cache entries travel with the work, the outcomes and
+    the new cache entries come back here, where alone the cache is written; the outcomes in
+    the cells' order."""
+    shipped = _Shipped(plan, [ShippedModel(Path(m.path).name, Path(m.path).read_bytes(),
+                                           getattr(m.model, "refinement", None)) for m in models],
+                       str(models[0].model.device) if models else "cpu")
+    tasks = []
+    for cell in cells:
+        restarts = plan.max_restarts(cell.cfg) if callable(plan.max_restarts) else plan.max_restarts
+        names = list(baseline_cache_names(BASELINES, plan.baseline_seed, restarts).values())
+        tasks.append((cell, cache.carry(cell.uds, cell.cfg, names) if cache is not None else None, verbose))
+    done = engine.map(_run_cell, tasks, shared=shipped, setup=_setup, costs=[_cell_cost(c, plan) for c in cells],
+                      progress=verbose > 0 and engine.kind == "ray", desc="cells")
+    outcomes = []
+    for cell, (outcome, carried) in zip(cells, done):
+        if cache is not None and carried is not None:
+            cache.store(carried, cell.cfg.n_uavs)
+        outcomes.append(outcome)
     return outcomes

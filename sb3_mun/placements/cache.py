@@ -146,16 +146,96 @@ class BaselineCache:
         :param cfg: the scenario
         :param entries: the new entries (merged into the file's)
         """
+        self._put_key(self.key(users_xy, cfg), cfg.n_uavs, entries)
+
+    def _put_key(self, key: str, n_uavs: int, entries: Dict[str, Dict[str, Any]]) -> None:
         if not self.enabled or not entries:
             return
-        key = self.key(users_xy, cfg)
         merged = self._read(key)
         merged.update(entries)
-        data = {"version": CACHE_VERSION, "n_uavs": cfg.n_uavs, "entries": merged}
+        data = {"version": CACHE_VERSION, "n_uavs": n_uavs, "entries": merged}
         try:
             atomic_write_text(self._file(key), json.dumps(data))
         except OSError:  # a read-only cache is a slow cache, not an error
             self.enabled = False
+
+    def carry(self, uds: np.ndarray, cfg: MUNConfig, names: Sequence[str]) -> Optional["CarriedCache"]:
+        """The entries of ``names`` on these UDs (committed or on disk), for a worker without
+        this filesystem (:class:`CarriedCache`); ``None`` when the cache is disabled.
+
+        :param uds: the UDs ``(n, U, 2)``
+        :param cfg: the scenario
+        :param names: the baselines with their parameters (:func:`baseline_cache_names`)
+        """
+        if not self.enabled:
+            return None
+        entries: Dict[str, Dict[str, Dict[str, Any]]] = {}
+        committed = []
+        for users in uds:
+            key = self.key(users, cfg)
+            on_disk = self._read(key)
+            found = {}
+            for name in names:
+                entry = self.committed.get(key, name) if self.committed is not None else None
+                if entry is not None and np.asarray(entry["positions"]).shape == (cfg.n_uavs, 2):
+                    committed.append((key, name))
+                else:
+                    entry = on_disk.get(name)
+                if entry is not None:
+                    found[name] = entry
+            entries[key] = found
+        return CarriedCache(entries, committed)
+
+    def store(self, carried: "CarriedCache", n_uavs: int) -> None:
+        """Write a carried cache's new entries here and add its counts to this cache's.
+
+        :param carried: what :meth:`carry` gave, back from the worker
+        :param n_uavs: the scenario's UAV count (recorded in the files)
+        """
+        for key, entries in carried.new.items():
+            self._put_key(key, n_uavs, entries)
+        self.hits += carried.hits
+        self.committed_hits += carried.committed_hits
+        self.misses += carried.misses
+
+
+class CarriedCache:
+    """The baseline-cache entries of a few UDs, carried in memory to a worker (no shared
+    filesystem): :meth:`get` reads them as :meth:`BaselineCache.get` reads its files,
+    :meth:`put_many` keeps new entries in ``new`` for the driver's :meth:`BaselineCache.store`.
+
+    :param entries: cache key -> baseline name -> entry
+    :param committed: the ``(key, name)`` pairs that are committed placements
+    """
+
+    def __init__(self, entries: Dict[str, Dict[str, Dict[str, Any]]], committed: Sequence[Tuple[str, str]] = ()) -> None:
+        self.entries = entries
+        self.committed = set(map(tuple, committed))
+        self.new: Dict[str, Dict[str, Dict[str, Any]]] = {}
+        self.hits = 0
+        self.committed_hits = 0
+        self.misses = 0
+
+    def get(self, users_xy: np.ndarray, cfg: MUNConfig, name: str) -> Optional[Dict[str, Any]]:
+        """As :meth:`BaselineCache.get`."""
+        key = BaselineCache.key(users_xy, cfg)
+        entry = self.new.get(key, {}).get(name) or self.entries.get(key, {}).get(name)
+        if (key, name) in self.committed and entry is not None:
+            self.hits += 1
+            self.committed_hits += 1
+            return entry
+        ok = (isinstance(entry, dict) and isinstance(entry.get("served"), int)
+              and np.asarray(entry.get("positions")).shape == (cfg.n_uavs, 2))
+        if ok:
+            self.hits += 1
+            return entry
+        self.misses += 1
+        return None
+
+    def put_many(self, users_xy: np.ndarray, cfg: MUNConfig, entries: Dict[str, Dict[str, Any]]) -> None:
+        """As :meth:`BaselineCache.put_many`, into ``new``."""
+        if entries:
+            self.new.setdefault(BaselineCache.key(users_xy, cfg), {}).update(entries)
 
 
 def _baseline_specs(seed: int, budget_s: float, max_restarts: int, kmeans_start: bool

@@ -126,7 +126,8 @@ def channel_cells(channel: CrossChannel, families: Sequence[str] = BENCHMARK_FAM
 def channel_evaluate(models, channels: Sequence[CrossChannel] = CROSS_CHANNELS,
                      families: Sequence[str] = BENCHMARK_FAMILIES, n_uavs: Sequence[int] = BENCHMARK_N_UAVS,
                      n_uds: int = CHANNEL_N_UDS, rb_model: str = "full_load", seed: int = 0, cache=None,
-                     budget_s: float = 5.0, n_jobs: int = 1, verbose: int = 0) -> Dict[str, Any]:
+                     budget_s: float = 5.0, n_jobs: int = 1, ray_address: Optional[str] = None,
+                     verbose: int = 0) -> Dict[str, Any]:
     """Every model on the UD benchmark under every channel, against the baselines placed under it.
 
     :param models: loaded models (:func:`sb3_mun.evaluation.loading.load_models`), plain rows
@@ -139,6 +140,7 @@ def channel_evaluate(models, channels: Sequence[CrossChannel] = CROSS_CHANNELS,
     :param cache: baseline cache (:class:`sb3_mun.placements.cache.BaselineCache`; ``None``: none)
     :param budget_s: wall-time cap of the best-known local search per UD (s; 20 descents)
     :param n_jobs: processes sharing each channel's cells out
+    :param ray_address: a Ray cluster sharing them out instead (:func:`sb3_mun.evaluation.loop.evaluate`)
     :param verbose: 1: a line per channel and per cell
     :return: ``schema``, ``created``, ``protocol``, ``channels`` (name -> ``label``,
         ``physics`` and ``results``: :func:`~sb3_mun.evaluation.loop.evaluate`'s results with
@@ -155,7 +157,7 @@ def channel_evaluate(models, channels: Sequence[CrossChannel] = CROSS_CHANNELS,
             print(f"\nchannel {ch.name} ({ch.label}): {len(cells)} cells", flush=True)
         t1 = time.perf_counter()
         results, _ = evaluate(models, cells, seed=seed, kmeans_start=False, symmetrize=False, cache=cache,
-                              budget_s=budget_s, n_jobs=n_jobs, verbose=verbose)
+                              budget_s=budget_s, n_jobs=n_jobs, ray_address=ray_address, verbose=verbose)
         results["summary"] = benchmark_summary(results)
         out["channels"][ch.name] = {"label": ch.label, "physics": dict(ch.physics),
                                     "excess_loss_db": excess_loss_range_db(ch.physics),

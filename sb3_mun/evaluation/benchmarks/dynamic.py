@@ -26,10 +26,11 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from sb3_mun.common.scheduling import share_out
+from sb3_mun.common.runner import Engine
 from sb3_mun.common.statistics import paired_difference, summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.mobility import SPEED_CLASSES
+from sb3_mun.evaluation.loading import ShippedModel
 from sb3_mun.evaluation.missions import Mission, fly_missions, make_mission
 from sb3_mun.evaluation.benchmarks.scale import scale_pool
 from sb3_mun.evaluation.tracking import Scorer, SnapshotBounds, bound_served, fly_baseline, flight_metrics
@@ -191,22 +192,29 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
             "total_s": round(time.perf_counter() - t0, 3)}
 
 
-def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cells: Sequence[DynamicCell],
-               verbose: int):
+def _policies(shipped: Tuple[Sequence[Tuple[str, ShippedModel]], Sequence[str]]):
+    """A worker's policies: each model loaded once per worker process (one torch thread), and
+    ``"<name> + sym"`` beside those to symmetrize."""
     import torch
 
     from sb3_mun.common.memory import retain_freed_memory
-    from sb3_mun.evaluation.loading import load_dqn
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
+    models, symmetrize = shipped
     torch.set_num_threads(1)
     retain_freed_memory()
     policies = []
-    for name, path in paths:
-        model = load_dqn(path)
+    for name, file in models:
+        model = file.load()
         policies.append((name, model))
         if name in symmetrize:
             policies.append((f"{name} + sym", SymmetrizedPolicy(model)))
+    return policies
+
+
+def _run_group(policies, task: Tuple[Sequence[DynamicCell], int]) -> List[Dict[str, Any]]:
+    """The cells of one mobility and grid (they share their snapshots' bounds)."""
+    cells, verbose = task
     out = []
     bounds: Dict[int, SnapshotBounds] = {}
     for cell in cells:
@@ -220,33 +228,31 @@ def _run_cells(paths: Sequence[Tuple[str, str]], symmetrize: Sequence[str], cell
 
 
 def dynamic_evaluate(models: Sequence[Tuple[str, str]], cells: Sequence[DynamicCell],
-                     symmetrize: Sequence[str] = (), n_jobs: int = 1, verbose: int = 0) -> Dict[str, Any]:
-    """Run the benchmark's cells over ``n_jobs`` processes; the results dict.
+                     symmetrize: Sequence[str] = (), n_jobs: int = 1, ray_address: Optional[str] = None,
+                     verbose: int = 0) -> Dict[str, Any]:
+    """Run the benchmark's cells over ``n_jobs`` processes or a Ray cluster; the results dict.
 
     :param models: ``(row name, model path)`` pairs
     :param cells: the cells (:func:`dynamic_cells`)
     :param symmetrize: names of the models also flown ``+ sym`` (on the paper's grid)
     :param n_jobs: processes (cells shared out by their expected cost)
+    :param ray_address: a Ray cluster's address instead (:class:`sb3_mun.common.runner.Engine`)
     :param verbose: 1: one line per cell
     """
     t0 = time.perf_counter()
-    # cells of one mobility and grid share their missions' snapshots: one worker each group
+    # cells of one mobility and grid share their missions' snapshots: one task each group
     groups: Dict[Tuple[str, int], List[int]] = {}
     for i, c in enumerate(cells):
         groups.setdefault((c.mobility, c.cfg.grid_cells), []).append(i)
     members = list(groups.values())
     cost = [sum(cells[i].cfg.n_uavs * cells[i].cfg.grid_m ** 2 for i in idx) for idx in members]
-    bins = [[i for g in b for i in members[g]] for b in share_out(cost, max(1, min(n_jobs, len(members))))]
-    if len(bins) == 1:
-        parts = [_run_cells(models, symmetrize, [cells[i] for i in bins[0]], verbose)]
-    else:
-        from joblib import Parallel, delayed
-
-        parts = Parallel(n_jobs=len(bins))(delayed(_run_cells)(models, symmetrize, [cells[i] for i in b], verbose)
-                                        for b in bins)
+    shipped = ([(name, ShippedModel.of(path)) for name, path in models], list(symmetrize))
+    parts = Engine(n_jobs, ray_address).map(_run_group, [([cells[i] for i in idx], verbose) for idx in members],
+                                            shared=shipped, setup=_policies, costs=cost,
+                                            progress=verbose > 0 and ray_address is not None, desc="cell groups")
     outcomes: List[Any] = [None] * len(cells)
-    for b, part in zip(bins, parts):
-        for i, r in zip(b, part):
+    for idx, part in zip(members, parts):
+        for i, r in zip(idx, part):
             outcomes[i] = r
     results = {"schema": SCHEMA, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "protocol": {"n_missions": cells[0].n_missions if cells else N_MISSIONS,

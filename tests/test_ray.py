@@ -1,0 +1,90 @@
+"""Work shared out over a real Ray cluster (sb3_mun.common.runner): the same numbers as one
+process, per UD, and a worker node killed mid-run costs no result. Each test starts its own
+small cluster (``ray.cluster_utils.Cluster``: a head that runs no task and two worker nodes of
+one CPU each, small object stores) and always shuts it down; without Ray they skip."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray", reason="the cluster extra (pip install .[cluster]) is not installed")
+from ray.cluster_utils import Cluster  # noqa: E402
+
+from sb3_mun.common.runner import Engine  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+#: bytes of each node's object store (Ray's floor is about 75 MiB)
+STORE = 80 * 1024 ** 2
+
+
+@pytest.fixture
+def cluster(monkeypatch):
+    """A head node (no CPU: the tasks run on the workers) and two worker nodes of one CPU; the
+    workers import this checkout's ``sb3_mun`` and these tests (``PYTHONPATH``)."""
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), str(ROOT / "tests"), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "object_store_memory": STORE,
+                                                      "include_dashboard": False})
+    try:
+        workers = [c.add_node(num_cpus=1, object_store_memory=STORE) for _ in range(2)]
+        c.wait_for_nodes()
+        ray.init(address=c.address, logging_level="WARNING", log_to_driver=False)
+        yield c, workers
+    finally:
+        ray.shutdown()
+        c.shutdown()
+
+
+def _square_slowly(context, task):
+    """A task of a known result that takes a while (so a node can die under it)."""
+    time.sleep(0.4)
+    return context * task * task, os.getpid()
+
+
+def test_a_killed_worker_node_costs_no_result(cluster):
+    c, workers = cluster
+    tasks = list(range(8))
+    expected = Engine().map(_square_slowly, tasks, shared=3)
+    killed = []
+
+    def kill_one(done, total):
+        if not killed:  # the first result is in: the other node is in the middle of a task
+            assert done < total
+            c.remove_node(workers[0], allow_graceful=False)
+            killed.append(done)
+
+    got = Engine(ray_address=c.address).map(_square_slowly, tasks, shared=3, on_done=kill_one)
+    assert killed
+    assert [r for r, _ in got] == [r for r, _ in expected]
+
+
+def test_a_benchmark_on_a_cluster_gives_the_numbers_of_one_process_per_ud(cluster, tmp_path):
+    from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
+    from sb3_mun.evaluation.loading import load_models
+    from sb3_mun.evaluation.loop import evaluate
+    from sb3_mun.placements.cache import BaselineCache
+
+    c, _ = cluster
+    models = load_models([ROOT / "models" / "general"])
+    cells = benchmark_cells(families=["ring", "spiral"], n_uavs=[2, 3], n_uds=2)
+    runs = {}
+    for kind, kwargs in (("here", {"n_jobs": 1}), ("ray", {"ray_address": c.address})):
+        cache = BaselineCache(tmp_path / kind, committed_dir=None)
+        results, _ = evaluate(models, cells, kmeans_start=True, symmetrize=True, cache=cache,
+                              budget_s=1.0, max_restarts=3, **kwargs)
+        files = {p.name: json.loads(p.read_text()) for p in (tmp_path / kind).rglob("*.json")}
+        runs[kind] = results, files
+    (here, here_files), (there, there_files) = runs["here"], runs["ray"]
+    assert [r["name"] for r in there["rows"]] == [r["name"] for r in here["rows"]]
+    for a, b in zip(here["rows"], there["rows"]):
+        for column in a["cells"]:
+            assert b["cells"][column]["per_ud"] == a["cells"][column]["per_ud"], (a["name"], column)
+        assert b["cells"] == a["cells"]
+    assert there["columns"] == here["columns"]
+    # the baselines' cache entries came back to the driver, which wrote them
+    assert there_files and there_files == here_files
