@@ -1,7 +1,8 @@
 """Work shared out over a real Ray cluster (sb3_mun.common.runner): the same numbers as one
-process, per UD, and a worker node killed mid-run costs no result. Each test starts its own
-small cluster (``ray.cluster_utils.Cluster``: a head that runs no task and two worker nodes of
-one CPU each, small object stores) and always shuts it down; without Ray they skip."""
+process, per UD, and a worker node killed mid-run costs no result. One small cluster for the
+module (``ray.cluster_utils.Cluster``: a head that runs no task and two worker nodes of one CPU
+each, small object stores), always shut down at the end; the node-killing test runs last.
+Without Ray the tests skip."""
 
 from __future__ import annotations
 
@@ -22,12 +23,13 @@ ROOT = Path(__file__).resolve().parent.parent
 STORE = 80 * 1024 ** 2
 
 
-@pytest.fixture
-def cluster(monkeypatch):
+@pytest.fixture(scope="module")
+def cluster():
     """A head node (no CPU: the tasks run on the workers) and two worker nodes of one CPU; the
     workers import this checkout's ``sb3_mun`` and these tests (``PYTHONPATH``)."""
-    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), str(ROOT / "tests"), *filter(None, [os.environ.get("PYTHONPATH")])]))
-    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
+    saved = {k: os.environ.get(k) for k in ("PYTHONPATH", "RAY_USAGE_STATS_ENABLED")}
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), str(ROOT / "tests"), *filter(None, [saved["PYTHONPATH"]])])
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
     c = Cluster(initialize_head=True, head_node_args={"num_cpus": 0, "object_store_memory": STORE,
                                                       "include_dashboard": False})
     try:
@@ -38,6 +40,50 @@ def cluster(monkeypatch):
     finally:
         ray.shutdown()
         c.shutdown()
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def test_a_benchmark_on_a_cluster_gives_the_numbers_of_one_process_per_ud(cluster, tmp_path):
+    from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
+    from sb3_mun.evaluation.loading import load_models
+    from sb3_mun.evaluation.loop import evaluate
+    from sb3_mun.placements.cache import BaselineCache
+
+    c, _ = cluster
+    models = load_models([ROOT / "models" / "general"])
+    cells = benchmark_cells(families=["ring", "spiral"], n_uavs=[2, 3], n_uds=2)
+    runs = {}
+    for kind, kwargs in (("here", {"n_jobs": 1}), ("ray", {"ray_address": c.address})):
+        cache = BaselineCache(tmp_path / kind, committed_dir=None)
+        results, _ = evaluate(models, cells, kmeans_start=True, cache=cache,
+                              budget_s=1.0, max_restarts=3, **kwargs)
+        files = {p.name: json.loads(p.read_text()) for p in (tmp_path / kind).rglob("*.json")}
+        runs[kind] = results, files
+    (here, here_files), (there, there_files) = runs["here"], runs["ray"]
+    assert [r["name"] for r in there["rows"]] == [r["name"] for r in here["rows"]]
+    for a, b in zip(here["rows"], there["rows"]):
+        for column in a["cells"]:
+            assert b["cells"][column]["per_ud"] == a["cells"][column]["per_ud"], (a["name"], column)
+        assert b["cells"] == a["cells"]
+    assert there["columns"] == here["columns"]
+    # the baselines' cache entries came back to the driver, which wrote them
+    assert there_files and there_files == here_files
+
+
+def test_evaluate_py_with_ray_writes_the_results_of_n_jobs_1(cluster, tmp_path):
+    from sb3_mun.cli.evaluate import main
+
+    c, _ = cluster
+    args = ["--model", str(ROOT / "models" / "general"), "--setting", "setting1", "--pool", "test", "--n-uds", "2",
+            "--no-benchmark", "--no-figures", "--no-cache", "--threads", "1"]
+    assert main(args + ["--n-jobs", "1", "--out", str(tmp_path / "here")]) == 0
+    assert main(args + ["--ray", c.address, "--out", str(tmp_path / "ray")]) == 0
+    here, there = (json.loads(next((tmp_path / k).rglob("results.json")).read_text()) for k in ("here", "ray"))
+    assert there["rows"] == here["rows"] and there["columns"] == here["columns"]
 
 
 def _square_slowly(context, task):
@@ -61,30 +107,3 @@ def test_a_killed_worker_node_costs_no_result(cluster):
     got = Engine(ray_address=c.address).map(_square_slowly, tasks, shared=3, on_done=kill_one)
     assert killed
     assert [r for r, _ in got] == [r for r, _ in expected]
-
-
-def test_a_benchmark_on_a_cluster_gives_the_numbers_of_one_process_per_ud(cluster, tmp_path):
-    from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
-    from sb3_mun.evaluation.loading import load_models
-    from sb3_mun.evaluation.loop import evaluate
-    from sb3_mun.placements.cache import BaselineCache
-
-    c, _ = cluster
-    models = load_models([ROOT / "models" / "general"])
-    cells = benchmark_cells(families=["ring", "spiral"], n_uavs=[2, 3], n_uds=2)
-    runs = {}
-    for kind, kwargs in (("here", {"n_jobs": 1}), ("ray", {"ray_address": c.address})):
-        cache = BaselineCache(tmp_path / kind, committed_dir=None)
-        results, _ = evaluate(models, cells, kmeans_start=True, symmetrize=True, cache=cache,
-                              budget_s=1.0, max_restarts=3, **kwargs)
-        files = {p.name: json.loads(p.read_text()) for p in (tmp_path / kind).rglob("*.json")}
-        runs[kind] = results, files
-    (here, here_files), (there, there_files) = runs["here"], runs["ray"]
-    assert [r["name"] for r in there["rows"]] == [r["name"] for r in here["rows"]]
-    for a, b in zip(here["rows"], there["rows"]):
-        for column in a["cells"]:
-            assert b["cells"][column]["per_ud"] == a["cells"][column]["per_ud"], (a["name"], column)
-        assert b["cells"] == a["cells"]
-    assert there["columns"] == here["columns"]
-    # the baselines' cache entries came back to the driver, which wrote them
-    assert there_files and there_files == here_files
