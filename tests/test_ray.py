@@ -86,6 +86,22 @@ def test_evaluate_py_with_ray_writes_the_results_of_n_jobs_1(cluster, tmp_path):
     assert there["rows"] == here["rows"] and there["columns"] == here["columns"]
 
 
+def test_teacher_labels_on_a_cluster_are_those_of_one_process(cluster):
+    import numpy as np
+
+    from sb3_mun.config import MUNConfig
+    from sb3_mun.placements.teacher import teacher_positions_many
+    from sb3_mun.uds import sample_stream_ud
+
+    c, _ = cluster
+    rng = np.random.default_rng(3)
+    uds = [sample_stream_ud(rng)[0] for _ in range(6)]
+    counts = [2, 3, 4, 2, 3, 5]
+    here = teacher_positions_many(uds, counts, MUNConfig(), n_jobs=1, max_restarts=2)
+    there = teacher_positions_many(uds, counts, MUNConfig(), ray_address=c.address, max_restarts=2)
+    assert all(np.array_equal(a, b) for a, b in zip(here, there))
+
+
 def _square_slowly(context, task):
     """A task of a known result that takes a while (so a node can die under it)."""
     time.sleep(0.4)

@@ -109,6 +109,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: torch's choice, all cores)")
     p.add_argument("--no-progress-bar", action="store_true", help="no SB3 progress bar (logs, CI)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="compute the teacher's labels and the validation's placements on the Ray "
+                        "cluster at ADDRESS ('auto': the one `ray start --head` started here; HOST:PORT) "
+                        "instead of --n-jobs processes: the same run (pip install 'sb3_mun[cluster]')")
     sweep = p.add_argument_group("seed sweeps")
     sweep.add_argument("--seeds", default=None,
                        help="train the same configuration once per seed, e.g. 0,1,2 or 0-4: runs "
@@ -190,6 +194,15 @@ def _run(args: argparse.Namespace, argv: List[str]) -> int:
         import torch
 
         torch.set_num_threads(args.threads)
+    if args.ray is not None:
+        if args.optimize:
+            raise ValueError("--ray: a study's workers share their study through --storage, not Ray")
+        from sb3_mun.common.runner import use_ray
+
+        try:
+            use_ray(args.ray)
+        except (ConnectionError, RuntimeError) as exc:
+            raise ValueError(f"--ray {args.ray}: {exc}") from None
     if args.optimize:
         return _optimize(args, settings, overrides)
     from sb3_mun.experiment.manager import TrainConfig, train

@@ -33,6 +33,8 @@ RAY_TASK_RETRIES = 4
 
 #: per worker process: the contexts built by ``setup``, by the key of their ``shared`` value
 _CONTEXTS: Dict[str, Any] = {}
+#: the Ray cluster of every :class:`Engine` of this process that names none (:func:`use_ray`)
+_DEFAULT_RAY: Optional[str] = None
 
 
 def _context(key: str, setup: Optional[Callable[[Any], Any]], shared: Any) -> Any:
@@ -75,12 +77,27 @@ def connect_ray(address: str, **init_kwargs: Any) -> None:
         ray.init(address=address, logging_level="WARNING", log_to_driver=False, **init_kwargs)
 
 
+def use_ray(address: Optional[str]) -> None:
+    """Connect this process to a Ray cluster and share all its work out there: every
+    :class:`Engine` that names no cluster then uses this one (``train.py --ray``: the teacher's
+    labels and the validation's placements, wherever they are computed); ``None``: back to
+    local processes.
+
+    :param address: the cluster's address (:func:`connect_ray`), or ``None``
+    """
+    global _DEFAULT_RAY
+    if address is not None:
+        connect_ray(address)
+    _DEFAULT_RAY = address
+
+
 @dataclass(frozen=True)
 class Engine:
     """Where work runs: here, ``n_jobs`` local processes or a Ray cluster.
 
     :param n_jobs: local worker processes (1: this process); ignored with ``ray_address``
-    :param ray_address: a Ray cluster's address (:func:`connect_ray`), or ``None``
+    :param ray_address: a Ray cluster's address (:func:`connect_ray`), or ``None``: the one
+        :func:`use_ray` set, if any
     """
 
     n_jobs: int = 1
@@ -93,9 +110,24 @@ class Engine:
             raise ValueError(f"ray_address={self.ray_address!r}: must be a non-empty address or 'auto'")
 
     @property
+    def address(self) -> Optional[str]:
+        """The Ray cluster's address, or ``None``: local."""
+        return self.ray_address if self.ray_address is not None else _DEFAULT_RAY
+
+    @property
     def kind(self) -> str:
         """``"ray"``, ``"processes"`` or ``"local"``."""
-        return "ray" if self.ray_address is not None else "processes" if self.n_jobs > 1 else "local"
+        return "ray" if self.address is not None else "processes" if self.n_jobs > 1 else "local"
+
+    @property
+    def workers(self) -> int:
+        """How many tasks run at once: ``n_jobs``, or the Ray cluster's CPUs."""
+        if self.kind != "ray":
+            return self.n_jobs
+        import ray
+
+        connect_ray(self.address)
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
     def map(self, fn: Callable[[Any, Any], Any], tasks: Sequence[Any], shared: Any = None,
             setup: Optional[Callable[[Any], Any]] = None, costs: Optional[Sequence[float]] = None,
@@ -154,7 +186,7 @@ class Engine:
     def _map_ray(self, fn, tasks, shared, setup, costs, key, bar, on_done) -> List[Any]:
         import ray
 
-        connect_ray(self.ray_address)
+        connect_ray(self.address)
         shared_ref = ray.put(shared)
         remote = ray.remote(_run_one).options(num_cpus=1, max_retries=RAY_TASK_RETRIES)
         order = sorted(range(len(tasks)), key=lambda i: -costs[i])

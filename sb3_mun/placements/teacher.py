@@ -13,7 +13,8 @@ UAVs, a local search for more). Its labels for a state (the UAV positions of one
    them. When that leaves none, every move one step longer onto a free intersection is correct
    (a detour: sideways or back), and when there are none either, hovering.
 
-Teacher placements are computed in parallel over processes (joblib) and cached on disk in
+Teacher placements are computed in parallel over processes (joblib) or a Ray cluster
+(:class:`sb3_mun.common.runner.Engine`) and cached on disk, by the caller's process only, in
 the baseline cache (:class:`sb3_mun.placements.cache.BaselineCache`), keyed by the UD and the
 scenario's physics.
 """
@@ -21,11 +22,12 @@ scenario's physics.
 from __future__ import annotations
 
 import dataclasses
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from sb3_mun.common.runner import Engine
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import MOVES, Action
 
@@ -59,9 +61,9 @@ def teacher_search(users_xy: np.ndarray, cfg: MUNConfig, max_restarts: int = TEA
     return best_known_search(users_xy, cfg, budget_s=1e6, seed=seed, max_restarts=max_restarts)
 
 
-def _teacher_chunk(uds: List[np.ndarray], cfgs: List[MUNConfig], max_restarts: int) -> List[dict]:
+def _teacher_chunk(max_restarts: int, chunk: Tuple[List[np.ndarray], List[MUNConfig]]) -> List[dict]:
     out = []
-    for u, c in zip(uds, cfgs):
+    for u, c in zip(*chunk):
         r = teacher_search(u, c, max_restarts)
         out.append({"positions": r.positions.tolist(), "served": int(r.served)})
     return out
@@ -69,23 +71,25 @@ def _teacher_chunk(uds: List[np.ndarray], cfgs: List[MUNConfig], max_restarts: i
 
 def teacher_positions_many(uds: Sequence[np.ndarray], n_uavs: Sequence[int], cfg: MUNConfig,
                            n_jobs: int = 1, cache=None,
-                           max_restarts: int = TEACHER_RESTARTS, served: Optional[List[int]] = None
-                           ) -> List[np.ndarray]:
+                           max_restarts: int = TEACHER_RESTARTS, served: Optional[List[int]] = None,
+                           ray_address: Optional[str] = None) -> List[np.ndarray]:
     """Teacher placements of many UDs, each with its own UAV count.
 
     :param uds: UDs ``(U_k, 2)`` (m)
     :param n_uavs: UAV count of each UD
     :param cfg: the scenario (physics, grid); its ``n_uavs`` is replaced per UD
     :param n_jobs: worker processes (joblib); 1 computes here
-    :param cache: a :class:`sb3_mun.placements.cache.BaselineCache` (``None``: no caching)
+    :param cache: a :class:`sb3_mun.placements.cache.BaselineCache` (``None``: no caching); read
+        and written here only, whatever the engine
     :param max_restarts: local-search descents
     :param served: if given, a list that receives each UD's served users at the placement
+    :param ray_address: a Ray cluster computing them instead (default: the one of
+        :func:`sb3_mun.common.runner.use_ray`, if any; :class:`sb3_mun.common.runner.Engine`)
     :return: per UD ``(I_k, 2)`` grid indices
     """
     if len(uds) != len(n_uavs):
         raise ValueError(f"uds has {len(uds)} entries and n_uavs {len(n_uavs)}: one count per UD")
-    if not (isinstance(n_jobs, int) and n_jobs >= 1):
-        raise ValueError(f"n_jobs={n_jobs!r}: must be an int >= 1")
+    engine = Engine(n_jobs, ray_address)
     cfgs = [dataclasses.replace(cfg, n_uavs=int(k)) for k in n_uavs]
     key = f"teacher(restarts={max_restarts})"
     entries: List[Optional[dict]] = [None] * len(uds)
@@ -95,15 +99,12 @@ def teacher_positions_many(uds: Sequence[np.ndarray], n_uavs: Sequence[int], cfg
         if entries[j] is None:
             todo.append(j)
     if todo:
-        if n_jobs == 1 or len(todo) < 2 * n_jobs:
-            results = _teacher_chunk([uds[j] for j in todo], [cfgs[j] for j in todo], max_restarts)
+        if engine.kind == "local" or (engine.kind == "processes" and len(todo) < 2 * n_jobs):
+            results = _teacher_chunk(max_restarts, ([uds[j] for j in todo], [cfgs[j] for j in todo]))
         else:
-            from joblib import Parallel, delayed
-
-            chunks = np.array_split(np.asarray(todo), n_jobs * 4)
-            parts = Parallel(n_jobs=n_jobs)(
-                delayed(_teacher_chunk)([uds[j] for j in ch], [cfgs[j] for j in ch], max_restarts)
-                for ch in chunks if len(ch))
+            chunks = [ch for ch in np.array_split(np.asarray(todo), engine.workers * 4) if len(ch)]
+            parts = engine.map(_teacher_chunk, [([uds[j] for j in ch], [cfgs[j] for j in ch]) for ch in chunks],
+                               shared=max_restarts, costs=[sum(cfgs[j].n_uavs for j in ch) for ch in chunks])
             results = [p for part in parts for p in part]
         for j, entry in zip(todo, results):
             entries[j] = entry
