@@ -132,7 +132,8 @@ class Engine:
     def map(self, fn: Callable[[Any, Any], Any], tasks: Sequence[Any], shared: Any = None,
             setup: Optional[Callable[[Any], Any]] = None, costs: Optional[Sequence[float]] = None,
             progress: bool = False, desc: str = "tasks",
-            on_done: Optional[Callable[[int, int], None]] = None) -> List[Any]:
+            on_done: Optional[Callable[[int, int], None]] = None,
+            on_result: Optional[Callable[[int, Any], None]] = None) -> List[Any]:
         """``[fn(context, task) for task in tasks]``, in the tasks' order, on this engine.
 
         :param fn: a module-level function ``fn(context, task) -> result`` (picklable)
@@ -145,6 +146,8 @@ class Engine:
         :param desc: the progress bar's label
         :param on_done: called with ``(done, total)`` on the driver after each finished task
             (after each finished bin with processes)
+        :param on_result: called with ``(index, result)`` on the driver as each result comes in
+            (e.g. to store it before the others are done)
         :return: the results, in the tasks' order
         """
         tasks = list(tasks)
@@ -155,20 +158,22 @@ class Engine:
         bar = _bar(progress, len(tasks), desc)
         try:
             if self.kind == "ray":
-                return self._map_ray(fn, tasks, shared, setup, costs, key, bar, on_done)
+                return self._map_ray(fn, tasks, shared, setup, costs, key, bar, on_done, on_result)
             if self.kind == "processes" and len(tasks) > 1:
-                return self._map_processes(fn, tasks, shared, setup, costs, key, bar, on_done)
+                return self._map_processes(fn, tasks, shared, setup, costs, key, bar, on_done, on_result)
             context = setup(shared) if setup is not None else shared
             out = []
-            for task in tasks:
+            for i, task in enumerate(tasks):
                 out.append(fn(context, task))
+                if on_result is not None:
+                    on_result(i, out[-1])
                 _advance(bar, 1, len(out), len(tasks), on_done)
             return out
         finally:
             if bar is not None:
                 bar.close()
 
-    def _map_processes(self, fn, tasks, shared, setup, costs, key, bar, on_done) -> List[Any]:
+    def _map_processes(self, fn, tasks, shared, setup, costs, key, bar, on_done, on_result) -> List[Any]:
         from joblib import Parallel, delayed
 
         bins = share_out(costs, min(self.n_jobs, len(tasks)))
@@ -179,11 +184,13 @@ class Engine:
         for b, results in zip(bins, parts):
             for i, r in zip(b, results):
                 out[i] = r
+                if on_result is not None:
+                    on_result(i, r)
             done += len(b)
             _advance(bar, len(b), done, len(tasks), on_done)
         return out
 
-    def _map_ray(self, fn, tasks, shared, setup, costs, key, bar, on_done) -> List[Any]:
+    def _map_ray(self, fn, tasks, shared, setup, costs, key, bar, on_done, on_result) -> List[Any]:
         import ray
 
         connect_ray(self.address)
@@ -199,6 +206,8 @@ class Engine:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
                 out[index[ref]] = ray.get(ref)
+                if on_result is not None:
+                    on_result(index[ref], out[index[ref]])
             _advance(bar, len(ready), len(tasks) - len(pending), len(tasks), on_done)
         return out
 

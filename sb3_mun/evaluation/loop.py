@@ -301,11 +301,10 @@ def _evaluate_on(engine: Engine, plan: _CellPlan, models: Sequence[LoadedModel],
         restarts = plan.max_restarts(cell.cfg) if callable(plan.max_restarts) else plan.max_restarts
         names = list(baseline_cache_names(BASELINES, plan.baseline_seed, restarts).values())
         tasks.append((cell, cache.carry(cell.uds, cell.cfg, names) if cache is not None else None, verbose))
+    def store(i: int, result) -> None:  # each cell's new entries as soon as it is done
+        if cache is not None and result[1] is not None:
+            cache.store(result[1], cells[i].cfg.n_uavs)
+
     done = engine.map(_run_cell, tasks, shared=shipped, setup=_setup, costs=[_cell_cost(c, plan) for c in cells],
-                      progress=verbose > 0 and engine.kind == "ray", desc="cells")
-    outcomes = []
-    for cell, (outcome, carried) in zip(cells, done):
-        if cache is not None and carried is not None:
-            cache.store(carried, cell.cfg.n_uavs)
-        outcomes.append(outcome)
-    return outcomes
+                      progress=verbose > 0 and engine.kind == "ray", desc="cells", on_result=store)
+    return [outcome for outcome, _ in done]
