@@ -4,9 +4,9 @@ Part 1 (overhead): the shipped general policy on a subset of the scale benchmark
 default uniform and spiral users on 11 x 11 with 2 and 6 UAVs, 10 UDs each, and on 21 x 21
 with 12 UAVs, 5 UDs; the baselines from the committed placements, as ``evaluate.py --scale``
 takes them), run by :func:`sb3_mun.evaluation.loop.evaluate` with ``n_jobs=2`` (joblib
-processes) and on a Ray cluster of two CPUs started in this process (``ray.init``), twice
-each, alternately: the first run of each engine starts its workers (cold), the second reuses
-them (warm). It checks that every run gives the same numbers, per UD, and prints the wall
+processes) and on a Ray cluster of two CPUs started in this process (``ray.init``),
+alternately: the first run of each engine starts its workers (cold), the ``--repeats`` next
+reuse them (warm; best and median). It checks that every run gives the same numbers, per UD, and prints the wall
 times and the ratio Ray / processes.
 
 Part 2 (``--split-cell``): one UD of the 51 x 51 / 64 cell with no cache, its parts timed in
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -28,7 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def overhead(families, n_uds_small: int, n_uds_large: int) -> None:
+def overhead(families, n_uds_small: int, n_uds_large: int, repeats: int) -> None:
     import ray
 
     from sb3_mun.evaluation.benchmarks.scale import scale_cells, scale_restarts
@@ -39,27 +40,33 @@ def overhead(families, n_uds_small: int, n_uds_large: int) -> None:
     models = load_models([ROOT / "models" / "general"])
     cells = scale_cells(families=families, grids=((10, (2, 6)), (20, (12,))),
                         n_uds={10: n_uds_small, 20: n_uds_large}, grid_families={})
+    # idle workers kept (Ray's default kills them after 1 s): a warm run reuses them as loky does
     ray.init(num_cpus=2, object_store_memory=100 * 1024 ** 2, include_dashboard=False,
-             logging_level="WARNING", log_to_driver=False)
+             logging_level="WARNING", log_to_driver=False,
+             _system_config={"idle_worker_killing_time_threshold_ms": 600_000})
     print(f"{len(cells)} cells: {', '.join(c.column for c in cells)}", flush=True)
     times = {"processes": [], "ray": []}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for round_ in ("cold", "warm"):
+        for round_ in ["cold"] + ["warm"] * repeats:
             for kind, kwargs in (("processes", {"n_jobs": 2}), ("ray", {"ray_address": "auto"})):
                 cache = BaselineCache(Path(tmp) / kind)  # the committed placements, nothing else
                 t0 = time.perf_counter()
                 results, _ = evaluate(models, cells, cache=cache, max_restarts=scale_restarts, **kwargs)
                 times[kind].append(time.perf_counter() - t0)
                 rows.append([(r["name"], c, v["per_ud"]) for r in results["rows"] for c, v in r["cells"].items()])
-                print(f"  {round_} {kind:9s} {times[kind][-1]:6.1f} s (cache hits {cache.hits}, misses {cache.misses})",
-                      flush=True)
+                work = sum(t["baselines_s"] + t["models_s"] for t in results["timings"]["cells"].values())
+                print(f"  {round_} {kind:9s} {times[kind][-1]:6.1f} s, the cells' own work {work:6.1f} s "
+                      f"(cache hits {cache.hits}, misses {cache.misses})", flush=True)
     ray.shutdown()
     assert all(r == rows[0] for r in rows[1:]), "the engines gave different numbers"
     print("same numbers per UD in every run")
-    for i, round_ in enumerate(("cold", "warm")):
-        p, r = times["processes"][i], times["ray"][i]
-        print(f"{round_}: processes {p:.1f} s, ray {r:.1f} s, ratio ray / processes {r / p:.3f}")
+    p, r = times["processes"][0], times["ray"][0]
+    print(f"cold: processes {p:.1f} s, ray {r:.1f} s, ratio ray / processes {r / p:.3f}")
+    p, r = min(times["processes"][1:]), min(times["ray"][1:])
+    print(f"warm (best of {repeats}): processes {p:.1f} s, ray {r:.1f} s, ratio ray / processes {r / p:.3f}")
+    p, r = statistics.median(times["processes"][1:]), statistics.median(times["ray"][1:])
+    print(f"warm (median of {repeats}): processes {p:.1f} s, ray {r:.1f} s, ratio ray / processes {r / p:.3f}")
 
 
 def split_cell(n_machines=(1, 4, 16)) -> None:
@@ -103,9 +110,10 @@ def main() -> None:
     parser.add_argument("--families", default="uniform,spiral")
     parser.add_argument("--n-uds-small", type=int, default=10, help="UDs per cell on 11 x 11")
     parser.add_argument("--n-uds-large", type=int, default=5, help="UDs per cell on 21 x 21")
+    parser.add_argument("--repeats", type=int, default=3, help="warm runs of each engine, alternately")
     parser.add_argument("--split-cell", action="store_true", help="also time the parts of one 51 x 51 / 64 UD")
     args = parser.parse_args()
-    overhead(args.families.split(","), args.n_uds_small, args.n_uds_large)
+    overhead(args.families.split(","), args.n_uds_small, args.n_uds_large, args.repeats)
     if args.split_cell:
         split_cell()
 

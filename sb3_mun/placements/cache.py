@@ -127,17 +127,8 @@ class BaselineCache:
         key = self.key(users_xy, cfg)
         entry = self.committed.get(key, name) if self.committed is not None else None
         if entry is not None and np.asarray(entry["positions"]).shape == (cfg.n_uavs, 2):
-            self.hits += 1
-            self.committed_hits += 1
-            return entry
-        entry = self._read(key).get(name)
-        ok = (isinstance(entry, dict) and isinstance(entry.get("served"), int)
-              and np.asarray(entry.get("positions")).shape == (cfg.n_uavs, 2))
-        if ok:
-            self.hits += 1
-            return entry
-        self.misses += 1
-        return None
+            return _counted(self, entry, True, cfg.n_uavs)
+        return _counted(self, self._read(key).get(name), False, cfg.n_uavs)
 
     def put_many(self, users_xy: np.ndarray, cfg: MUNConfig, entries: Dict[str, Dict[str, Any]]) -> None:
         """Store entries (baseline name -> ``{"positions", "served", ...}``) of one UD.
@@ -220,22 +211,27 @@ class CarriedCache:
         """As :meth:`BaselineCache.get`."""
         key = BaselineCache.key(users_xy, cfg)
         entry = self.new.get(key, {}).get(name) or self.entries.get(key, {}).get(name)
-        if (key, name) in self.committed and entry is not None:
-            self.hits += 1
-            self.committed_hits += 1
-            return entry
-        ok = (isinstance(entry, dict) and isinstance(entry.get("served"), int)
-              and np.asarray(entry.get("positions")).shape == (cfg.n_uavs, 2))
-        if ok:
-            self.hits += 1
-            return entry
-        self.misses += 1
-        return None
+        return _counted(self, entry, (key, name) in self.committed and entry is not None, cfg.n_uavs)
 
     def put_many(self, users_xy: np.ndarray, cfg: MUNConfig, entries: Dict[str, Dict[str, Any]]) -> None:
         """As :meth:`BaselineCache.put_many`, into ``new``."""
         if entries:
             self.new.setdefault(BaselineCache.key(users_xy, cfg), {}).update(entries)
+
+
+def _counted(cache: Any, entry: Optional[Dict[str, Any]], committed: bool, n_uavs: int) -> Optional[Dict[str, Any]]:
+    """``entry`` if it is a committed placement or a well-formed cached one (counted in
+    ``cache``'s ``hits``, and ``committed_hits``), else ``None`` (counted in ``misses``)."""
+    if committed:
+        cache.hits += 1
+        cache.committed_hits += 1
+        return entry
+    if (isinstance(entry, dict) and isinstance(entry.get("served"), int)
+            and np.asarray(entry.get("positions")).shape == (n_uavs, 2)):
+        cache.hits += 1
+        return entry
+    cache.misses += 1
+    return None
 
 
 def _baseline_specs(seed: int, budget_s: float, max_restarts: int, kmeans_start: bool
