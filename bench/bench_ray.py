@@ -40,10 +40,12 @@ def overhead(families, n_uds_small: int, n_uds_large: int, repeats: int) -> None
     models = load_models([ROOT / "models" / "general"])
     cells = scale_cells(families=families, grids=((10, (2, 6)), (20, (12,))),
                         n_uds={10: n_uds_small, 20: n_uds_large}, grid_families={})
-    # idle workers kept (Ray's default kills them after 1 s): a warm run reuses them as loky does
+    # idle workers kept (Ray's default kills them after 1 s): a warm run reuses them as loky
+    # does; and at this process's niceness (Ray's default adds 15: on a machine shared with
+    # other work its workers would then get a smaller share of the cores than loky's)
     ray.init(num_cpus=2, object_store_memory=100 * 1024 ** 2, include_dashboard=False,
              logging_level="WARNING", log_to_driver=False,
-             _system_config={"idle_worker_killing_time_threshold_ms": 600_000})
+             _system_config={"idle_worker_killing_time_threshold_ms": 600_000, "worker_niceness": 0})
     print(f"{len(cells)} cells: {', '.join(c.column for c in cells)}", flush=True)
     times = {"processes": [], "ray": []}
     rows = []
