@@ -3,7 +3,7 @@
 One refinement move of the fleet is one best-response sweep
 (:class:`sb3_mun.placements.best_response.BestResponseRefiner`): every UAV in turn scores its
 candidate intersections and takes the best. For each (grid, fleet) of
-:data:`sb3_mun.evaluation.scale_benchmark.SCALE_GRIDS` the script draws a scale-benchmark UD
+:data:`sb3_mun.evaluation.benchmarks.scale.SCALE_GRIDS` the script draws a scale-benchmark UD
 (hot spots), places the fleet where it refines (the greedy placement, every UAV then shifted by
 one random move, so sweeps move UAVs), and prints the best of ``--repeats`` milliseconds per UAV
 decision (a sweep's time over the fleet size) for each reach, with its ratio to the paper's grid
@@ -25,7 +25,7 @@ import numpy as np
 
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import MOVES
-from sb3_mun.evaluation.scale_benchmark import SCALE_GRIDS, scale_pool
+from sb3_mun.evaluation.benchmarks.scale import SCALE_GRIDS, scale_pool
 from sb3_mun.placements.baselines import greedy_positions
 from sb3_mun.placements.best_response import BestResponseRefiner, hearing_range
 

@@ -48,8 +48,12 @@ def _third_party_imports():
 
 
 def test_every_imported_distribution_is_declared_and_pinned():
+    """Every distribution sb3_mun imports is a dependency pinned in requirements.txt, or one of
+    an optional extra's (``cluster``: Ray, imported lazily only when asked for; not needed by
+    the README's commands, so not pinned there)."""
     dists = importlib.metadata.packages_distributions()
     declared = {_name(r) for r in PYPROJECT["project"]["dependencies"]}
+    extras = {_name(r) for reqs in PYPROJECT["project"].get("optional-dependencies", {}).values() for r in reqs}
     pinned = {_name(line): line.split("==")[1].strip()
               for line in (ROOT / "requirements.txt").read_text().splitlines()
               if "==" in line and not line.startswith("#")}
@@ -57,6 +61,8 @@ def test_every_imported_distribution_is_declared_and_pinned():
     assert {"scipy", "joblib", "torch", "stable_baselines3"} <= set(modules)
     for module in modules:
         names = {_name(d) for d in dists.get(module, [])}
+        if not names & declared and (names or {_name(module)}) & extras:
+            continue  # an extra's, installed or not
         assert names, f"{module}: imported by sb3_mun but not installed"
         assert names & declared, f"{module} ({names}): not in pyproject's dependencies"
         assert names & set(pinned), f"{module} ({names}): not pinned in requirements.txt"
