@@ -84,18 +84,18 @@ def _spy(monkeypatch):
     from sb3_mun.evaluation import loop
 
     seen = {"baselines": [], "rollouts": []}
-    place, roll = loop.baseline_placements, loop.rollout_many
+    place, roll = loop.baseline_placements, loop.rollout_network_and_controller
 
     def baseline_placements(cfg, *a, **k):
         seen["baselines"].append(cfg)
         return place(cfg, *a, **k)
 
-    def rollout_many(policy, cfg, *a, **k):
+    def rollout_network_and_controller(policy, cfg, *a, **k):
         seen["rollouts"].append(cfg)
         return roll(policy, cfg, *a, **k)
 
     monkeypatch.setattr(loop, "baseline_placements", baseline_placements)
-    monkeypatch.setattr(loop, "rollout_many", rollout_many)
+    monkeypatch.setattr(loop, "rollout_network_and_controller", rollout_network_and_controller)
     return seen
 
 
