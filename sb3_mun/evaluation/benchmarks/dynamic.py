@@ -60,7 +60,7 @@ DYNAMIC_GRIDS: Tuple[Tuple[int, Tuple[int, ...], Tuple[str, ...]], ...] = (
 #: K-means re-placement periods tried (moves)
 KMEANS_PERIODS = (5, 15)
 #: rows of the tracking baselines, in order
-BASELINE_ROWS = ("greedy re-planner",) + tuple(f"K-means every {k}" for k in KMEANS_PERIODS) + (
+BASELINE_ROWS = ("greedy re-planner", "best response") + tuple(f"K-means every {k}" for k in KMEANS_PERIODS) + (
     "held", "upper bound")
 
 
@@ -177,7 +177,8 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
                 period = int(name.rsplit(" ", 1)[1])
                 flights[name] = [fly_baseline("kmeans", m, cell.cfg, scorer, bounds, period=period) for m in missions]
             else:
-                kind = {"greedy re-planner": "greedy", "held": "held", "upper bound": "bound"}[name]
+                kind = {"greedy re-planner": "greedy", "best response": "best_response", "held": "held",
+                        "upper bound": "bound"}[name]
                 flights[name] = [fly_baseline(kind, m, cell.cfg, scorer, bounds) for m in missions]
             timings[name] = round(time.perf_counter() - t, 3)
     rows = {}
@@ -185,19 +186,36 @@ def run_cell(cell: DynamicCell, policies: Sequence[Tuple[str, Any]],
         per = [flight_metrics(m, e, bound_served(m, e, bounds)) for m, e in zip(missions, episodes)]
         rows[name] = {"mean_served": [p["mean_served"] for p in per], "mean_bound": [p["mean_bound"] for p in per],
                       "handoffs_per_user_min": [p["handoffs_per_user_min"] for p in per],
-                      "recovery": [p["recovery"] for p in per]}
+                      "recovery": [p["recovery"] for p in per],
+                      "served_by_move": served_by_move(episodes, cell.n_moves)}
     return {"column": cell.column, "mobility": cell.mobility, "grid_m": cell.cfg.grid_m,
             "n_uavs": cell.cfg.n_uavs, "schedule": cell.schedule, "n_missions": cell.n_missions,
             "n_moves": cell.n_moves, "rows": rows, "timings": timings,
             "total_s": round(time.perf_counter() - t0, 3)}
 
 
+def served_by_move(episodes: Sequence[Any], n_moves: int) -> List[float]:
+    """Served users after every move (index 0: the start), mean over the flights; a flight
+    that ended early (its whole fleet lost) serves nobody after its end.
+
+    :param episodes: the flights (``served_total`` each)
+    :param n_moves: moves of the missions
+    """
+    out = np.zeros((len(episodes), n_moves + 1))
+    for k, e in enumerate(episodes):
+        out[k, :len(e.served_total)] = e.served_total[:n_moves + 1]
+    return [round(float(v), 3) for v in out.mean(axis=0)] if episodes else []
+
+
 def _policies(shipped: Tuple[Sequence[Tuple[str, ShippedModel]], Sequence[str]]):
-    """A worker's policies: each model loaded once per worker process (one torch thread), and
-    ``"<name> + sym"`` beside those to symmetrize."""
+    """A worker's policies: each model loaded once per worker process (one torch thread),
+    ``"<name> (network)"`` beside a model with a refinement phase and ``"<name> + sym"``
+    beside those to symmetrize."""
     import torch
 
     from sb3_mun.common.memory import retain_freed_memory
+    from sb3_mun.evaluation.controller import NetworkAlone, refinement_of
+    from sb3_mun.evaluation.loop import NETWORK_SUFFIX
     from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     models, symmetrize = shipped
@@ -207,6 +225,8 @@ def _policies(shipped: Tuple[Sequence[Tuple[str, ShippedModel]], Sequence[str]])
     for name, file in models:
         model = file.load()
         policies.append((name, model))
+        if refinement_of(model) is not None:
+            policies.append((name + NETWORK_SUFFIX, NetworkAlone(model)))
         if name in symmetrize:
             policies.append((f"{name} + sym", SymmetrizedPolicy(model)))
     return policies
