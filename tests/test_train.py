@@ -252,7 +252,7 @@ def test_resume_refuses_another_scenario(tiny_run):
     with pytest.raises(ValueError, match=r"d_p: run 3.0, now 1.0"):
         train(TrainConfig(["setting1"], resume=run_dir, total_timesteps=10, progress_bar=False, verbose=0,
               mun_overrides={"d_p": 1.0}))
-    with pytest.raises(ValueError, match="reward_mode: run 'heatmap', now 'non_hm'"):
+    with pytest.raises(ValueError, match="--reward-mode non_hm: the resumed run .* was started with --reward-mode heatmap"):
         train(TrainConfig(["setting1"], reward_mode="non_hm", resume=run_dir, total_timesteps=10,
               progress_bar=False, verbose=0))
 

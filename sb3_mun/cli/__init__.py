@@ -9,6 +9,8 @@ from typing import Any, Dict, List, Optional
 
 import yaml
 
+from sb3_mun.common.files import read_yaml
+
 
 def csv_list(text: str) -> List[str]:
     """``"a, b,,c"`` -> ``["a", "b", "c"]`` (comma-separated option values)."""
@@ -46,7 +48,7 @@ def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str
             path = Path(item)
             if not path.is_file():
                 raise ValueError(f"{flag} {item!r}: no such YAML file")
-            content = yaml.safe_load(path.read_text())
+            content = read_yaml(path, flag)
             if content is None:
                 content = {}
             if not isinstance(content, dict):
@@ -56,5 +58,11 @@ def parse_params(items: Optional[List[str]], flag: str = "--params") -> Dict[str
         if "=" not in item:
             raise ValueError(f"{flag} {item!r}: expected KEY=VALUE or a .yml file")
         key, value = item.split("=", 1)
-        out[key.strip()] = yaml.safe_load(value)
+        if not key.strip():
+            raise ValueError(f"{flag} {item!r}: expected KEY=VALUE, the key is empty")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+            raise ValueError(f"{flag} {item!r}: the value is not a YAML scalar ({problem})") from None
     return out

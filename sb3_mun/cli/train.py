@@ -24,6 +24,7 @@ import sys
 from typing import Any, Dict, List, Optional
 
 from sb3_mun.cli import HelpFormatter, csv_list, parse_params, threads_per_worker
+from sb3_mun.cli.checks import MAX_COUNT, MAX_ENV_COPIES, MAX_SEED, check_folders, check_ranges, machine_bound
 from sb3_mun.common.signals import (
     SIGINT_EXIT_CODE,
     SIGTERM_EXIT_CODE,
@@ -51,8 +52,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description="Train one parameter-shared policy over all UAVs "
                                                        "(MA-CDQL, or teacher-guided).",
                                 epilog=EXIT_CODES, formatter_class=HelpFormatter, allow_abbrev=False)
-    p.add_argument("--setting", default="setting1",
-                   help="preset(s), comma separated: setting1, setting2, setting3; "
+    p.add_argument("--setting", default=None,
+                   help="preset(s), comma separated (default setting1; a resumed run: its own): "
+                        "setting1, setting2, setting3; "
                         "setting1,setting2 mixes their training pools (the paper's 3-UAV set); "
                         "setting1,setting3 trains one policy on 3 and 5 UAVs; general: the general "
                         "policy (2-6 UAVs, the broad UD stream)")
@@ -63,8 +65,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="processes for the best-known placements of a run on the stream (teacher "
                         "and validation; default 2); with --optimize: worker processes of the "
                         "study on this machine (default 1)")
-    p.add_argument("--reward-mode", default="heatmap", choices=["heatmap", "non_hm"],
-                   help="heatmap state + density reward (w/ HM) or user counts (non-HM ablation)")
+    p.add_argument("--reward-mode", default=None, choices=["heatmap", "non_hm"],
+                   help="heatmap state + density reward (w/ HM, the default) or user counts (non-HM "
+                        "ablation)")
     p.add_argument("--arch", default=None, choices=list(ARCH_PRESETS),
                    help="network: cpu preset, the paper's 64x3x6 ResNet or the general policy's "
                         "(default: the hyperparameters' arch)")
@@ -72,7 +75,7 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--total-timesteps", type=int, default=None,
                    help="timesteps of a DQN run (transitions over all UAVs); default: hyperparams "
                         "n_timesteps")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="seed (default 0)")
     p.add_argument("--n-envs", type=int, default=None, help="env copies (default: hyperparams)")
     p.add_argument("--num-cpus", type=int, default=0, help="sampling processes (0: this process)")
     p.add_argument("--tensorboard-log", default="runs", help="base folder of runs")
@@ -80,17 +83,21 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="run folder; one that holds a run is refused unless --overwrite (default: "
                         "<tensorboard-log>/<setting>_<mode>_<seed>, or the first free "
                         "<...>_<seed>_1, _2, ... when that one holds a run)")
-    p.add_argument("--save-freq", type=int, default=100_000, help="timesteps between checkpoints")
-    p.add_argument("--eval-freq", type=int, default=50_000,
-                   help="timesteps between evaluations (they pick best_model.zip)")
-    p.add_argument("--n-eval-uds", type=int, default=25, help="UDs per setting in each evaluation")
+    p.add_argument("--save-freq", type=int, default=None, help="timesteps between checkpoints (default 100000)")
+    p.add_argument("--eval-freq", type=int, default=None,
+                   help="timesteps between evaluations (they pick best_model.zip; default 50000)")
+    p.add_argument("--n-eval-uds", type=int, default=None,
+                   help="UDs per setting in each evaluation (default 25, at most the pool's 75)")
     p.add_argument("--eval-pool", default=None, choices=["val", "test"],
                    help="pool of the evaluations: val (disjoint from train and test; default of a "
                         "new run) or test (the paper's test pool); a resumed run "
                         "keeps its own")
     p.add_argument("--resume", default=None,
                    help="run folder (its last checkpoint: a DQN run's timestep, a teacher-guided "
-                        "run's round) or a DQN checkpoint .zip to continue")
+                        "run's round) or a DQN checkpoint .zip to continue, with the settings its "
+                        "config.yaml records; a flag given again must match, except --total-timesteps, "
+                        "--max-minutes, --save-freq and --eval-freq: a change, printed and appended to "
+                        "config.yaml's history")
     p.add_argument("--hyperparams", default=None,
                    help="hyperparameter YAML (default: the method's sb3_mun/hyperparams/dqn.yml or "
                         "teacher.yml)")
@@ -100,7 +107,8 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     p.add_argument("--params", nargs="*", default=None, metavar="KEY=VALUE",
                    help="override hyperparameters, e.g. --params learning_rate=1e-4 n_steps=3, or a "
                         "YAML file of them")
-    p.add_argument("--rb-model", default="full_load", choices=["full_load", "random"])
+    p.add_argument("--rb-model", default=None, choices=["full_load", "random"],
+                   help="resource-block model (default full_load)")
     p.add_argument("--amp", default="none", choices=["none", "bf16"],
                    help="bfloat16 autocast of the gradient updates")
     p.add_argument("--max-minutes", type=float, default=None,
@@ -165,6 +173,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
     args = parser.parse_args(argv)
     with terminate_as_interrupt():
         try:
+            check_args(args)
             return _run(args, argv)
         except (ValueError, FileNotFoundError, FileExistsError) as exc:
             parser.exit(2, f"{parser.prog}: error: {exc}\n")
@@ -178,15 +187,37 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None) -> int:
             return code
 
 
+def check_args(args: argparse.Namespace) -> None:
+    """The options' ranges and output folders (:mod:`sb3_mun.cli.checks`), before any compute.
+
+    :param args: the parsed options
+    :raises ValueError: one line naming the flag and the value
+    """
+    from sb3_mun.uds import PAPER_POOL_SIZE
+
+    machine = f"{machine_bound()}: four per core of this machine"
+    check_ranges(args, {
+        "total_timesteps": (1, MAX_COUNT, ""), "seed": (0, MAX_SEED, "numpy's and torch's seeds"),
+        "n_envs": (1, MAX_ENV_COPIES, "env copies"), "num_cpus": (0, machine_bound(), machine),
+        "n_jobs": (1, machine_bound(), machine), "save_freq": (1, MAX_COUNT, ""), "eval_freq": (1, MAX_COUNT, ""),
+        "n_eval_uds": (1, PAPER_POOL_SIZE, "the UDs of an evaluation pool per setting"),
+        "max_minutes": (0.0, 10.0**7, ""), "threads": (1, machine_bound(), machine),
+        "n_workers": (1, machine_bound(), machine), "n_trials": (1, MAX_COUNT, ""),
+        "max_total_trials": (1, MAX_COUNT, ""), "n_startup_trials": (0, MAX_COUNT, ""),
+        "n_evaluations": (1, MAX_COUNT, ""), "heartbeat_s": (1, 10**7, "")})
+    if args.setting is not None and not csv_list(args.setting):
+        raise ValueError(f"--setting={args.setting!r}: name at least one preset")
+    check_folders([("--tensorboard-log", args.tensorboard_log), ("--run-dir", args.run_dir)])
+
+
 def _run(args: argparse.Namespace, argv: List[str]) -> int:
     """The command of the parsed options; returns its exit code."""
     if args.seeds is not None:
         return _seed_sweep(args, argv)
     overrides = parse_params(args.params)
-    settings = csv_list(args.setting)
+    mun = parse_params(args.mun, "--mun")
+    settings = csv_list(args.setting) if args.setting is not None else None
     if args.threads is not None:
-        if args.threads < 1:
-            raise ValueError(f"--threads={args.threads}: must be >= 1")
         import torch
 
         torch.set_num_threads(args.threads)
@@ -196,11 +227,11 @@ def _run(args: argparse.Namespace, argv: List[str]) -> int:
 
     train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
                       overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-                      mun_overrides=parse_params(args.mun, "--mun")))
+                      mun_overrides=mun))
     return 0
 
 
-def train_kwargs(args: argparse.Namespace, settings: List[str]) -> Dict[str, Any]:
+def train_kwargs(args: argparse.Namespace, settings: Optional[List[str]]) -> Dict[str, Any]:
     """The :class:`sb3_mun.experiment.manager.TrainConfig` fields of the options that every run of a command
     shares (not the run folder, resume, overrides or progress bar)."""
     return dict(settings=settings, method=args.method, reward_mode=args.reward_mode, arch=args.arch,
@@ -221,13 +252,14 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
     from sb3_mun.experiment.manager import resolve_method
     from sb3_mun.experiment.optimize import StudySpec, optimize
 
+    settings = settings or ["setting1"]
     method = resolve_method(settings, args.method)
     for flag, value in (("--seeds", args.seeds), ("--resume", args.resume)):
         if value is not None:
             raise ValueError(f"{flag}: not with --optimize (a study resumes itself: run the same command again)")
     n_jobs = 1 if args.n_jobs is None else args.n_jobs
     search = args.search or ("teacher" if method == "teacher" else "dqn")
-    stem = run_name(settings, args.reward_mode, 0, method if method == "teacher" else None).rsplit("_", 1)[0]
+    stem = run_name(settings, args.reward_mode or "heatmap", 0, method if method == "teacher" else None).rsplit("_", 1)[0]
     name = args.study_name or f"{stem}_{search}"
     study_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "studies" / name
     kwargs = dict(train_kwargs(args, settings), method=method, n_jobs=1)
@@ -269,7 +301,7 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
         raise ValueError("--resume: a sweep resumes its runs itself; run the same --seeds command again")
     if args.n_workers < 1:
         raise ValueError(f"--n-workers={args.n_workers}: must be >= 1")
-    settings = csv_list(args.setting)
+    settings = csv_list(args.setting or "setting1")
     shared = strip_options(argv, PER_RUN_OPTIONS)
     if args.threads is None:
         shared += ["--threads", str(threads_per_worker(args.n_workers))]
@@ -278,7 +310,7 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
     # the runs' own default name without the seed (general_<method>_<mode> for the general policy)
     method = resolve_method(settings, args.method)
     stream = on_stream(settings)
-    name = run_name(settings, args.reward_mode, 0, method if stream else None).rsplit("_", 1)[0]
+    name = run_name(settings, args.reward_mode or "heatmap", 0, method if stream else None).rsplit("_", 1)[0]
     from pathlib import Path
 
     sweep_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "sweeps" / name

@@ -162,3 +162,69 @@ def portable_path(path: PathLike, bases: Sequence[PathLike] = ()) -> str:
         if resolved == base or resolved.is_relative_to(base):
             return resolved.relative_to(base).as_posix() or "."
     return resolved.as_posix()
+
+
+#: the name pattern of :func:`atomic_path`'s temporary files
+TEMP_PATTERN = ".*.tmp*"
+
+
+def remove_stale_temp_files(folder: PathLike) -> list:
+    """Remove the temporary files that killed writes (:func:`atomic_path`) left in ``folder``
+    and its subfolders; for a folder one process writes into (a run folder, an evaluation's
+    output folder) at its start.
+
+    :param folder: the folder (a missing one has none)
+    :return: the removed files
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    for path in folder.rglob(TEMP_PATTERN):
+        if path.is_file() and ".tmp" in path.name:
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    return removed
+
+
+def ensure_writable_dir(path: PathLike, what: str = "output folder") -> None:
+    """Check that ``path`` can be a folder this process writes into, before any work: no file
+    in its way (itself or a parent), and the folder (or its nearest existing parent)
+    writable. Nothing is created.
+
+    :param path: the folder
+    :param what: what it is, for the message (``"--run-dir"``, ``"--out"``)
+    :raises ValueError: naming ``what``, the path and the reason
+    """
+    path = Path(path)
+    for p in [path, *path.parents]:
+        if p.exists():
+            if not p.is_dir():
+                raise ValueError(f"{what} {path}: {p} is a file, not a folder")
+            if not os.access(p, os.W_OK | os.X_OK):
+                raise ValueError(f"{what} {path}: {p} is not writable")
+            return
+
+
+def read_yaml(path: PathLike, what: str = "") -> Any:
+    """The content of a YAML file; a file that is not YAML is one ``ValueError`` naming the
+    file, the line and the column of the fault.
+
+    :param path: the file
+    :param what: what the file is for the message (``"--hyperparams"``), prefixed to it
+    """
+    import yaml
+
+    path = Path(path)
+    prefix = f"{what} " if what else ""
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}, line {mark.line + 1}, column {mark.column + 1}" if mark is not None else str(path)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"{prefix}{where}: not valid YAML ({problem})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{prefix}{path}: not a text file") from None
+    except IsADirectoryError:
+        raise ValueError(f"{prefix}{path}: a folder, not a YAML file") from None

@@ -9,7 +9,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Dict, Optional, Sequence
 
-import yaml
+from sb3_mun.common.files import read_yaml
+from sb3_mun.common.hp_schema import check_hyperparams
 
 #: the training methods and their default hyperparameter files (package data)
 HYPERPARAMS = {method: resources.files("sb3_mun") / "hyperparams" / f"{method}.yml" for method in ("dqn", "teacher")}
@@ -31,15 +32,19 @@ def load_hyperparams(settings: Sequence[str], path: Optional[Path] = None,
     path = Path(path) if path is not None else Path(str(HYPERPARAMS[method]))
     if not path.is_file():
         raise FileNotFoundError(f"hyperparameter file {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
-    if "default" not in data:
-        raise ValueError(f"{path}: needs a 'default' entry")
+    data = read_yaml(path, "hyperparameter file") or {}
+    if not isinstance(data, dict) or not isinstance(data.get("default"), dict):
+        raise ValueError(f"hyperparameter file {path}: needs a 'default' entry of KEY: VALUE pairs")
     hp = dict(data["default"])
     for s in settings:
-        hp.update(data.get(s) or {})
+        entry = data.get(s) or {}
+        if not isinstance(entry, dict):
+            raise ValueError(f"hyperparameter file {path}: its {s!r} entry holds no KEY: VALUE pairs")
+        hp.update(entry)
     known = set(hp)
     for key, value in (overrides or {}).items():
         if key not in known:
             raise ValueError(f"hyperparameter {key!r}={value!r}: unknown key; known keys are {sorted(known)}")
         hp[key] = value
+    check_hyperparams(hp, method, [str(path)] + (["--params"] if overrides else []))
     return hp

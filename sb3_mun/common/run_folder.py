@@ -79,7 +79,13 @@ def latest_checkpoint(run_dir: Path) -> Optional[Dict[str, object]]:
     path = Path(run_dir) / LATEST_CHECKPOINT
     if not path.exists():
         return None
-    entry = json.loads(path.read_text())
+    try:
+        entry = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a checkpoint index ({exc}); remove it to resume from the "
+                         "checkpoint files by hand, or start afresh with --overwrite") from None
+    if not isinstance(entry, dict) or not isinstance(entry.get("model"), str):
+        raise ValueError(f"{path}: not a checkpoint index (no 'model' entry)")
     for key in CHECKPOINT_FILES:
         if entry.get(key):
             entry[key] = path.parent / entry[key]

@@ -1,8 +1,8 @@
 """One training pipeline for every run (library entry point of ``train.py``).
 
-A run is a preset and a method. The presets ``setting1``-``setting3`` train on the paper's
-fixed UD pools; ``general`` trains on the broad UD stream (a fresh UD every episode, 2-6 UAVs).
-The methods:
+A run is a preset and a method (:class:`~sb3_mun.experiment.train_config.TrainConfig`). The
+presets ``setting1``-``setting3`` train on the paper's fixed UD pools; ``general`` trains on
+the broad UD stream (a fresh UD every episode, 2-6 UAVs). The methods:
 
 - ``dqn``: MA-CDQL, SB3's DQN on the four-part reward over a parameter-shared vec env
   (hyperparameters ``sb3_mun/hyperparams/dqn.yml``; the default of the paper's presets);
@@ -12,7 +12,8 @@ The methods:
 :class:`ExperimentManager` runs both in rl-baselines3-zoo's steps, writes one run folder
 (:mod:`sb3_mun.common.run_folder`) with one ``config.yaml`` format
 (:func:`~sb3_mun.experiment.run_files.write_run_config`), resumes both from their last
-checkpoint and returns one :class:`TrainResult`.
+checkpoint with the settings they were started with (:mod:`sb3_mun.experiment.resume`) and
+returns one :class:`~sb3_mun.experiment.train_config.TrainResult`.
 """
 
 from __future__ import annotations
@@ -20,19 +21,18 @@ from __future__ import annotations
 import dataclasses
 import functools
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Optional
 
 import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
-from sb3_mun.common.files import atomic_write_with
+from sb3_mun.common.files import atomic_write_with, ensure_writable_dir, remove_stale_temp_files
 from sb3_mun.common.hyperparams import load_hyperparams
 from sb3_mun.common.run_folder import choose_run_dir, run_name
 from sb3_mun.common.signals import interrupt_of
-from sb3_mun.config import STREAM_PRESETS, MUNConfig, build_config, on_stream
+from sb3_mun.config import MUNConfig, build_config, on_stream
 from sb3_mun.dqn.dqn import MUNDQN, build_dqn, intended_dqn_warnings
 from sb3_mun.dqn.hyperparams import SMOKE_FACTOR, dqn_arguments, smoke_learning_starts
 from sb3_mun.envs.vec_env import make_mixed_vec_env
@@ -46,15 +46,38 @@ from sb3_mun.experiment.callbacks import (
     StopOnWallTime,
     WallClockValidation,
 )
+from sb3_mun.experiment.resume import (
+    RUN_SETTINGS,
+    append_history,
+    change_lines,
+    resolve_settings,
+    resumed_hyperparams,
+    resumed_mun_overrides,
+)
 from sb3_mun.experiment.run_files import (
     check_resumed_scenario,
     dqn_resume_entry,
     read_run_config,
     recorded_smoke,
     resolve_eval_pool,
+    resumed_run_dir,
     run_logger,
     run_method,
     write_run_config,
+)
+from sb3_mun.experiment.train_config import (  # noqa: F401 - the run's API, imported from here too
+    DEFAULT_METHODS,
+    FIXED_MUN_FIELDS,
+    METHODS,
+    SCORES,
+    TEACHER_RUN_KEYS,
+    TrainConfig,
+    TrainResult,
+    apply_mun_overrides,
+    group_settings,
+    resolve_device,
+    resolve_method,
+    summary,
 )
 from sb3_mun.imitation.config import ImitationConfig
 from sb3_mun.imitation.dagger import DAgger, teacher_checkpoint
@@ -62,212 +85,9 @@ from sb3_mun.placements.cache import BaselineCache
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool, sample_stream_ud
 
-#: the training methods
-METHODS = ("dqn", "teacher")
-#: the method of a preset when none is named (others: ``dqn``)
-DEFAULT_METHODS = {"general": "teacher"}
-#: MUNConfig fields a run cannot override: its own arguments, or what defines the presets' UD pools
-FIXED_MUN_FIELDS = ("n_uavs", "reward_mode", "rb_model", "grid_cells", "cell_m", "hotspot_sizes",
-                    "n_scattered", "hotspot_std_m", "hotspot_min_sep_m", "hotspot_margin_m",
-                    "ud_family")
-#: hyperparameters of a teacher-guided run that are not :class:`ImitationConfig` fields
-TEACHER_RUN_KEYS = ("arch",)
-#: hyperparameters of a teacher-guided run that a resumed run may change
-RESUMABLE_TEACHER_KEYS = ("max_minutes", "n_jobs", "eval_every_s")
-#: an evaluation's value each run is judged by: mean final served users on the paper's pools,
-#: served users over the best known on the stream's validation UDs
-SCORES = {"pools": "served_final", "stream": "frac_best_known"}
-
-
-@dataclass
-class TrainResult:
-    """What a training run left behind.
-
-    :param run_dir: the run folder
-    :param final_model: path of ``final_model.zip``
-    :param best_model: path of ``best_model.zip`` (``None`` if no evaluation ran)
-    :param timesteps: timesteps trained in total (DQN), or minibatch updates (teacher)
-    :param wall_s: wall time of this call (s)
-    :param method: ``"dqn"`` or ``"teacher"``
-    :param score_name: what :attr:`best_score` measures (:data:`SCORES`)
-    :param best_score: the best evaluation's score
-    :param best_served: best mean final served users on the evaluation UDs
-    :param kmeans_served: K-means mean served users on the same UDs (the paper's pools)
-    :param evaluations: one dict per evaluation
-    :param eval_pool: the evaluation pool (``"val"``, ``"test"`` or ``"stream-val"``)
-    :param smoke: a run too short to learn (:func:`~sb3_mun.dqn.hyperparams.smoke_learning_starts`)
-    :param label_s: wall time spent collecting data (teacher: rollouts, teacher placements, labels)
-    """
-
-    run_dir: Path
-    final_model: Path
-    best_model: Optional[Path]
-    timesteps: int
-    wall_s: float
-    method: str = "dqn"
-    score_name: str = SCORES["pools"]
-    best_score: Optional[float] = None
-    best_served: Optional[float] = None
-    kmeans_served: Optional[float] = None
-    evaluations: List[Dict[str, float]] = field(default_factory=list)
-    eval_pool: str = "val"
-    smoke: bool = False
-    label_s: float = 0.0
-
-
-def resolve_device(device: str) -> str:
-    """Check ``device`` (``auto``, ``cpu``, ``cuda``, ``cuda:N``) and resolve ``auto``.
-
-    :param device: requested device
-    """
-    if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if device == "cpu":
-        return device
-    if device.startswith("cuda"):
-        if not torch.cuda.is_available():
-            raise ValueError(f"device={device!r}: CUDA is not available on this machine (use cpu or auto)")
-        return device
-    raise ValueError(f"device={device!r}: expected auto, cpu or cuda")
-
-
-def apply_mun_overrides(cfg: MUNConfig, overrides: Optional[Dict[str, Any]]) -> MUNConfig:
-    """``cfg`` with some fields replaced (validated like any MUNConfig).
-
-    :param cfg: a preset's scenario
-    :param overrides: field -> value; unknown fields and those of :data:`FIXED_MUN_FIELDS`
-        raise ``ValueError``
-    """
-    if not overrides:
-        return cfg
-    fixed = sorted(set(overrides) & set(FIXED_MUN_FIELDS))
-    if fixed:
-        raise ValueError(f"MUNConfig override(s) {fixed}: fixed by the preset (its UD pools and "
-                         "UAV count) or by --reward-mode / --rb-model")
-    return MUNConfig.from_dict({**cfg.to_dict(), **overrides})
-
-
-def group_settings(settings: Sequence[str]) -> List[List[str]]:
-    """Split presets into groups of one UAV count, in order of first appearance.
-
-    A run over several UAV counts (``setting1,setting2,setting3``) trains one shared policy
-    on one env part per group (:func:`~sb3_mun.envs.make_mixed_vec_env`).
-
-    :param settings: preset names
-    """
-    if not settings:
-        raise ValueError("settings is empty: name at least one of setting1, setting2, setting3, general")
-    groups: Dict[int, List[str]] = {}
-    for s in settings:
-        groups.setdefault(MUNConfig.preset(s).n_uavs, []).append(s)
-    return list(groups.values())
-
-
-def resolve_method(settings: Sequence[str], method: Optional[str]) -> str:
-    """The method of a run: the one named, or the presets' default (:data:`DEFAULT_METHODS`).
-
-    :param settings: preset names
-    :param method: ``"dqn"``, ``"teacher"`` or ``None``
-    """
-    if method is not None and method not in METHODS:
-        raise ValueError(f"method={method!r}: expected one of {METHODS}")
-    stream = on_stream(settings)
-    if not stream and any(s in STREAM_PRESETS for s in settings):
-        raise ValueError(f"settings={list(settings)}: {STREAM_PRESETS[0]} trains on the broad UD stream "
-                         "and mixes with no other preset")
-    method = method or DEFAULT_METHODS.get(settings[0] if settings else "", "dqn")
-    if method == "teacher" and not stream:
-        raise ValueError(f"method='teacher' with settings={list(settings)}: teacher-guided training draws "
-                         f"fresh UDs from the broad stream; use --setting {STREAM_PRESETS[0]}")
-    return method
-
 
 def _stream_users(rng: np.random.Generator, cfg: MUNConfig, min_users: int) -> np.ndarray:
     return sample_stream_ud(rng, cfg, min_users=min_users)[0]
-
-
-@dataclass
-class TrainConfig:
-    """Everything one run is made of: the options of ``sb3-mun-train``.
-
-    :param settings: presets whose 75-UD training pools are mixed (``("setting1", "setting2")``
-        is the paper's training set for 3 UAVs); presets of different UAV counts
-        (``("setting1", "setting3")``) train one policy on several UAV counts at once;
-        ``("general",)`` trains on the broad UD stream with the hyperparameters' UAV counts
-    :param method: ``"dqn"`` or ``"teacher"`` (default: the presets', :data:`DEFAULT_METHODS`)
-    :param reward_mode: ``heatmap`` (w/ HM) or ``non_hm`` (ablation)
-    :param arch: a network preset (default: the hyperparameters' ``arch``)
-    :param total_timesteps: total timesteps of a DQN run (default: the YAML's ``n_timesteps``);
-        on resume, training continues up to this total
-    :param seed: seed of SB3, torch, the envs and the stream
-    :param n_envs: env copies of a DQN run (default: the YAML's ``n_envs``)
-    :param device: ``auto``, ``cpu`` or ``cuda``
-    :param tensorboard_log: base folder of runs
-    :param run_dir: the run folder (default ``<tensorboard_log>/<run_name>``)
-    :param save_freq: timesteps between checkpoints of a DQN run (a teacher-guided run saves
-        one after every round)
-    :param eval_freq: timesteps between evaluations of a DQN run on the paper's pools (a run
-        on the stream validates every ``eval_every_s`` seconds of its hyperparameters)
-    :param n_eval_uds: UDs per setting used by those evaluations (the first of the eval pool)
-    :param eval_pool: the pool of the evaluations that pick ``best_model.zip`` on the paper's
-        presets: ``"val"`` (a validation pool disjoint from the train and test pools, the
-        default of new runs) or ``"test"``; a resumed run keeps the pool its ``config.yaml``
-        records, and refuses another
-    :param resume: a run folder (its last checkpoint) or a DQN checkpoint ``.zip``
-    :param hyperparams: hyperparameter YAML (default: the method's, ``sb3_mun/hyperparams/``)
-    :param overrides: hyperparameters replacing the YAML's
-    :param rb_model: ``full_load`` or ``random``
-    :param num_cpus: sampling processes of a DQN run on the paper's pools (0: this process)
-    :param n_jobs: processes for the teacher's and the validation's best-known placements
-    :param amp: ``None`` or ``"bf16"`` (autocast of the DQN's gradient updates)
-    :param progress_bar: SB3's progress bar
-    :param overwrite: allow a fresh run into an existing run folder
-    :param max_minutes: wall-time budget (then evaluate and save as usual); a teacher-guided
-        run's default is its hyperparameters' ``max_minutes``
-    :param mun_overrides: MUNConfig fields replacing the presets' in every scenario of the run,
-        e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
-        :data:`FIXED_MUN_FIELDS`); a resumed run must pass the same ones (checked against its
-        ``config.yaml``)
-    :param verbose: 0 silent, 1 summary and evaluations
-    """
-
-    settings: Sequence[str] = ("setting1",)
-    method: Optional[str] = None
-    reward_mode: str = "heatmap"
-    arch: Optional[str] = None
-    total_timesteps: Optional[int] = None
-    seed: int = 0
-    n_envs: Optional[int] = None
-    device: str = "auto"
-    tensorboard_log: str = "runs"
-    run_dir: Optional[Path] = None
-    save_freq: int = 100_000
-    eval_freq: int = 50_000
-    n_eval_uds: int = 25
-    eval_pool: Optional[str] = None
-    resume: Optional[Path] = None
-    hyperparams: Optional[Path] = None
-    overrides: Dict[str, Any] = field(default_factory=dict)
-    rb_model: str = "full_load"
-    num_cpus: int = 0
-    n_jobs: int = 2
-    amp: Optional[str] = None
-    progress_bar: bool = True
-    overwrite: bool = False
-    max_minutes: Optional[float] = None
-    mun_overrides: Dict[str, Any] = field(default_factory=dict)
-    verbose: int = 1
-
-    def __post_init__(self) -> None:
-        if isinstance(self.settings, str):
-            raise ValueError(f"settings={self.settings!r}: expected a sequence of preset names, e.g. ['setting1']")
-        self.settings = tuple(self.settings)
-        self.overrides = dict(self.overrides or {})
-        self.mun_overrides = dict(self.mun_overrides or {})
-        if not (isinstance(self.n_jobs, int) and not isinstance(self.n_jobs, bool) and self.n_jobs >= 1):
-            raise ValueError(f"n_jobs={self.n_jobs!r}: must be an int >= 1")
-        if self.max_minutes is not None and not self.max_minutes > 0:
-            raise ValueError(f"max_minutes={self.max_minutes!r}: must be > 0")
 
 
 class _AfterEvaluation(BaseCallback):
@@ -302,22 +122,32 @@ class ExperimentManager:
 
     # ------------------------------------------------------------------ setup
     def setup(self) -> None:
-        """Choose the method, read its hyperparameters, build the scenarios and choose (or
-        resume) the run folder."""
+        """Resolve the run's settings (a resumed run's own, :mod:`sb3_mun.experiment.resume`),
+        choose the method, read its hyperparameters, build the scenarios and choose (or resume)
+        the run folder."""
         c = self.config
+        resumed_dir = resumed_run_dir(Path(c.resume)) if c.resume is not None else None
+        recorded = (read_run_config(resumed_dir) or None) if resumed_dir is not None else None
+        settings, self.changes = resolve_settings({k: getattr(c, k) for k in RUN_SETTINGS}, recorded, resumed_dir)
+        c = self.config = dataclasses.replace(c, **settings)
         self.settings = list(c.settings)
         self.method = resolve_method(self.settings, c.method)
         self.stream = on_stream(self.settings)
         self.score_name = SCORES["stream" if self.stream else "pools"]
         self.resume_entry = self._resume_entry()
-        if self.method == "teacher" and self.resume_entry is not None:
-            self.hp = hp = self._resumed_teacher_hyperparams()
+        if recorded is not None:
+            self.hp, hp_changes = resumed_hyperparams(resumed_dir, recorded, self.method, c.hyperparams, c.overrides)
+            self.changes.update(hp_changes)
         else:
-            self.hp = hp = load_hyperparams(self.settings, c.hyperparams, c.overrides, self.method)
+            self.hp = load_hyperparams(self.settings, c.hyperparams, c.overrides, self.method)
+        hp = self.hp
         self.arch = c.arch or hp["arch"]
         self.extractor_kwargs = arch_kwargs(self.arch)
         self.device = resolve_device(c.device)
         self.groups = [self.settings] if self.stream else group_settings(self.settings)
+        if recorded is not None and not c.mun_overrides:  # the run's own --mun
+            preset = build_config(self.groups[0], c.reward_mode, c.rb_model)
+            c.mun_overrides = resumed_mun_overrides(recorded, preset, FIXED_MUN_FIELDS)
         self.cfgs = [apply_mun_overrides(build_config(g, c.reward_mode, c.rb_model), c.mun_overrides)
                      for g in self.groups]
         self.n_uavs = self._stream_uav_counts() if self.stream else None
@@ -328,7 +158,7 @@ class ExperimentManager:
             self._setup_teacher()
         else:
             self._setup_dqn()
-        run_dir = c.run_dir if c.run_dir is not None else (self.resume_entry or {}).get("run_dir")
+        run_dir = c.run_dir if c.run_dir is not None else resumed_dir
         name = run_name(self.settings, c.reward_mode, c.seed, self.method if self.stream else None)
         self.run_dir = choose_run_dir(run_dir, Path(c.tensorboard_log) / name,
                                       resuming=self.resume_entry is not None, overwrite=c.overwrite)
@@ -339,15 +169,18 @@ class ExperimentManager:
         if self.stream and c.eval_pool is not None:
             raise ValueError(f"eval_pool={c.eval_pool!r}: a run on the stream validates on its own "
                              "validation UDs (stream-val)")
-        self.run_dir.mkdir(parents=True, exist_ok=True)
         if not self.stream:
             n_train_uds = hp.get("train_uds_per_setting", PAPER_POOL_SIZE)
-            if not (isinstance(n_train_uds, int) and not isinstance(n_train_uds, bool) and n_train_uds >= 1):
-                raise ValueError(f"train_uds_per_setting={n_train_uds!r}: must be an int >= 1")
             # the pool's first 75 UDs of each setting are the paper's training pool (trS columns)
             self.train_pools = [paper_pool(g, "train", n_train_uds, seed=0) for g in self.groups]
             self.eval_pools = [np.concatenate([paper_pool([s], self.eval_pool, PAPER_POOL_SIZE, seed=0)[:c.n_eval_uds]
                                                for s in g]) for g in self.groups]
+        ensure_writable_dir(self.run_dir, "run folder")
+        remove_stale_temp_files(self.run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        if self.changes and c.verbose:
+            print(f"resume {self.run_dir}: {'; '.join(change_lines(self.changes))} (recorded in config.yaml's "
+                  "history)", flush=True)
 
     def _resume_entry(self) -> Optional[Dict[str, Any]]:
         c = self.config
@@ -363,25 +196,6 @@ class ExperimentManager:
                                         "in this folder")
             return {**entry, "run_dir": path}
         return dqn_resume_entry(path)
-
-    def _resumed_teacher_hyperparams(self) -> Dict[str, Any]:
-        """A resumed teacher-guided run's settings: those its ``config.yaml`` records, with
-        only :data:`RESUMABLE_TEACHER_KEYS` changed by ``--params`` (``--max-minutes``,
-        ``--n-jobs`` as for a new run)."""
-        c = self.config
-        recorded = read_run_config(self.resume_entry["run_dir"]).get("hyperparams")
-        if not isinstance(recorded, dict):
-            raise ValueError(f"--resume {self.resume_entry['run_dir']}: its config.yaml records no hyperparams")
-        if c.hyperparams is not None:
-            raise ValueError("--hyperparams: a resumed teacher-guided run keeps the settings its config.yaml "
-                             f"records (change {', '.join(RESUMABLE_TEACHER_KEYS)} with --params)")
-        fixed = sorted(k for k, v in c.overrides.items()
-                       if k not in RESUMABLE_TEACHER_KEYS and _plain(v) != _plain(recorded.get(k)))
-        if fixed:
-            raise ValueError(f"--params {fixed}: a resumed run keeps the settings its config.yaml records "
-                             f"({', '.join(f'{k}={recorded.get(k)!r}' for k in fixed)}); only "
-                             f"{', '.join(RESUMABLE_TEACHER_KEYS)} may change")
-        return {**recorded, **c.overrides}
 
     def _stream_uav_counts(self) -> tuple:
         counts = self.hp.get("n_uavs")
@@ -463,13 +277,21 @@ class ExperimentManager:
             model = self._create_dqn(venv)
         self.logger = run_logger(self.run_dir, resume=resuming)
         model.set_logger(self.logger)
+        if resuming and (self.run_dir / "config.yaml").is_file():
+            at = ({"round": int(self.resume_entry["round"])} if self.method == "teacher"
+                  else {"timesteps": int(model.num_timesteps)})
+            append_history(self.run_dir, {"resumed": at, "changes": self.changes})
+            return model
+        run = {"reward_mode": c.reward_mode, "rb_model": c.rb_model}
+        if self.method == "dqn":
+            run.update(save_freq=c.save_freq, eval_freq=c.eval_freq, n_eval_uds=c.n_eval_uds)
         write_run_config(self.run_dir, method=self.method, settings=self.settings, cfgs=self.cfgs,
                          groups=self.groups, hp=hp, arch=self.arch, extractor_kwargs=self.extractor_kwargs,
                          seed=c.seed, eval_pool=self.eval_pool,
                          total_timesteps=self.total if self.method == "dqn" else None,
                          n_envs=self.n_envs if self.method == "dqn" else None,
                          max_minutes=self.max_minutes, n_uavs=self.n_uavs,
-                         amp=c.amp if self.method == "dqn" else None, smoke_from=self.smoke_from)
+                         amp=c.amp if self.method == "dqn" else None, smoke_from=self.smoke_from, run=run)
         return model
 
     def _create_dqn(self, venv) -> MUNDQN:
@@ -484,9 +306,6 @@ class ExperimentManager:
             if self.resume_entry.get("replay_buffer"):
                 model.load_replay_buffer(self.resume_entry["replay_buffer"])
             model.set_random_seed(c.seed + model.num_timesteps)
-            # the model's own, whatever the hyperparameter file says now
-            hp["learning_starts"] = int(model.learning_starts)
-            hp["replay_obs_dtype"] = str(model.replay_buffer.observations.dtype)
             self.smoke_from = recorded_smoke(self.run_dir)
         else:
             with intended_dqn_warnings():
@@ -648,11 +467,6 @@ class ExperimentManager:
         return self.learn(model, venv, callbacks)
 
 
-def _plain(value: Any) -> Any:
-    """Lists for tuples, as YAML reads them back."""
-    return [_plain(v) for v in value] if isinstance(value, (list, tuple)) else value
-
-
 def train(config: TrainConfig,
           on_evaluation: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None) -> TrainResult:
     """Train (or resume) one run: ``ExperimentManager(config, on_evaluation).run()``.
@@ -661,30 +475,3 @@ def train(config: TrainConfig,
     :param on_evaluation: called with each evaluation's row; ``False`` from it ends the run
     """
     return ExperimentManager(config, on_evaluation).run()
-
-
-def summary(result: TrainResult) -> str:
-    """The end-of-run summary printed by ``train.py``."""
-    steps = "minibatch updates" if result.method == "teacher" else "timesteps"
-    lines = [
-        "",
-        f"run folder      {result.run_dir}",
-        f"final model     {result.final_model}",
-        f"best model      {result.best_model}",
-        f"{steps:<15} {result.timesteps}  ({result.wall_s / 60:.1f} min this call)",
-    ]
-    if result.score_name == SCORES["stream"] and result.best_score is not None:
-        lines.append(f"best {result.eval_pool} {100 * result.best_score:.1f} % of best known "
-                     f"({result.best_served:.2f} served users)"
-                     + (f"; {result.label_s / 60:.1f} min collecting data (rollouts, teacher placements, "
-                        "labels)" if result.method == "teacher" else ""))
-    elif result.best_served is not None and result.kmeans_served:
-        ratio = result.best_served / result.kmeans_served
-        if result.smoke:
-            lines.append(f"smoke run: too short to learn; served {result.best_served:.2f} users on the "
-                         f"{result.eval_pool} pool vs K-means {result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
-        else:
-            lines.append(f"best {result.eval_pool}-pool served users {result.best_served:.2f} vs K-means "
-                         f"{result.kmeans_served:.2f} ({100 * ratio:.1f} %)")
-    lines.append(f"TensorBoard     tensorboard --logdir {result.run_dir.parent}")
-    return "\n".join(lines)

@@ -15,7 +15,7 @@ import torch
 import yaml
 from stable_baselines3.common.logger import CSVOutputFormat, Logger, make_output_format
 
-from sb3_mun.common.files import atomic_write_text
+from sb3_mun.common.files import atomic_write_text, read_yaml
 from sb3_mun.common.run_folder import latest_checkpoint
 from sb3_mun.config import MUNConfig, run_eval_pool
 
@@ -28,9 +28,29 @@ def read_run_config(run_dir: Path) -> Dict[str, Any]:
     """A run folder's ``config.yaml`` content (``{}`` when it has none).
 
     :param run_dir: the run folder
+    :raises ValueError: a ``config.yaml`` that is no YAML mapping (its path and line)
     """
     path = Path(run_dir) / "config.yaml"
-    return (yaml.safe_load(path.read_text()) or {}) if path.is_file() else {}
+    if not path.is_file():
+        return {}
+    content = read_yaml(path) or {}
+    if not isinstance(content, dict):
+        raise ValueError(f"{path}: holds no KEY: VALUE mapping")
+    return content
+
+
+def resumed_run_dir(path: Path) -> Path:
+    """The run folder of ``--resume PATH``: ``PATH`` itself, or a checkpoint zip's run folder.
+
+    :param path: a run folder or a DQN checkpoint ``.zip``
+    :raises FileNotFoundError: no such file or folder
+    """
+    path = Path(path)
+    if path.is_dir():
+        return path
+    if not path.exists():
+        raise FileNotFoundError(f"--resume {path}: no such file or folder")
+    return path.parent.parent if path.parent.name == "checkpoints" else path.parent
 
 
 def run_method(run_config: Dict[str, Any]) -> str:
@@ -46,7 +66,8 @@ def write_run_config(run_dir: Path, *, method: str, settings: Sequence[str], cfg
                      extractor_kwargs: Dict[str, Any], seed: int, eval_pool: str,
                      total_timesteps: Optional[int] = None, n_envs: Optional[int] = None,
                      max_minutes: Optional[float] = None, n_uavs: Optional[Sequence[int]] = None,
-                     amp: Optional[str] = None, smoke_from: Optional[int] = None) -> None:
+                     amp: Optional[str] = None, smoke_from: Optional[int] = None,
+                     run: Optional[Dict[str, Any]] = None) -> None:
     """Write ``config.yaml``, the same format for every method (atomically).
 
     :param run_dir: the run folder
@@ -65,6 +86,8 @@ def write_run_config(run_dir: Path, *, method: str, settings: Sequence[str], cfg
     :param n_uavs: UAV counts of a run on the stream
     :param amp: ``None`` or ``"bf16"``
     :param smoke_from: the ``learning_starts`` a smoke run replaced
+    :param run: the run's other settings (reward mode, RB model, a DQN run's save and
+        evaluation frequencies and evaluation UDs: :data:`sb3_mun.experiment.resume.RUN_SETTINGS`)
     """
     import stable_baselines3
     import supersuit
@@ -78,6 +101,7 @@ def write_run_config(run_dir: Path, *, method: str, settings: Sequence[str], cfg
         "arch": arch,
         "extractor": extractor_kwargs,
         "amp": amp,
+        **(run or {}),
         "eval_pool": eval_pool,
         "hyperparams": {**hp, **({"n_envs": n_envs} if n_envs is not None else {}), "arch": arch},
         # a run too short to learn starts learning early (smoke_learning_starts)
@@ -186,7 +210,7 @@ def resolve_eval_pool(eval_pool: Optional[str], resumed_run: Optional[Path]) -> 
     path = resumed_run / "config.yaml"
     if not path.is_file():  # a bare checkpoint zip: nothing recorded
         return eval_pool or "val"
-    recorded = run_eval_pool(yaml.safe_load(path.read_text()) or {})
+    recorded = run_eval_pool(read_run_config(resumed_run))
     if eval_pool is not None and eval_pool != recorded:
         raise ValueError(f"eval_pool={eval_pool!r}: the resumed run {resumed_run} evaluates on "
                          f"the {recorded!r} pool; resume without --eval-pool")
@@ -205,8 +229,6 @@ def dqn_resume_entry(path: Path) -> Dict[str, Any]:
             entry = {"model": final, "replay_buffer": None}
         entry["run_dir"] = path
         return entry
-    if not path.exists():
-        raise FileNotFoundError(f"--resume {path}: no such file or folder")
-    run_dir = path.parent.parent if path.parent.name == "checkpoints" else path.parent
+    run_dir = resumed_run_dir(path)
     buffer = path.with_name(path.stem.replace("model_", "replay_buffer_") + ".pkl")
     return {"model": path, "replay_buffer": buffer if buffer.exists() else None, "run_dir": run_dir}
