@@ -289,9 +289,10 @@ def test_symmetry_augment_and_linear_learning_rate(tmp_path):
     assert model.lr_schedule(1.0) == pytest.approx(1e-3) and model.lr_schedule(0.5) == pytest.approx(5e-4)
     cfg = yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())
     assert cfg["hyperparams"]["symmetry_augment"] is True and cfg["hyperparams"]["learning_rate"] == "lin_1e-3"
-    # a resumed run keeps its buffer, and config.yaml records the storage that buffer has
-    # (whatever the hyperparameters say now; runs saved before float16 keep float32)
-    kw["overrides"] = {**kw["overrides"], "replay_obs_dtype": "float32"}
+    # a resumed run keeps its buffer and its hyperparameters: another storage is refused
+    changed = dict(kw, overrides={**kw["overrides"], "replay_obs_dtype": "float32"})
+    with pytest.raises(ValueError, match=r"--params \['replay_obs_dtype'\]: a resumed run keeps"):
+        train(TrainConfig(["setting1"], resume=tmp_path / "r", total_timesteps=900, **changed))
     res2 = train(TrainConfig(["setting1"], resume=tmp_path / "r", total_timesteps=900, **kw))
     assert res2.timesteps >= 900
     assert yaml.safe_load((tmp_path / "r" / "config.yaml").read_text())["hyperparams"]["replay_obs_dtype"] == "float16"
@@ -321,7 +322,8 @@ def test_help_states_each_default_once():
     texts = help_texts(train_cli.build_parser())
     for name, text in texts.items():
         assert text.count("default:") <= 1 and "(default: None)" not in text, (name, text)
-    assert texts["--save-freq"].endswith("(default: 100000)")  # argparse's own defaults still shown
+    assert texts["--n-trials"].endswith("(default: 20)")  # argparse's own defaults still shown
+    assert texts["--save-freq"].endswith("(default 100000)")  # a run's own setting: a resumed run keeps its
     assert "(default: False)" not in train_cli.build_parser().format_help()
 
 

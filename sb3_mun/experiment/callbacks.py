@@ -184,13 +184,15 @@ class EvalConnectivityCallback(BaseCallback):
             self.callback_after_eval.init_callback(self.model)
 
     def _on_training_start(self) -> None:
-        self.last_eval_step = self.num_timesteps
+        # the evaluations keep their schedule across a resume: every eval_freq of the run
+        self.last_eval_step = 0
         # a resumed run: keep the best so far
         for row in read_jsonl(self.save_dir / "evaluations.jsonl"):
             self.evaluations.append(row)
             self.best_served = max(self.best_served, row["served_final"])
         if self.evaluations:  # wall_s counts the whole run's training time, across resumes
             self._t0 = time.time() - float(self.evaluations[-1]["wall_s"])
+            self.last_eval_step = min(self.num_timesteps, int(self.evaluations[-1]["timesteps"]))
 
     def _on_step(self) -> bool:
         if self.num_timesteps - self.last_eval_step >= self.eval_freq:
