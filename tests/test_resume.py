@@ -78,7 +78,7 @@ def test_resume_alone_keeps_the_runs_settings(tmp_path):
     before = (run_dir / "config.yaml").read_text()
     for flag, value, match in [("--seed", "4", "--seed 4: the resumed run"), ("--n-envs", "3", "--n-envs 3"),
                                ("--setting", "setting2", "--setting setting2"),
-                               ("--params", "gamma=0.5", r"--params \['gamma'\]"),
+                               ("--params", "gamma=0.5", "--params ['gamma']"),
                                ("--arch", "paper", "--arch paper"), ("--n-eval-uds", "3", "--n-eval-uds 3")]:
         proc = train_cli("--resume", str(run_dir), flag, value)
         assert proc.returncode == 2, (flag, proc.stderr)
