@@ -96,6 +96,11 @@ def trained_on_stream(run_config: Dict[str, Any]) -> bool:
     return on_stream(run_config.get("settings"))
 
 
+def _one_of(value: Any, choices) -> bool:
+    """Whether ``value`` is a text among ``choices`` (any other type is not)."""
+    return isinstance(value, str) and value in choices
+
+
 @dataclass(frozen=True)
 class MUNConfig:
     """A MUN scenario: area, UAVs, radio, users, heatmap, episode and reward.
@@ -233,6 +238,8 @@ class MUNConfig:
             object.__setattr__(self, "hotspot_sizes", tuple(self.hotspot_sizes))
         # fields not given follow the grid (derived again when dataclasses.replace changes it)
         grid_ok = isinstance(self.grid_cells, int) and not isinstance(self.grid_cells, bool) and self.grid_cells >= 1
+        if not grid_ok:  # before the fields that follow it, so that the message names the grid
+            raise ValueError(f"MUNConfig.grid_cells={self.grid_cells!r}: must be an int >= 1")
         for name, (per_cell, offset) in GRID_FIELDS.items():
             value = getattr(self, name)
             if grid_ok and (value is None or isinstance(value, FromGrid)):
@@ -280,19 +287,19 @@ class MUNConfig:
         if self.n_users < 1:
             bad("n_scattered", f"there must be at least one user (hotspot_sizes={self.hotspot_sizes})")
         if self.hotspot_margin_m > self.side_m / 2:
-            bad("hotspot_margin_m", f"must be <= half the area side ({self.side_m / 2} m)")
+            bad("hotspot_margin_m", f"must be <= half the area side (grid_cells x cell_m / 2 = {self.side_m / 2} m)")
         if self.heatmap_n < 2:
             bad("heatmap_n", "must be >= 2")
         if (self.heatmap_n - 1) % self.grid_cells != 0:
             bad("heatmap_n", f"heatmap_n - 1 must be a multiple of grid_cells={self.grid_cells} "
                              f"so the heatmap can be downsampled onto the {self.grid_m}x{self.grid_m} "
                              f"intersections (e.g. {10 * self.grid_cells + 1})")
-        if self.rb_model not in RB_MODELS:
+        if not _one_of(self.rb_model, RB_MODELS):
             bad("rb_model", f"must be one of {RB_MODELS}")
         self._validate_channel(bad)
-        if self.reward_mode not in REWARD_MODES:
+        if not _one_of(self.reward_mode, REWARD_MODES):
             bad("reward_mode", f"must be one of {REWARD_MODES}")
-        if self.observation not in OBSERVATIONS:
+        if not _one_of(self.observation, OBSERVATIONS):
             bad("observation", f"must be one of {OBSERVATIONS}")
         if self.local_radius < 1:
             bad("local_radius", "must be >= 1")
@@ -301,11 +308,11 @@ class MUNConfig:
         # the registry imports this module's type only, so this import is not a circle
         from sb3_mun.uds.registry import FAMILIES
 
-        if self.ud_family not in FAMILIES:
+        if not _one_of(self.ud_family, FAMILIES):
             bad("ud_family", f"must be one of {tuple(FAMILIES)}")
 
     def _validate_channel(self, bad) -> None:
-        if self.channel not in CHANNELS:
+        if not _one_of(self.channel, CHANNELS):
             bad("channel", f"must be one of {CHANNELS}")
         if self.channel == "al_hourani":
             if not isinstance(self.channel_env, str) or self.channel_env not in AL_HOURANI_ENVS:
@@ -313,7 +320,7 @@ class MUNConfig:
         elif self.channel_env is not None:
             bad("channel_env", f"only channel='al_hourani' has environments (channel={self.channel!r}): "
                                "leave it None")
-        if self.channel_form not in CHANNEL_FORMS:
+        if not _one_of(self.channel_form, CHANNEL_FORMS):
             bad("channel_form", f"must be one of {CHANNEL_FORMS}")
         if self.channel == "paper" and self.channel_form != "expected":
             bad("channel_form", "channel='paper' is always line of sight: only 'expected'")

@@ -118,4 +118,8 @@ def test_corrupt_records_are_one_line(tmp_path):
     with pytest.raises(ValueError, match=r"latest.json: not a checkpoint index"):
         latest_checkpoint(tmp_path)
     proc = train_cli("--resume", str(tmp_path))
-    assert proc.returncode == 2 and "latest.json" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == 2 and "config.yaml, line 2" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    (tmp_path / "config.yaml").write_text("settings: [setting1]\nseed: 0\n")
+    proc = train_cli("--resume", str(tmp_path))
+    assert proc.returncode == 2 and "latest.json: not a checkpoint index" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr

@@ -152,6 +152,56 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
     return p
 
 
+#: UDs per cell at most (a cell of this many UDs takes hours already)
+MAX_UDS = 10_000
+#: missions per dynamic cell and moves per mission at most
+MAX_MISSIONS = 10_000
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """The options' ranges and the output folder (:mod:`sb3_mun.cli.checks`), before any compute.
+
+    :param args: the parsed options
+    :raises ValueError: one line naming the flag and the value
+    """
+    from sb3_mun.cli.checks import MAX_SEED, check_folders, check_ranges, machine_bound
+
+    machine = f"{machine_bound()}: four per core of this machine"
+    check_ranges(args, {
+        "n_uds": (1, MAX_UDS, "UDs per cell"), "n_uavs": (1, 64, "the scale benchmark's largest fleet"),
+        "seed": (0, MAX_SEED, "numpy's and torch's seeds"), "budget_s": (0.0, 3600.0, "s per UD"),
+        "threads": (1, machine_bound(), machine), "n_jobs": (1, machine_bound(), machine),
+        "benchmark_n_uds": (1, MAX_UDS, "UDs per family"), "scale_n_uds": (1, MAX_UDS, "UDs per cell"),
+        "dynamic_missions": (1, MAX_MISSIONS, "missions per cell"),
+        "dynamic_moves": (1, MAX_MISSIONS, "moves per mission")})
+    check_folders([("--out", args.out)])
+
+
+def held_results(args: argparse.Namespace, out: Path) -> List[Path]:
+    """The files of an earlier evaluation in ``out`` that this command would replace: the
+    results, figures and GIFs of Table II (files directly in ``out``), and everything in the
+    folder of each benchmark it runs (``benchmark/``, ``scale/``, ``channels/``, ``dynamic/``).
+
+    :param args: the parsed options
+    :param out: the ``--out`` folder
+    """
+    if args.channels is not None:
+        folders, top = ["channels"], False
+    elif args.dynamic:
+        folders, top = ["dynamic"], False
+    elif args.scale:
+        folders, top = ["scale"], False
+    else:
+        run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
+        folders, top = (["benchmark"] if run_benchmark else []), not args.benchmark_only
+    held = [p for p in sorted(out.iterdir()) if p.is_file() and not p.name.startswith(".")] \
+        if top and out.is_dir() else []
+    for name in folders:
+        if (out / name).is_dir():
+            held += [p for p in sorted((out / name).rglob("*")) if p.is_file() and not p.name.startswith(".")]
+    return held
+
+
 def _cache_line(cache) -> str:
     """Where the baselines came from: ``<folder> (<hits> hits, <n> of them committed, <misses> misses)``."""
     if not cache.enabled:
@@ -225,10 +275,13 @@ def _scale_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any
                              "comma separated, e.g. 10:2+4,50:64") from None
         if any(g < 1 or min(ks) < 1 for g, ks in grids):
             raise ValueError(f"--scale-grids={args.scale_grids!r}: cells and UAV counts must be >= 1")
-    if args.scale_n_uds is not None and args.scale_n_uds < 1:
-        raise ValueError(f"--scale-n-uds={args.scale_n_uds}: must be >= 1")
     n_uds = None if args.scale_n_uds is None else {g: args.scale_n_uds for g, _ in grids}
-    return scale_cells(families, grids, n_uds, rb_model=rb_model, physics=physics)
+    try:
+        return scale_cells(families, grids, n_uds, rb_model=rb_model, physics=physics)
+    except ValueError as exc:
+        if not args.scale_grids:
+            raise
+        raise ValueError(f"--scale-grids={args.scale_grids!r}: {exc}") from None
 
 
 def _run_scale(args: argparse.Namespace, models, cells, cache):
@@ -396,7 +449,8 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Opti
         return _fail(prog, f"{flat}: the dynamic benchmark's fleets change size; pass models trained with "
                            "MUNConfig(observation='local')")
     try:
-        cells = dynamic_cells(n_missions=args.dynamic_missions or N_MISSIONS, n_moves=args.dynamic_moves or N_MOVES,
+        cells = dynamic_cells(n_missions=N_MISSIONS if args.dynamic_missions is None else args.dynamic_missions,
+                              n_moves=N_MOVES if args.dynamic_moves is None else args.dynamic_moves,
                               mobility=csv_list(args.dynamic_mobility) if args.dynamic_mobility else None)
     except ValueError as exc:
         return _fail(prog, str(exc))
@@ -437,9 +491,21 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         if not Path(p).exists():
             return _fail(prog, f"model file {p} does not exist")
     out = Path(args.out) if args.out else None
-    if out is not None and (out / "results.json").exists() and not args.overwrite:
-        return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
-                           "or another --out (or none: a new folder under evaluations/)")
+    try:  # the one validation layer: every flag's range, the output folder, before any compute
+        check_args(args)
+        if out is not None:
+            held = held_results(args, out)
+            if held and not args.overwrite:
+                raise ValueError(f"--out {out} already holds {held[0]}"
+                                 + (f" (and {len(held) - 1} more result files)" if len(held) > 1 else "")
+                                 + ": pass --overwrite to replace them, or another --out (or none: a new "
+                                   "folder under evaluations/)")
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    if out is not None:
+        from sb3_mun.common.files import remove_stale_temp_files
+
+        remove_stale_temp_files(out)  # what killed writes of an earlier evaluation left here
     from sb3_mun.evaluation.cells import check_physics, make_cells
     from sb3_mun.evaluation.channel_benchmark import cross_channels
     from sb3_mun.evaluation.loading import load_models, shipped_models
@@ -460,16 +526,6 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
             return _fail(prog, f"no --model given and no shipped models in {models_root} "
                                "(expected models/<name>/best_model.zip or final_model.zip); "
                                "train one with sb3-mun-train and pass --model PATH")
-    if args.n_uds < 1:
-        return _fail(prog, f"--n-uds={args.n_uds}: must be >= 1")
-    if args.n_uavs is not None and args.n_uavs < 1:
-        return _fail(prog, f"--n-uavs={args.n_uavs}: must be >= 1")
-    if args.budget_s <= 0:
-        return _fail(prog, f"--budget-s={args.budget_s}: must be > 0")
-    if args.threads is not None and args.threads < 1:
-        return _fail(prog, f"--threads={args.threads}: must be >= 1")
-    if args.n_jobs < 1:
-        return _fail(prog, f"--n-jobs={args.n_jobs}: must be >= 1")
     try:  # before loading the models
         physics = check_physics(parse_params(args.mun, "--mun"))
         if args.channels:
