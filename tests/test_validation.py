@@ -210,3 +210,58 @@ def test_evaluate_overwrites_nothing_without_overwrite(tmp_path, capsys, mode, h
 
     other = ["--scale"] if mode != ["--scale"] else ["--dynamic"]
     assert held_results(build_parser().parse_args([*other, "--out", str(out)]), out) == []
+
+
+# --------------------------------------------------------------------------- the API
+@settings(max_examples=60, deadline=None)
+@given(value=st.one_of(st.floats(allow_nan=True), st.integers(-10**6, 10**6).filter(lambda v: not 0 <= v <= 4),
+                       st.booleans(), st.text(max_size=3), st.none(), st.lists(st.integers(0, 4), max_size=2)))
+def test_env_step_refuses_what_is_no_action(value):
+    import numpy as np
+
+    from sb3_mun.envs.mun_env import MUNParallelEnv
+
+    env = MUNParallelEnv(MUNConfig.preset("setting1"))
+    env.reset(seed=0)
+    actions = {a: 1 for a in env.agents}
+    actions["uav_1"] = value
+    with pytest.raises(ValueError, match=r"actions \{'uav_1': "):
+        env.step(actions)
+    with pytest.raises(ValueError, match=r"actions for \['uav_7'\]: not agents of this env"):
+        env.step({**{a: 1 for a in env.agents}, "uav_7": 1})
+    env.step({a: np.int32(k) for k, a in enumerate(env.agents)})  # NumPy integers are actions
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.one_of(st.integers(-50, 50), st.floats(allow_nan=True)), y=st.integers(-50, 50))
+def test_positions_and_users_are_checked(x, y):
+    import numpy as np
+
+    from sb3_mun.core.model import MUNModel
+    from sb3_mun.placements.baselines import placement_served
+
+    cfg = MUNConfig.preset("setting1")
+    users = np.full((4, 2), 200.0)
+    pos = np.array([[x, y]])
+    on_grid = isinstance(x, int) and 0 <= x <= cfg.grid_cells and 0 <= y <= cfg.grid_cells
+    for call in (lambda: MUNModel(cfg).evaluate(users, pos), lambda: placement_served(users, pos, cfg)):
+        if on_grid:
+            call()
+        else:
+            with pytest.raises(ValueError, match="positions"):
+                call()
+    user = np.array([[float(x), float(y)]])
+    inside = np.all(np.isfinite(user)) and np.all((user >= 0) & (user <= cfg.side_m))
+    for call in (lambda: MUNModel(cfg).evaluate(user, [[1, 1]]), lambda: placement_served(user, [[1, 1]], cfg)):
+        if inside:
+            call()
+        else:
+            with pytest.raises(ValueError, match=r"users_xy\[0\]="):
+                call()
+
+
+def test_rollout_says_how_to_pass_users():
+    from sb3_mun.evaluation.rollout import rollout
+
+    with pytest.raises(ValueError, match=r"pass one UD as an array, np.asarray\(users_xy\)"):
+        rollout(None, MUNConfig.preset("setting1"), [[10.0, 20.0], [30.0, 40.0]])

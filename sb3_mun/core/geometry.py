@@ -88,11 +88,37 @@ def check_grid_positions(positions, n_uavs: int, grid_m: int, name: str = "uav_p
     :param name: the argument's name in the message
     """
     pos = np.asarray(positions)
-    if pos.shape != (n_uavs, 2) or not np.issubdtype(pos.dtype, np.integer):
+    if pos.shape != (n_uavs, 2) or not np.issubdtype(pos.dtype, np.integer) or pos.dtype == np.bool_:
         raise ValueError(f"{name} must be an int array of shape ({n_uavs}, 2) (grid indices), got {pos.dtype} {pos.shape}")
     if np.any((pos < 0) | (pos >= grid_m)):
         raise ValueError(f"{name}={pos.tolist()}: indices must lie in [0, {grid_m - 1}]")
     return pos.astype(np.int64)
+
+
+def check_users(users_xy, side_m: float, name: str = "users") -> np.ndarray:
+    """``users_xy`` as C-contiguous float64 ``(U, 2)`` positions, finite and inside the area
+    ``[0, side_m]^2``, or a ``ValueError`` naming ``name`` and the first user at fault.
+
+    :param users_xy: user positions (m)
+    :param side_m: side of the square area (m)
+    :param name: the argument's name in the message
+    """
+    try:
+        users = np.ascontiguousarray(users_xy, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an array of (x, y) positions in m, got {type(users_xy).__name__}") from None
+    if users.ndim != 2 or users.shape[1] != 2 or users.shape[0] < 1:
+        raise ValueError(f"{name} must have shape (U, 2) with U >= 1, got shape {users.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(users), axis=1))
+    if bad.size:
+        u = int(bad[0])
+        raise ValueError(f"{name}[{u}]={users[u].tolist()}: positions must be finite ({bad.size} user(s) not)")
+    outside = np.flatnonzero(np.any((users < 0.0) | (users > side_m), axis=1))
+    if outside.size:
+        u = int(outside[0])
+        raise ValueError(f"{name}[{u}]={users[u].tolist()} lies outside the area [0, {side_m}] m "
+                         f"({outside.size} user(s) outside)")
+    return users
 
 
 def random_start_positions(rng: np.random.Generator, n_uavs: int, grid_m: int) -> np.ndarray:

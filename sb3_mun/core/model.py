@@ -43,7 +43,7 @@ from sb3_mun.core import observation as _observation
 from sb3_mun.core import reward as _reward
 from sb3_mun.core.association import AssociationParams, associate_kernel, rb_seed_from
 from sb3_mun.core.channel import PathLossChannel, link
-from sb3_mun.core.geometry import coverage_stencil
+from sb3_mun.core.geometry import check_grid_positions, check_users, coverage_stencil
 from sb3_mun.core.observation import observation_map, observation_radius, uav_observations
 from sb3_mun.core.records import merge, pack
 from sb3_mun.core.reward import PaperReward, reward_parts
@@ -170,14 +170,16 @@ class MUNModel:
                  maps=None) -> StepResult:
         """Association, rewards and observations with the UAVs at ``positions``.
 
-        :param users_xy: users ``(U, 2)`` (m)
-        :param positions: UAV grid indices ``(I, 2)``
+        :param users_xy: users ``(U, 2)`` (m), finite, inside the area
+        :param positions: UAV grid indices ``(I, 2)``, ints on the grid (checked; the unchecked
+            hot path is :meth:`evaluate_prepared`)
         :param rng: generator of the random RB order (required under ``rb_model="random"``)
         :param maps: ``(obs_map float32, density)`` of this UD, from :meth:`maps` (computed when
             not given)
         """
-        users = np.ascontiguousarray(users_xy, dtype=np.float64)
-        pos = np.ascontiguousarray(positions, dtype=np.int64)
+        users = check_users(users_xy, self.cfg.side_m, "users_xy")
+        pos = np.asarray(positions)
+        pos = check_grid_positions(pos, pos.shape[0] if pos.ndim == 2 else 0, self.cfg.grid_m, "positions")
         obs_map, density = maps if maps is not None else self.maps(users)
         return StepResult(*self.evaluate_prepared(users, pos, self.rb_seed(rng), density, obs_map))
 

@@ -38,7 +38,7 @@ from sb3_mun.core.fleet import FleetEvent, apply_fleet_events, fleet_events, ser
 from sb3_mun.core.geometry import apply_moves, check_grid_positions, random_start_positions
 from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility, trace_user_ids
 from sb3_mun.core.model import MUNModel
-from sb3_mun.envs.mun_env import observation_space
+from sb3_mun.envs.mun_env import action_array, observation_space, raise_bad_actions
 from sb3_mun.uds import sample_ud, validate_users
 
 #: default mission length (moves): 50 minutes at 10 s per move
@@ -256,14 +256,10 @@ class MUNDynamicParallelEnv(ParallelEnv):
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished mission: call reset() first")
-        try:
-            act = np.fromiter((actions[a] for a in self.agents), dtype=np.int64, count=len(self.agents))
-        except KeyError as exc:
-            raise ValueError(f"actions has no action for {exc.args[0]!r}") from None
+        act = action_array(actions, self.agents)
         new = apply_moves(self._pos, act, self.cfg.grid_m)
         if new.shape[0] != self._pos.shape[0]:
-            bad = {a: actions[a] for a in self.agents if not 0 <= actions[a] < 5}
-            raise ValueError(f"actions {bad}: expected 0..4")
+            raise_bad_actions(actions, self.agents)
         self._pos = new
         self._t += 1
         if self._trace is not None:

@@ -42,6 +42,41 @@ def observation_space(cfg: MUNConfig) -> gymnasium.spaces.Box:
     return gymnasium.spaces.Box(0.0, high, dtype=np.float32)
 
 
+def action_array(actions: Dict[str, int], agents: Sequence[str]) -> np.ndarray:
+    """The actions of ``agents`` as an int64 array: every agent's, integers, and none for an
+    agent not in ``agents`` (a ``ValueError`` naming the agent and the value otherwise). The
+    range 0..4 is :func:`~sb3_mun.core.geometry.apply_moves`'s check (:func:`raise_bad_actions`).
+
+    :param actions: ``{agent: action}``
+    :param agents: the live agents, in order
+    """
+    try:
+        values = [actions[a] for a in agents]
+    except KeyError as exc:
+        raise ValueError(f"actions has no action for {exc.args[0]!r}") from None
+    except TypeError:
+        raise ValueError(f"actions={actions!r}: expected a dict {{agent: action}}") from None
+    if len(actions) != len(values):
+        unknown = [a for a in actions if a not in agents]
+        raise ValueError(f"actions for {unknown}: not agents of this env (its agents: {list(agents)})")
+    try:
+        act = np.array(values)
+    except ValueError:  # sequences among them
+        act = None
+    types = set(map(type, values))
+    if act is None or act.dtype.kind not in "iu" or bool in types or np.bool_ in types:
+        bad = {a: v for a, v in zip(agents, values) if isinstance(v, (bool, np.bool_))
+               or not isinstance(v, (int, np.integer))}
+        raise ValueError(f"actions {bad}: expected integers in 0..4")
+    return act.astype(np.int64, copy=False)
+
+
+def raise_bad_actions(actions: Dict[str, int], agents: Sequence[str]) -> None:
+    """The ``ValueError`` of actions out of 0..4, naming the agents and their values."""
+    bad = {a: actions[a] for a in agents if not 0 <= actions[a] < 5}
+    raise ValueError(f"actions {bad}: expected 0..4")
+
+
 class MUNParallelEnv(ParallelEnv):
     """Multi-UAV network user-connectivity environment (PettingZoo parallel API).
 
@@ -228,19 +263,15 @@ class MUNParallelEnv(ParallelEnv):
     def step(self, actions: Dict[str, int]):
         """Move every UAV, associate users and reward each UAV.
 
-        :param actions: ``{agent: action}`` for every live agent
+        :param actions: ``{agent: action}`` for every live agent, an integer (Python or NumPy)
+            in 0..4; another agent, another type or value is a ``ValueError`` naming it
         """
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
-        try:
-            act = np.fromiter((actions[a] for a in self.possible_agents), dtype=np.int64,
-                              count=len(self.possible_agents))
-        except KeyError as exc:
-            raise ValueError(f"actions has no action for {exc.args[0]!r}") from None
+        act = action_array(actions, self.possible_agents)
         new = apply_moves(self._pos, act, self.cfg.grid_m)
         if new.shape[0] == 0:
-            bad = {a: actions[a] for a in self.possible_agents if not 0 <= actions[a] < 5}
-            raise ValueError(f"actions {bad}: expected 0..4")
+            raise_bad_actions(actions, self.possible_agents)
         self._pos = new  # C4: a move off the area is void
         self._t += 1
         self._evaluate()

@@ -292,6 +292,9 @@ def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarra
         served users and serving UAVs per move
     """
     users = users_xy if isinstance(users_xy, (list, tuple)) else np.asarray(users_xy)
+    if isinstance(users, (list, tuple)) and (not users or np.ndim(users[0]) != 2):
+        raise ValueError(f"users_xy: a {type(users).__name__} of {len(users)} item(s) is read as users per move, "
+                         "each a (U_t, 2) array; pass one UD as an array, np.asarray(users_xy) of shape (U, 2)")
     if isinstance(users, np.ndarray) and users.ndim == 2 and not fleet_events:
         starts = None if start_positions is None else [np.asarray(start_positions)]
         return rollout_many(model, cfg, [users], starts, seed=seed, refine=refine)[0]

@@ -38,7 +38,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core import association as _association_module
 from sb3_mun.core import channel as _channel_module
 from sb3_mun.core.association import FULL_LOAD, AssociationParams, associate_positions, served_count
-from sb3_mun.core.geometry import grid_to_xy
+from sb3_mun.core.geometry import check_grid_positions, check_users, grid_to_xy
 from sb3_mun.placements import full_search as _full_search_module
 from sb3_mun.placements.full_search import _Problem as _FullProblem
 from sb3_mun.placements.full_search import (
@@ -116,7 +116,10 @@ def placement_served(users_xy: np.ndarray, positions: np.ndarray, cfg: MUNConfig
     :param cfg: the scenario
     :param seed: RB seed under ``rb_model="random"`` (ignored under ``"full_load"``)
     """
-    return served_count(users_xy, grid_to_xy(positions, cfg), cfg, np.random.default_rng(seed))
+    users = check_users(users_xy, cfg.side_m, "users_xy")
+    pos = np.asarray(positions)
+    pos = check_grid_positions(pos, pos.shape[0] if pos.ndim == 2 else 0, cfg.grid_m, "positions")
+    return served_count(users, grid_to_xy(pos, cfg), cfg, np.random.default_rng(seed))
 
 
 class _Problem(_FullProblem):

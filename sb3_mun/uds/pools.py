@@ -14,6 +14,7 @@ from typing import List, Optional, Tuple
 import numpy as np
 
 from sb3_mun.config import MUNConfig
+from sb3_mun.core.geometry import check_users
 from sb3_mun.uds.registry import SPLITS, family
 from sb3_mun.uds.stream import check_users_range, stream_users_range
 
@@ -30,17 +31,7 @@ def validate_users(users_xy: np.ndarray, cfg: MUNConfig) -> np.ndarray:
     :param cfg: the scenario
     :return: the positions as a C-contiguous float64 array
     """
-    users = np.ascontiguousarray(users_xy, dtype=np.float64)
-    if users.ndim != 2 or users.shape[1] != 2 or users.shape[0] < 1:
-        raise ValueError(f"users must have shape (U, 2) with U >= 1, got shape {users.shape}")
-    if not np.all(np.isfinite(users)):
-        raise ValueError("users contains non-finite positions")
-    outside = np.flatnonzero(np.any((users < 0.0) | (users > cfg.side_m), axis=1))
-    if outside.size:
-        u = int(outside[0])
-        raise ValueError(f"users[{u}]={users[u].tolist()} lies outside the area [0, {cfg.side_m}] m "
-                         f"({outside.size} user(s) outside)")
-    return users
+    return check_users(users_xy, cfg.side_m)
 
 
 def sample_ud(cfg: MUNConfig, rng: np.random.Generator) -> np.ndarray:
