@@ -123,3 +123,40 @@ def test_corrupt_records_are_one_line(tmp_path):
     proc = train_cli("--resume", str(tmp_path))
     assert proc.returncode == 2 and "latest.json: not a checkpoint index" in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_teacher_budget_holds_inside_a_round(tmp_path, monkeypatch, capsys):
+    """A round whose labelling outlasts the budget stops inside the round (its labelled UDs
+    kept), then trains, validates and saves as at the end of any run; the labelling shows its
+    progress, one plain line per stage off a terminal; a resume alone keeps the budget."""
+    import csv
+
+    from sb3_mun.experiment.manager import TrainConfig, train
+
+    monkeypatch.setenv("SB3_MUN_CACHE", str(tmp_path / "cache"))
+    run = tmp_path / "run"
+    tiny = dict(first_round_uds=4000, uds_per_round=4, gradient_steps=3, n_val_uds=5, eval_every_s=1.0,
+                batch_size=16, grid_cells=[10])
+    out = train(TrainConfig(settings=["general"], run_dir=run, n_jobs=1, verbose=1, progress_bar=False,
+                            max_minutes=0.02, overrides=tiny))
+    assert (run / "final_model.zip").is_file() and (run / "best_model.zip").is_file()
+    with open(run / "progress.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    from sb3_mun.config import MUNConfig
+
+    steps = 1 + MUNConfig.preset("general").episode_steps  # the roll-in's states per UD
+    assert 0 < int(float(rows[0]["train/samples"])) < 4000 * steps  # round 0 was cut short
+    err = capsys.readouterr().err
+    assert "round 0: labelling: 0/4000" in err and "stopped: the time budget is spent" in err, err
+    assert out.timesteps >= 1
+    conf = yaml.safe_load((run / "config.yaml").read_text())
+    assert conf["max_minutes"] == 0.02 and conf["hyperparams"]["max_minutes"] == 0.02
+    again = train(TrainConfig(resume=run, n_jobs=1, verbose=0, progress_bar=False))  # its own settings
+    assert again.method == "teacher"
+    conf = yaml.safe_load((run / "config.yaml").read_text())
+    assert conf["max_minutes"] == 0.02 and conf["history"][-1]["changes"] == {}
+    with pytest.raises(ValueError, match="--setting setting1: the resumed run"):
+        train(TrainConfig(["setting1"], resume=run, verbose=0))
+    train(TrainConfig(resume=run, n_jobs=1, verbose=0, progress_bar=False, max_minutes=0.03))
+    conf = yaml.safe_load((run / "config.yaml").read_text())
+    assert conf["max_minutes"] == 0.02 and conf["history"][-1]["changes"] == {"max_minutes": [0.02, 0.03]}

@@ -402,7 +402,7 @@ class ExperimentManager:
         c = self.config
         loop = DAgger(model, self.cfgs[0], self.icfg, self.run_dir, seed=c.seed, cache=self.cache,
                       logger=self.logger, val=self.validation_set(), on_eval=self.on_evaluation,
-                      verbose=c.verbose)
+                      verbose=c.verbose, progress_bar=c.progress_bar)
         if self.resume_entry is not None:
             loop.restore(self.resume_entry)
         try:

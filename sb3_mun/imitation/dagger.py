@@ -41,6 +41,7 @@ import numpy as np
 import torch
 
 from sb3_mun.common.files import atomic_write_bytes, atomic_write_text, atomic_write_with
+from sb3_mun.common.progress import Progress
 from sb3_mun.common.run_folder import LATEST_CHECKPOINT, latest_checkpoint
 from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import MUNConfig
@@ -150,13 +151,16 @@ class DAgger:
     :param val: the validation set (default: :meth:`ValidationSet.make` of ``icfg``)
     :param on_eval: called with each validation's row; ``False`` from it ends the run after
         that round (as the wall-time budget does)
-    :param verbose: 1: a line per validation
+    :param verbose: 1: a line per validation, and the labelling's progress
+    :param progress_bar: the labelling's progress as a bar on a terminal (else plain lines)
     """
 
     def __init__(self, model, cfg: MUNConfig, icfg: ImitationConfig, run_dir: Path, seed: int = 0,
                  cache=None, logger=None, val: Optional[ValidationSet] = None,
-                 on_eval: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None, verbose: int = 1) -> None:
+                 on_eval: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None, verbose: int = 1,
+                 progress_bar: bool = True) -> None:
         self.model, self.cfg, self.icfg, self.seed = model, cfg, icfg, seed
+        self.verbose, self.progress_bar = verbose, progress_bar
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.cache, self.logger, self.on_eval = cache, logger, on_eval
@@ -270,24 +274,53 @@ class DAgger:
             uds.append(users)
             counts.append(int(fleets[int(r.integers(len(fleets)))]))
             starts.append(random_start_positions(r, counts[-1], cfg_g.grid_m))
+        progress = Progress(n_new, f"round {self.round_no}: labelling", bar=self.progress_bar,
+                            enabled=self.verbose > 0)
+        chunk = max(2, 2 * icfg.n_jobs)
         for g in sorted(groups):
             cfg_g, uds, counts, starts = groups[g]
-            targets = teacher_positions_many(uds, counts, cfg_g, n_jobs=icfg.n_jobs, cache=self.cache,
-                                             max_restarts=icfg.teacher_restarts)
-            maps = [self.data.add_map(observation_map(u, cfg_g)[0]) for u in uds]
-            if self.round_no == 0:
-                for j in range(len(uds)):
-                    pos, lab = rollin_episode(targets[j], starts[j], cfg_g.episode_steps, cfg_g.grid_m, self.rng,
-                                              icfg.epsilon_rollin)
-                    self.data.add_episode(maps[j], pos, lab)
-            else:
-                self.model.policy.set_training_mode(False)
-                explorer = EpsilonGreedy(self.model, icfg.epsilon_rollout, self.rng)
-                for idx, eps in rollouts_by_uav_count(explorer, cfg_g, uds, counts, starts, stop_on_cycle=False):
-                    for j, e in zip(idx, eps):
-                        lab = np.stack([move_labels(p, targets[j], cfg_g.grid_m) for p in e.positions])
-                        self.data.add_episode(maps[j], e.positions, lab)
+            # in chunks of UDs, so that the budget holds inside a round: the UDs beyond it are left
+            for lo in range(0, len(uds), chunk):
+                if self.out_of_budget() and len(self.data):
+                    progress.close("stopped: the time budget is spent")
+                    self.label_s += time.time() - t_lab
+                    return
+                sl = slice(lo, lo + chunk)
+                self._label(cfg_g, uds[sl], counts[sl], starts[sl])
+                progress.update(len(uds[sl]), **self._progress_notes())
+        progress.close()
         self.label_s += time.time() - t_lab
+
+    def _label(self, cfg_g: MUNConfig, uds: List[np.ndarray], counts: List[int], starts: List[np.ndarray]) -> None:
+        """Teacher placements and labelled states of some UDs of one grid: the roll-in's
+        episodes toward the targets in round 0, the policy's epsilon-greedy episodes after."""
+        icfg = self.icfg
+        targets = teacher_positions_many(uds, counts, cfg_g, n_jobs=icfg.n_jobs, cache=self.cache,
+                                         max_restarts=icfg.teacher_restarts)
+        maps = [self.data.add_map(observation_map(u, cfg_g)[0]) for u in uds]
+        if self.round_no == 0:
+            for j in range(len(uds)):
+                pos, lab = rollin_episode(targets[j], starts[j], cfg_g.episode_steps, cfg_g.grid_m, self.rng,
+                                          icfg.epsilon_rollin)
+                self.data.add_episode(maps[j], pos, lab)
+            return
+        self.model.policy.set_training_mode(False)
+        explorer = EpsilonGreedy(self.model, icfg.epsilon_rollout, self.rng)
+        for idx, eps in rollouts_by_uav_count(explorer, cfg_g, uds, counts, starts, stop_on_cycle=False):
+            for j, e in zip(idx, eps):
+                lab = np.stack([move_labels(p, targets[j], cfg_g.grid_m) for p in e.positions])
+                self.data.add_episode(maps[j], e.positions, lab)
+
+    def out_of_budget(self) -> bool:
+        """Whether the wall-time budget is spent."""
+        return self.elapsed_s() >= self.budget_s
+
+    def _progress_notes(self) -> Dict[str, str]:
+        left = max(0.0, self.budget_s - self.elapsed_s()) / 60
+        notes = {"budget left": f"{left:.1f} min"}
+        if self.log.evaluations:
+            notes["last validation"] = f"{100 * self.log.evaluations[-1]['frac_best_known']:.1f} %"
+        return notes
 
     def learn(self) -> Tuple[float, float]:
         """The round's minibatch updates; returns the last ``(loss, learning rate)``."""
