@@ -185,11 +185,6 @@ def test_the_model_layers_load_no_rl_library():
 
 #: the longest a module of ``sb3_mun/`` may be (lines)
 MAX_LINES = 600
-#: modules over :data:`MAX_LINES` while they are being split (each one is removed from here
-#: with its split; an entry that is no longer long is an error)
-LONG_FOR_NOW = {"experiment/manager.py", "experiment/optimize.py"}
-
-
 def _lines(path: Path) -> int:
     return len(path.read_text().splitlines())
 
@@ -197,12 +192,4 @@ def _lines(path: Path) -> int:
 @pytest.mark.parametrize("module", sorted(MODULES))
 def test_no_module_is_over_600_lines(module):
     path = MODULES[module]
-    if path.relative_to(PACKAGE).as_posix() in LONG_FOR_NOW:
-        pytest.skip(f"{path.name}: in LONG_FOR_NOW while it is split")
     assert _lines(path) <= MAX_LINES, f"{path.relative_to(PACKAGE)}: {_lines(path)} lines (at most {MAX_LINES})"
-
-
-def test_the_long_modules_left_are_still_long():
-    for rel in sorted(LONG_FOR_NOW):
-        path = PACKAGE / rel
-        assert path.is_file() and _lines(path) > MAX_LINES, f"{rel}: split, remove it from LONG_FOR_NOW"

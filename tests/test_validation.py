@@ -206,7 +206,8 @@ def test_evaluate_overwrites_nothing_without_overwrite(tmp_path, capsys, mode, h
     err = capsys.readouterr().err
     assert code == 2 and f"--out {out} already holds {out / held}" in err and "--overwrite" in err, err
     assert len(err.strip().splitlines()) == 1 and (out / held).read_text() == "earlier"
-    from sb3_mun.cli.evaluate import build_parser, held_results
+    from sb3_mun.cli.evaluate import build_parser
+    from sb3_mun.cli.evaluate_checks import held_results
 
     other = ["--scale"] if mode != ["--scale"] else ["--dynamic"]
     assert held_results(build_parser().parse_args([*other, "--out", str(out)]), out) == []

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sb3_mun.cli import HelpFormatter, csv_list, parse_params
+from sb3_mun.cli.evaluate_checks import check_args, held_results
 
 #: base folder of the default output folders (relative to the working directory)
 EVALUATIONS_DIR = Path("evaluations")
@@ -150,56 +151,6 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="torch CPU threads (default: torch's choice, all cores; the '+ sym' rows "
                         "batch 8 copies of every state and use them)")
     return p
-
-
-#: UDs per cell at most (a cell of this many UDs takes hours already)
-MAX_UDS = 10_000
-#: missions per dynamic cell and moves per mission at most
-MAX_MISSIONS = 10_000
-
-
-def check_args(args: argparse.Namespace) -> None:
-    """The options' ranges and the output folder (:mod:`sb3_mun.cli.checks`), before any compute.
-
-    :param args: the parsed options
-    :raises ValueError: one line naming the flag and the value
-    """
-    from sb3_mun.cli.checks import MAX_SEED, check_folders, check_ranges, machine_bound
-
-    machine = f"{machine_bound()}: four per core of this machine"
-    check_ranges(args, {
-        "n_uds": (1, MAX_UDS, "UDs per cell"), "n_uavs": (1, 64, "the scale benchmark's largest fleet"),
-        "seed": (0, MAX_SEED, "numpy's and torch's seeds"), "budget_s": (0.0, 3600.0, "s per UD"),
-        "threads": (1, machine_bound(), machine), "n_jobs": (1, machine_bound(), machine),
-        "benchmark_n_uds": (1, MAX_UDS, "UDs per family"), "scale_n_uds": (1, MAX_UDS, "UDs per cell"),
-        "dynamic_missions": (1, MAX_MISSIONS, "missions per cell"),
-        "dynamic_moves": (1, MAX_MISSIONS, "moves per mission")})
-    check_folders([("--out", args.out)])
-
-
-def held_results(args: argparse.Namespace, out: Path) -> List[Path]:
-    """The files of an earlier evaluation in ``out`` that this command would replace: the
-    results, figures and GIFs of Table II (files directly in ``out``), and everything in the
-    folder of each benchmark it runs (``benchmark/``, ``scale/``, ``channels/``, ``dynamic/``).
-
-    :param args: the parsed options
-    :param out: the ``--out`` folder
-    """
-    if args.channels is not None:
-        folders, top = ["channels"], False
-    elif args.dynamic:
-        folders, top = ["dynamic"], False
-    elif args.scale:
-        folders, top = ["scale"], False
-    else:
-        run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
-        folders, top = (["benchmark"] if run_benchmark else []), not args.benchmark_only
-    held = [p for p in sorted(out.iterdir()) if p.is_file() and not p.name.startswith(".")] \
-        if top and out.is_dir() else []
-    for name in folders:
-        if (out / name).is_dir():
-            held += [p for p in sorted((out / name).rglob("*")) if p.is_file() and not p.name.startswith(".")]
-    return held
 
 
 def _cache_line(cache) -> str:

@@ -1,0 +1,149 @@
+"""The storage of an Optuna study (:mod:`sb3_mun.experiment.optimize`): a journal file with
+a heartbeat, or an RDB storage by SQLAlchemy URL, opened with retries when several workers
+create it at the same moment; URLs shown without their password."""
+
+from __future__ import annotations
+
+import random
+import time
+from pathlib import Path
+from typing import Any, Callable, List, Optional, Tuple, TypeVar
+
+T = TypeVar("T")
+
+#: Optuna's name of the journal-file heartbeat attribute of a running trial
+HEARTBEAT_ATTR = "sb3_mun:heartbeat"
+#: tries of :func:`retry_storage` before it gives up
+STORAGE_TRIES = 8
+
+
+def _journal_storage_class():
+    import optuna
+    from optuna.storages._heartbeat import BaseHeartbeat
+    from optuna.trial import TrialState
+
+    class HeartbeatJournalStorage(optuna.storages.JournalStorage, BaseHeartbeat):
+        """Optuna's journal storage with the heartbeat that its RDB storage has: a running
+        trial records the time every ``heartbeat_interval`` seconds; one older than
+        ``grace_period`` is stale and the next trial started marks it FAIL."""
+
+        def __init__(self, path: str, heartbeat_interval: int, grace_period: int) -> None:
+            super().__init__(optuna.storages.journal.JournalFileBackend(path))
+            self._heartbeat_interval = heartbeat_interval
+            self._grace_period = grace_period
+
+        def record_heartbeat(self, trial_id: int) -> None:
+            self.set_trial_system_attr(trial_id, HEARTBEAT_ATTR, time.time())
+
+        def _get_stale_trial_ids(self, study_id: int) -> List[int]:
+            now = time.time()
+            stale = []
+            for t in self.get_all_trials(study_id, deepcopy=False, states=(TrialState.RUNNING,)):
+                last = t.system_attrs.get(HEARTBEAT_ATTR)
+                if last is None and t.datetime_start is not None:
+                    last = t.datetime_start.timestamp()
+                if last is not None and now - float(last) > self._grace_period:
+                    stale.append(t._trial_id)
+            return stale
+
+        def get_heartbeat_interval(self) -> Optional[int]:
+            return self._heartbeat_interval
+
+        def get_heartbeat_stale_trial_callback(self):
+            return None
+
+    return HeartbeatJournalStorage
+
+
+class StorageUnavailable(RuntimeError):
+    """A storage or study that could not be opened in :data:`STORAGE_TRIES` tries."""
+
+
+def _transient_storage_errors() -> Tuple[type, ...]:
+    """The errors of workers that create one storage or study at the same moment: SQLAlchemy's
+    ``IntegrityError`` (a row another worker inserted first, e.g. the schema version) and
+    ``OperationalError`` (a table another worker created first, a locked SQLite file), Optuna's
+    ``StorageInternalError`` (its wrapper of the latter) and ``DuplicatedStudyError``."""
+    import optuna
+
+    errors: Tuple[type, ...] = (optuna.exceptions.DuplicatedStudyError, optuna.exceptions.StorageInternalError)
+    try:
+        from sqlalchemy import exc
+    except ImportError:  # a journal-file storage only
+        return errors
+    return errors + (exc.IntegrityError, exc.OperationalError)
+
+
+def retry_storage(fn: Callable[[], T], what: str, tries: int = STORAGE_TRIES, base_s: float = 0.05,
+                  max_s: float = 1.0) -> T:
+    """``fn()``, called again after the errors of simultaneous starts
+    (:func:`_transient_storage_errors`), with a jittered exponential backoff.
+
+    :param fn: opens the storage or study (safe to call again)
+    :param what: what it opens (the error message)
+    :param tries: calls at most
+    :param base_s: the first wait (s), doubled after each failed call (times a random
+        factor in [0.5, 1.5])
+    :param max_s: the longest wait (s), before the random factor
+    :raises StorageUnavailable: every call failed; the last error is its cause
+    """
+    if not (isinstance(tries, int) and tries >= 1):
+        raise ValueError(f"tries={tries!r}: must be an int >= 1")
+    errors = _transient_storage_errors()
+    jitter = random.SystemRandom()  # workers forked with one random state wait differently
+    for attempt in range(tries):
+        try:
+            return fn()
+        except errors as exc:
+            if attempt + 1 >= tries:
+                first = (str(exc).strip().splitlines() or [""])[0]
+                raise StorageUnavailable(f"{what}: failed {tries} times, last with {type(exc).__name__}: "
+                                         f"{first}") from exc
+        time.sleep(jitter.uniform(0.5, 1.5) * min(max_s, base_s * 2 ** attempt))
+    raise AssertionError("unreachable")  # the last try returns or raises
+
+
+def shown_storage(storage: str) -> str:
+    """A storage URL as messages show it: a password replaced by ``***``.
+
+    :param storage: a journal path or SQLAlchemy URL
+    """
+    if "://" not in storage:
+        return storage
+    try:
+        from sqlalchemy.engine import make_url
+
+        return make_url(storage).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy reads: the error that follows says so
+        return storage
+
+
+def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
+    """An Optuna storage with a heartbeat: a journal file for a path ending in ``.log``, else
+    an RDB storage for the SQLAlchemy URL (its schema creation retried when other workers
+    create it at the same moment: :func:`retry_storage`).
+
+    :param storage: ``path/to/study.log`` or ``sqlite:///study.db``, ``postgresql://...``
+    :param heartbeat_s: heartbeat interval of running trials (s); a trial without a heartbeat
+        for ``3 * heartbeat_s`` is stale
+    :raises StorageUnavailable: the RDB storage could not be opened
+    """
+    import optuna
+
+    if not (isinstance(heartbeat_s, int) and heartbeat_s >= 1):
+        raise ValueError(f"--heartbeat-s={heartbeat_s!r}: must be an int >= 1")
+    grace = 3 * heartbeat_s
+    if storage.endswith(".log"):
+        Path(storage).parent.mkdir(parents=True, exist_ok=True)
+        return _journal_storage_class()(storage, heartbeat_s, grace)
+    if "://" not in storage:
+        raise ValueError(f"--storage={storage!r}: expected a SQLAlchemy URL (sqlite:///study.db, "
+                         "postgresql://user:pass@host/db) or a journal file path ending in .log")
+    import warnings
+
+    def rdb() -> Any:
+        with warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
+
+    return retry_storage(rdb, f"storage {shown_storage(storage)}")
