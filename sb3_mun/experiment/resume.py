@@ -66,14 +66,13 @@ def recorded_settings(recorded: Dict[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def resolve_settings(given: Dict[str, Any], recorded: Optional[Dict[str, Any]], run_dir: Optional[Path],
-                     method: Optional[str] = None) -> Tuple[Dict[str, Any], Dict[str, List[Any]]]:
+def resolve_settings(given: Dict[str, Any], recorded: Optional[Dict[str, Any]],
+                     run_dir: Optional[Path]) -> Tuple[Dict[str, Any], Dict[str, List[Any]]]:
     """The settings of a run, and the changes a resumed run makes to them.
 
     :param given: field -> value of the :class:`TrainConfig` (``None``: not given)
     :param recorded: the resumed run's ``config.yaml`` content (``None``: a new run)
     :param run_dir: the resumed run's folder (for messages)
-    :param method: the resumed run's method (settings that do not apply to it are ignored)
     :return: ``(settings, changes)``: field -> value, and field -> ``[recorded, given]``
     :raises ValueError: a setting of :data:`FIXED` given again with another value
     """
@@ -83,8 +82,10 @@ def resolve_settings(given: Dict[str, Any], recorded: Optional[Dict[str, Any]], 
     out: Dict[str, Any] = {}
     changes: Dict[str, List[Any]] = {}
     for key, value in given.items():
-        if key not in rec:
+        if key not in rec:  # a setting the run did not record (none, or an older run's)
             out[key] = DEFAULTS.get(key) if value is None else value
+            if key in CHANGEABLE and value is not None:
+                changes[key] = [None, value]
             continue
         old = rec[key]
         if value is None or _plain(value) == _plain(old):
