@@ -320,17 +320,20 @@ class StopOnWallTime(BaseCallback):
     """Stop training after ``max_minutes`` of wall time (the run then saves as usual).
 
     :param max_minutes: wall-time budget of this ``learn`` call (minutes)
+    :param started_at: when the budget started (``time.time()``; default: when training starts),
+        e.g. when the run started, so that the setup before ``learn`` counts
     """
 
-    def __init__(self, max_minutes: float, verbose: int = 0) -> None:
+    def __init__(self, max_minutes: float, verbose: int = 0, started_at: Optional[float] = None) -> None:
         super().__init__(verbose)
         if not max_minutes > 0:
             raise ValueError(f"max_minutes={max_minutes!r}: must be > 0")
         self.max_s = 60.0 * max_minutes
+        self.started_at = started_at
         self._t0 = 0.0
 
     def _on_training_start(self) -> None:
-        self._t0 = time.time()
+        self._t0 = time.time() if self.started_at is None else float(self.started_at)
 
     def _on_step(self) -> bool:
         return time.time() - self._t0 < self.max_s

@@ -346,7 +346,7 @@ class ExperimentManager:
                                                       seed=c.seed, callback_after_eval=after, verbose=c.verbose)
             callbacks = [connectivity, self.evaluator, self.checkpoints]
         if c.max_minutes is not None:
-            callbacks.append(StopOnWallTime(c.max_minutes))
+            callbacks.append(StopOnWallTime(c.max_minutes, started_at=self._t0))  # the setup counts
         return callbacks
 
     # ------------------------------------------------------------------ learning
@@ -402,7 +402,7 @@ class ExperimentManager:
         c = self.config
         loop = DAgger(model, self.cfgs[0], self.icfg, self.run_dir, seed=c.seed, cache=self.cache,
                       logger=self.logger, val=self.validation_set(), on_eval=self.on_evaluation,
-                      verbose=c.verbose, progress_bar=c.progress_bar)
+                      verbose=c.verbose, progress_bar=c.progress_bar, started_at=self._t0)
         if self.resume_entry is not None:
             loop.restore(self.resume_entry)
         try:

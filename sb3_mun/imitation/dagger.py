@@ -153,12 +153,14 @@ class DAgger:
         that round (as the wall-time budget does)
     :param verbose: 1: a line per validation, and the labelling's progress
     :param progress_bar: the labelling's progress as a bar on a terminal (else plain lines)
+    :param started_at: when this process's part of the run started (``time.time()``; default:
+        now), so that the budget counts what came before the loop (the validation set)
     """
 
     def __init__(self, model, cfg: MUNConfig, icfg: ImitationConfig, run_dir: Path, seed: int = 0,
                  cache=None, logger=None, val: Optional[ValidationSet] = None,
                  on_eval: Optional[Callable[[Dict[str, float]], Optional[bool]]] = None, verbose: int = 1,
-                 progress_bar: bool = True) -> None:
+                 progress_bar: bool = True, started_at: Optional[float] = None) -> None:
         self.model, self.cfg, self.icfg, self.seed = model, cfg, icfg, seed
         self.verbose, self.progress_bar = verbose, progress_bar
         self.run_dir = Path(run_dir)
@@ -186,7 +188,7 @@ class DAgger:
         self.n_updates = 0
         self.last_eval_s = -math.inf
         self._elapsed_before = 0.0  # wall time of the run before this process (a resumed run)
-        self._t0 = time.time()
+        self._t0 = time.time() if started_at is None else float(started_at)
 
     # ------------------------------------------------------------------ time
     def elapsed_s(self) -> float:
@@ -241,7 +243,7 @@ class DAgger:
         self.label_s, self.ud_counter = float(state["label_s"]), int(state["ud_counter"])
         self.round_no, self.n_updates = int(state["round"]), int(state["n_updates"])
         self.last_eval_s = float(state["last_eval_s"])
-        self._elapsed_before, self._t0 = float(state["elapsed_s"]), time.time()
+        self._elapsed_before = float(state["elapsed_s"])
         self.data = LabelledStates.load(entry["dataset"], self.cfg, self.icfg.max_samples, self.max_uavs)
         self.log.restore(updates=self.n_updates)
 
