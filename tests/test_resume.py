@@ -44,7 +44,9 @@ def start_and_stop(run_dir: Path, args, at: int, sig=signal.SIGTERM) -> int:
     return json.loads(latest.read_text())["timesteps"]
 
 
-def test_resume_alone_keeps_the_runs_settings(tmp_path):
+def test_resume_alone_keeps_the_runs_settings(tmp_path, capsys):
+    from sb3_mun.cli.train import main as train_main
+
     run_dir = tmp_path / "run"
     args = ["--setting", "setting1", "--total-timesteps", "1800", "--run-dir", str(run_dir), "--eval-freq", "600",
             "--save-freq", "300", "--n-eval-uds", "2", "--n-envs", "2", "--seed", "3", "--params", *TINY]
@@ -80,9 +82,11 @@ def test_resume_alone_keeps_the_runs_settings(tmp_path):
                                ("--setting", "setting2", "--setting setting2"),
                                ("--params", "gamma=0.5", "--params ['gamma']"),
                                ("--arch", "paper", "--arch paper"), ("--n-eval-uds", "3", "--n-eval-uds 3")]:
-        proc = train_cli("--resume", str(run_dir), flag, value)
-        assert proc.returncode == 2, (flag, proc.stderr)
-        assert match in proc.stderr and "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+        with pytest.raises(SystemExit) as exc:
+            train_main(["--resume", str(run_dir), flag, value, "--threads", "1", "--no-progress-bar"])
+        err = capsys.readouterr().err
+        assert exc.value.code == 2, (flag, err)
+        assert match in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     assert (run_dir / "config.yaml").read_text() == before
 
 
