@@ -83,7 +83,7 @@ def test_resume_alone_keeps_the_runs_settings(tmp_path, capsys):
                                ("--params", "gamma=0.5", "--params ['gamma']"),
                                ("--arch", "paper", "--arch paper"), ("--n-eval-uds", "3", "--n-eval-uds 3")]:
         with pytest.raises(SystemExit) as exc:
-            train_main(["--resume", str(run_dir), flag, value, "--threads", "1", "--no-progress-bar"])
+            train_main(["--resume", str(run_dir), flag, value, "--no-progress-bar"])
         err = capsys.readouterr().err
         assert exc.value.code == 2, (flag, err)
         assert match in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
