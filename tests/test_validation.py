@@ -29,14 +29,15 @@ TRAIN_INTS = {"--total-timesteps": (1, MAX_COUNT), "--seed": (0, MAX_SEED), "--n
               "--n-workers": (1, machine_bound()), "--n-trials": (1, MAX_COUNT), "--max-total-trials": (1, MAX_COUNT),
               "--n-startup-trials": (0, MAX_COUNT), "--n-evaluations": (1, MAX_COUNT), "--heartbeat-s": (1, 10**7)}
 #: numeric flags of sb3-mun-evaluate and their ranges
-EVALUATE_INTS = {"--n-uds": (1, 10_000), "--n-uavs": (1, 64), "--seed": (0, MAX_SEED),
+EVALUATE_INTS = {"--n-uds": (1, 10_000), "--n-uavs": (1, None), "--seed": (0, MAX_SEED),
                  "--threads": (1, machine_bound()), "--n-jobs": (1, machine_bound()),
                  "--benchmark-n-uds": (1, 10_000), "--scale-n-uds": (1, 10_000), "--dynamic-missions": (1, 10_000),
                  "--dynamic-moves": (1, 10_000)}
 
 
-def out_of(low: int, high: int):
-    return st.one_of(st.integers(max_value=low - 1), st.integers(min_value=high + 1))
+def out_of(low: int, high):
+    below = st.integers(max_value=low - 1)
+    return below if high is None else st.one_of(below, st.integers(min_value=high + 1))
 
 
 BAD_FLOATS = st.one_of(st.just(math.nan), st.just(math.inf), st.just(-math.inf),
@@ -204,7 +205,7 @@ def test_evaluate_overwrites_nothing_without_overwrite(tmp_path, capsys, mode, h
     (out / held).write_text("earlier")
     code = evaluate_cli.main([*mode, "--out", str(out)], prog="evaluate.py")
     err = capsys.readouterr().err
-    assert code == 2 and f"--out {out} already holds {out / held}" in err and "--overwrite" in err, err
+    assert code == 2 and f"--out {out} already holds {held}: pass --overwrite" in err, err
     assert len(err.strip().splitlines()) == 1 and (out / held).read_text() == "earlier"
     from sb3_mun.cli.evaluate import build_parser
     from sb3_mun.cli.evaluate_checks import held_results

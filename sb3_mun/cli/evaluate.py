@@ -448,10 +448,10 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         if out is not None:
             held = held_results(args, out)
             if held and not args.overwrite:
-                raise ValueError(f"--out {out} already holds {held[0]}"
-                                 + (f" (and {len(held) - 1} more result files)" if len(held) > 1 else "")
-                                 + ": pass --overwrite to replace them, or another --out (or none: a new "
-                                   "folder under evaluations/)")
+                raise ValueError(f"--out {out} already holds {held[0].relative_to(out).as_posix()}: pass "
+                                 "--overwrite to replace it"
+                                 + (f" and {len(held) - 1} more file(s) this command writes" if len(held) > 1 else "")
+                                 + ", or another --out (or none: a new folder under evaluations/)")
     except ValueError as exc:
         return _fail(prog, str(exc))
     if out is not None:

@@ -24,7 +24,7 @@ def check_args(args: argparse.Namespace) -> None:
 
     machine = f"{machine_bound()}: four per core of this machine"
     check_ranges(args, {
-        "n_uds": (1, MAX_UDS, "UDs per cell"), "n_uavs": (1, 64, "the scale benchmark's largest fleet"),
+        "n_uds": (1, MAX_UDS, "UDs per cell"), "n_uavs": (1, None, ""),  # the cells bound it (intersections, users)
         "seed": (0, MAX_SEED, "numpy's and torch's seeds"), "budget_s": (0.0, 3600.0, "s per UD"),
         "threads": (1, machine_bound(), machine), "n_jobs": (1, machine_bound(), machine),
         "benchmark_n_uds": (1, MAX_UDS, "UDs per family"), "scale_n_uds": (1, MAX_UDS, "UDs per cell"),
@@ -55,4 +55,4 @@ def held_results(args: argparse.Namespace, out: Path) -> List[Path]:
     for name in folders:
         if (out / name).is_dir():
             held += [p for p in sorted((out / name).rglob("*")) if p.is_file() and not p.name.startswith(".")]
-    return held
+    return sorted(held, key=lambda p: (p.name != "results.json", p))  # the results first
