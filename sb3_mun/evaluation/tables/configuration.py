@@ -136,7 +136,7 @@ def imitation_config(path: Path) -> str:
 
 
 
-@register("search_spaces", "sb3_mun/experiment/optimize.py")
+@register("search_spaces", "sb3_mun/experiment/search_spaces.py")
 def search_spaces(path: Path) -> str:
     """The search spaces of ``--optimize`` (``SEARCH_SPACES``, read from source: no import)."""
     tree = ast.parse(path.read_text())
