@@ -89,5 +89,5 @@ def test_a_stopped_teacher_run_resumes_from_its_last_round(tmp_path, monkeypatch
     assert yaml.safe_load((run / "config.yaml").read_text())["hyperparams"]["batch_size"] == 16
     with pytest.raises(ValueError, match="only max_minutes"):
         train(dataclasses.replace(config, resume=run, overrides={"batch_size": 8}))
-    with pytest.raises(ValueError, match="--method teacher, not dqn; resume with the run.s --setting general"):
+    with pytest.raises(ValueError, match="--method dqn: the resumed run .* was started with --method teacher"):
         train(TrainConfig(settings=["general"], method="dqn", resume=run, verbose=0))

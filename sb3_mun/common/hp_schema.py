@@ -87,7 +87,7 @@ POSITIVE = Key("float", 0.0, low_open=True)
 COMMON = {
     "arch": Key("str", choices=("cpu", "paper", "general", "local")),  # sb3_mun.policies.ARCH_PRESETS
     "n_uavs": Key("ints", 1, 64),
-    "eval_every_s": POSITIVE,
+    "eval_every_s": Key("float", 0.0),  # 0: after every round (teacher) or step
     "n_val_uds": COUNT,
     "symmetry_augment": Key("bool"),
     "batch_size": COUNT,
