@@ -28,6 +28,8 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sb3_mun.cli import HelpFormatter, csv_list, parse_params
+from sb3_mun.cli.evaluate_cells import benchmark_cells_of, benchmark_options, scale_cells_of
+from sb3_mun.cli.evaluate_checks import check_args, held_results
 from sb3_mun.common.runner import connect_ray
 
 #: base folder of the default output folders (relative to the working directory)
@@ -179,31 +181,6 @@ def _fail(prog: str, message: str) -> int:
     return 2
 
 
-def _benchmark_options(args: argparse.Namespace, default_n_uds: int) -> Tuple[List[str], List[int], int]:
-    """``(families, UAV counts, UDs per family)`` of the ``--benchmark-*`` options."""
-    from sb3_mun.uds import BENCHMARK_FAMILIES
-
-    n_uds = default_n_uds if args.benchmark_n_uds is None else args.benchmark_n_uds
-    if n_uds < 1:
-        raise ValueError(f"--benchmark-n-uds={n_uds}: must be >= 1")
-    families = csv_list(args.benchmark_families) if args.benchmark_families else list(BENCHMARK_FAMILIES)
-    try:
-        counts = [int(k) for k in csv_list(args.benchmark_n_uavs)]
-    except ValueError:
-        raise ValueError(f"--benchmark-n-uavs={args.benchmark_n_uavs!r}: expected whole numbers, "
-                         "comma separated") from None
-    return families, counts, n_uds
-
-
-def _benchmark_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
-    """The benchmark's cells from the ``--benchmark-*`` options, under ``physics`` (``--mun``)."""
-    from sb3_mun.evaluation.benchmarks.ud import benchmark_cells
-    from sb3_mun.uds import PAPER_POOL_SIZE
-
-    families, counts, n_uds = _benchmark_options(args, PAPER_POOL_SIZE)
-    return benchmark_cells(families, counts, n_uds, rb_model=rb_model, physics=physics)
-
-
 def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     """Score ``models`` on the benchmark cells: every model plain, the general policies also
     from the K-means start (and ``+ sym`` with ``--benchmark-symmetrize``); print the summary
@@ -223,27 +200,6 @@ def _run_benchmark(args: argparse.Namespace, models, cells, cache):
     print()
     print(format_benchmark(results))
     return results
-
-
-def _scale_cells(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
-    """The scale benchmark's cells from the ``--scale-*`` options, under ``physics`` (``--mun``)."""
-    from sb3_mun.evaluation.benchmarks.scale import SCALE_FAMILIES, SCALE_GRIDS, scale_cells
-
-    families = csv_list(args.scale_families) if args.scale_families else list(SCALE_FAMILIES)
-    grids = SCALE_GRIDS
-    if args.scale_grids:
-        try:
-            grids = tuple((int(g), tuple(int(k) for k in ks.split("+")))
-                          for g, ks in (item.split(":") for item in csv_list(args.scale_grids)))
-        except ValueError:
-            raise ValueError(f"--scale-grids={args.scale_grids!r}: expected CELLS:UAVS[+UAVS...] items, "
-                             "comma separated, e.g. 10:2+4,50:64") from None
-        if any(g < 1 or min(ks) < 1 for g, ks in grids):
-            raise ValueError(f"--scale-grids={args.scale_grids!r}: cells and UAV counts must be >= 1")
-    if args.scale_n_uds is not None and args.scale_n_uds < 1:
-        raise ValueError(f"--scale-n-uds={args.scale_n_uds}: must be >= 1")
-    n_uds = None if args.scale_n_uds is None else {g: args.scale_n_uds for g, _ in grids}
-    return scale_cells(families, grids, n_uds, rb_model=rb_model, physics=physics)
 
 
 def _run_scale(args: argparse.Namespace, models, cells, cache):
@@ -335,7 +291,7 @@ def _scale_main(args: argparse.Namespace, prog: str, models, groups, out: Option
         return _fail(prog, "no shipped general model in models/ for the scale benchmark: pass --model PATH")
     local = [m.name for m in models if m.cfg.observation == "local"]
     try:
-        cells = _scale_cells(args, args.rb_model or models[0].cfg.rb_model, physics)
+        cells = scale_cells_of(args, args.rb_model or models[0].cfg.rb_model, physics)
         if len(local) != len(models):
             grids = sorted({c.cfg.grid_m for c in cells})
             if len(grids) > 1:
@@ -370,7 +326,7 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
         return _fail(prog, "no shipped general model in models/ for the cross-channel benchmark: pass --model PATH")
     try:
         channels = cross_channels(args.channels)
-        families, counts, n_uds = _benchmark_options(args, CHANNEL_N_UDS)
+        families, counts, n_uds = benchmark_options(args, CHANNEL_N_UDS)
     except ValueError as exc:
         return _fail(prog, str(exc))
     cache = BaselineCache(enabled=not args.no_cache)
@@ -439,7 +395,8 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Opti
         return _fail(prog, f"{flat}: the dynamic benchmark's fleets change size; pass models trained with "
                            "MUNConfig(observation='local')")
     try:
-        cells = dynamic_cells(n_missions=args.dynamic_missions or N_MISSIONS, n_moves=args.dynamic_moves or N_MOVES,
+        cells = dynamic_cells(n_missions=N_MISSIONS if args.dynamic_missions is None else args.dynamic_missions,
+                              n_moves=N_MOVES if args.dynamic_moves is None else args.dynamic_moves,
                               mobility=csv_list(args.dynamic_mobility) if args.dynamic_mobility else None)
     except ValueError as exc:
         return _fail(prog, str(exc))
@@ -480,9 +437,21 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         if not Path(p).exists():
             return _fail(prog, f"model file {p} does not exist")
     out = Path(args.out) if args.out else None
-    if out is not None and (out / "results.json").exists() and not args.overwrite:
-        return _fail(prog, f"--out {out} already holds results.json: pass --overwrite to replace it, "
-                           "or another --out (or none: a new folder under evaluations/)")
+    try:  # the one validation layer: every flag's range, the output folder, before any compute
+        check_args(args)
+        if out is not None:
+            held = held_results(args, out)
+            if held and not args.overwrite:
+                raise ValueError(f"--out {out} already holds {held[0].relative_to(out).as_posix()}: pass "
+                                 "--overwrite to replace it"
+                                 + (f" and {len(held) - 1} more file(s) this command writes" if len(held) > 1 else "")
+                                 + ", or another --out (or none: a new folder under evaluations/)")
+    except ValueError as exc:
+        return _fail(prog, str(exc))
+    if out is not None:
+        from sb3_mun.common.files import remove_stale_temp_files
+
+        remove_stale_temp_files(out)  # what killed writes of an earlier evaluation left here
     from sb3_mun.evaluation.cells import check_physics, make_cells
     from sb3_mun.evaluation.benchmarks.channels import cross_channels
     from sb3_mun.evaluation.loading import load_models, shipped_models
@@ -503,16 +472,6 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
             return _fail(prog, f"no --model given and no shipped models in {models_root} "
                                "(expected models/<name>/best_model.zip or final_model.zip); "
                                "train one with sb3-mun-train and pass --model PATH")
-    if args.n_uds < 1:
-        return _fail(prog, f"--n-uds={args.n_uds}: must be >= 1")
-    if args.n_uavs is not None and args.n_uavs < 1:
-        return _fail(prog, f"--n-uavs={args.n_uavs}: must be >= 1")
-    if args.budget_s <= 0:
-        return _fail(prog, f"--budget-s={args.budget_s}: must be > 0")
-    if args.threads is not None and args.threads < 1:
-        return _fail(prog, f"--threads={args.threads}: must be >= 1")
-    if args.n_jobs < 1:
-        return _fail(prog, f"--n-jobs={args.n_jobs}: must be >= 1")
     if args.ray is not None:
         try:
             connect_ray(args.ray)
@@ -556,7 +515,7 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
         cells = [] if args.benchmark_only else make_cells(
             csv_list(args.setting), csv_list(args.pool), args.n_uds, ud_family=args.ud,
             n_uavs=args.n_uavs, rb_model=rb_model, physics=physics)
-        bench_cells = _benchmark_cells(args, rb_model, physics) if run_benchmark else []
+        bench_cells = benchmark_cells_of(args, rb_model, physics) if run_benchmark else []
     except ValueError as exc:
         return _fail(prog, str(exc))
     bench_models = models
