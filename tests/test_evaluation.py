@@ -593,3 +593,16 @@ def test_share_out_gives_the_costliest_jobs_first_to_the_least_loaded_worker():
     assert share_out([], 2) == []
     with pytest.raises(ValueError, match="n_jobs"):
         share_out([1.0], 0)
+
+
+def test_a_progress_bar_over_the_cells_unless_asked_not_to(loaded, capsys, monkeypatch):
+    cells = ce.make_cells(["setting1"], ["test"], n_uds=2)
+    ev.evaluate(loaded, cells, max_restarts=2, progress=True)
+    assert "cells" in capsys.readouterr().err
+    ev.evaluate(loaded, cells, max_restarts=2, progress=False)
+    assert "cells" not in capsys.readouterr().err
+    monkeypatch.setattr(ev, "PROGRESS", False)  # what --no-progress-bar sets
+    ev.evaluate(loaded, cells, max_restarts=2, verbose=1)
+    assert "cells:" not in capsys.readouterr().err
+    parser = evaluate_cli.build_parser()
+    assert parser.parse_args(["--no-progress-bar"]).no_progress_bar

@@ -154,6 +154,8 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         "sb3_mun.evaluation.benchmarks.dynamic.DYNAMIC_MOBILITY)")
     p.add_argument("--dynamic-missions", type=int, default=None, help="missions per dynamic cell (default 25)")
     p.add_argument("--dynamic-moves", type=int, default=None, help="moves per mission (default 45)")
+    p.add_argument("--no-progress-bar", action="store_true",
+                   help="no progress bar over the cells (on a terminal: a bar beside the per-cell lines)")
     p.add_argument("--n-jobs", type=int, default=2,
                    help="processes sharing the cells out (each loads the models and runs one torch "
                         "thread; the results are those of one process); 1: everything here")
@@ -432,6 +434,9 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     parser = build_parser(prog)
     args = parser.parse_args(argv)
     prog = parser.prog
+    from sb3_mun.evaluation import loop
+
+    loop.PROGRESS = False if args.no_progress_bar else None  # every call its own
     models_root = Path(models_root) if models_root is not None else Path("models")
     for p in args.model or []:  # before the slow imports (torch, SB3)
         if not Path(p).exists():

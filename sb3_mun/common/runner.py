@@ -155,7 +155,7 @@ class Engine:
         if len(costs) != len(tasks):
             raise ValueError(f"costs: {len(costs)} values for {len(tasks)} tasks")
         key = uuid.uuid4().hex
-        bar = _bar(progress, len(tasks), desc)
+        bar = progress_bar(progress, len(tasks), desc)
         try:
             if self.kind == "ray":
                 return self._map_ray(fn, tasks, shared, setup, costs, key, bar, on_done, on_result)
@@ -212,7 +212,8 @@ class Engine:
         return out
 
 
-def _bar(progress: bool, total: int, desc: str):
+def progress_bar(progress: bool, total: int, desc: str):
+    """A tqdm bar over ``total`` tasks, or ``None`` when ``progress`` is off (or nothing to do)."""
     if not progress or total == 0:
         return None
     from tqdm.auto import tqdm

@@ -28,6 +28,7 @@ The cells are :mod:`sb3_mun.evaluation.cells`, the baselines :mod:`sb3_mun.place
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +38,7 @@ import numpy as np
 
 from sb3_mun.common.files import portable_path
 from sb3_mun.common.memory import retain_freed_memory
-from sb3_mun.common.runner import Engine
+from sb3_mun.common.runner import Engine, progress_bar
 from sb3_mun.common.statistics import summarize
 from sb3_mun.config import MUNConfig
 from sb3_mun.evaluation.cells import Cell, channel_of, model_cell_cfg
@@ -50,6 +51,9 @@ from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
 #: ``results.json``'s schema
 SCHEMA = "sb3_mun.evaluation/1"
+#: the default of ``evaluate(progress=None)``: ``None`` shows a bar over the cells when standard
+#: error is a terminal (``sb3-mun-evaluate --no-progress-bar`` sets ``False``)
+PROGRESS: Optional[bool] = None
 #: the row of a model with a refinement phase flying its network alone (``refine=False``)
 NETWORK_SUFFIX = " (network)"
 #: the row of best response from the models' start positions (``evaluate(best_response=True)``)
@@ -79,7 +83,8 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
              cache: Optional[BaselineCache] = None,
              budget_s: float = 5.0, max_restarts: Union[int, Callable[[MUNConfig], int]] = 20,
              baseline_seed: int = 0, n_jobs: int = 1, ray_address: Optional[str] = None,
-             verbose: int = 0, best_response: bool = False) -> Tuple[Dict[str, Any], EvalRun]:
+             verbose: int = 0, best_response: bool = False,
+             progress: Optional[bool] = None) -> Tuple[Dict[str, Any], EvalRun]:
     """Roll out every model and place every baseline on every cell's UDs.
 
     :param models: the loaded models (:func:`load_models`)
@@ -104,6 +109,9 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
         (``"auto"``, ``"host:6379"``; :mod:`sb3_mun.common.runner`); the results are those of
         one process
     :param verbose: 1: one line per cell
+    :param progress: a progress bar over the cells (``None``: :data:`PROGRESS`, which by default
+        shows one when ``verbose`` and standard error is a terminal; the per-cell lines of
+        ``verbose`` are printed either way)
     :param best_response: add the row :data:`BEST_RESPONSE_ROW`: best response
         (:func:`sb3_mun.placements.best_response.best_response_search`) from the models' start
         positions, to its end
@@ -156,10 +164,19 @@ def evaluate(models: Sequence[LoadedModel], cells: Sequence[Cell], seed: int = 0
     plan = _CellPlan(row_names, [(m.name, m.cfg, variants_of(m), [from_kmeans(m, sx) for sx, _ in variants_of(m)])
                                  for m in models], seed, budget_s, max_restarts, baseline_seed, best_response)
     engine = Engine(n_jobs, ray_address)
+    if progress is None:
+        progress = PROGRESS if PROGRESS is not None else bool(verbose) and sys.stderr.isatty()
     if engine.kind == "ray" or (engine.kind == "processes" and len(cells) > 1):
-        outcomes = _evaluate_on(engine, plan, models, cells, cache, verbose)
+        outcomes = _evaluate_on(engine, plan, models, cells, cache, verbose, progress)
     else:
-        outcomes = [plan.run(cell, [m.model for m in models], cache, verbose) for cell in cells]
+        bar = progress_bar(progress, len(cells), "cells")
+        outcomes = []
+        for cell in cells:
+            outcomes.append(plan.run(cell, [m.model for m in models], cache, verbose))
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
     for cell, (stats_by_row, column, timing, base, episodes) in zip(cells, outcomes):
         for name, stats in stats_by_row.items():
             rows[name]["cells"][cell.column] = stats
@@ -315,7 +332,7 @@ def _run_cell(context, task):
 
 
 def _evaluate_on(engine: Engine, plan: _CellPlan, models: Sequence[LoadedModel], cells: Sequence[Cell],
-                 cache: Optional[BaselineCache], verbose: int):
+                 cache: Optional[BaselineCache], verbose: int, progress: bool = False):
     """:meth:`_CellPlan.run` of every cell on ``engine`` (:class:`sb3_mun.common.runner.Engine`):
     the models and each cell's baseline-cache entries travel with the work, the outcomes and
     the new cache entries come back here, where alone the cache is written; the outcomes in
@@ -333,5 +350,5 @@ def _evaluate_on(engine: Engine, plan: _CellPlan, models: Sequence[LoadedModel],
             cache.store(result[1], cells[i].cfg.n_uavs)
 
     done = engine.map(_run_cell, tasks, shared=shipped, setup=_setup, costs=[_cell_cost(c, plan) for c in cells],
-                      progress=verbose > 0 and engine.kind == "ray", desc="cells", on_result=store)
+                      progress=progress, desc="cells", on_result=store)
     return [outcome for outcome, _ in done]
