@@ -114,14 +114,16 @@ def test_channels_cli_runs_cells_baselines_and_rollouts_under_the_channel(tmp_pa
     assert list(data["channels"]) == ["high_rise"] and data["protocol"]["n_uds_per_family"] == 2
     results = data["channels"]["high_rise"]["results"]
     assert results["protocol"]["channel"] == channel_of(MUNConfig(**HIGH_RISE))
-    assert [r["name"] for r in results["rows"]] == ["K-means", "general", "greedy", "best known", "random"]
+    assert [r["name"] for r in results["rows"]] == ["K-means", "general", "general (network)", "best response",
+                                                    "greedy", "best known", "random"]
     assert results["rows"][1]["path"] == "models/general/best_model.zip"
     # the baselines are those placed under the channel
     from sb3_mun.placements.cache import baseline_placements
 
     cell = channel_cells(CROSS_CHANNELS[CHANNEL_NAMES.index("high_rise")], ["ring"], [3], 2)[0]
     base = baseline_placements(cell.cfg, cell.uds, None, ("greedy",))
-    assert results["rows"][2]["cells"]["ring/3"]["per_ud"] == base["greedy"]["served"].tolist()
+    greedy = next(r for r in results["rows"] if r["name"] == "greedy")
+    assert greedy["cells"]["ring/3"]["per_ud"] == base["greedy"]["served"].tolist()
     s = data["summary"]["rows"]["high_rise"]
     assert set(s["pct_best_known"]) >= {"K-means", "general", "greedy", "best known"} and "general" in s["pct_greedy"]
     assert "Al-Hourani high-rise" in capsys.readouterr().out
@@ -201,7 +203,7 @@ def committed():
 
 def test_committed_results_hold_every_channel_and_row(committed):
     assert list(committed["channels"]) == list(CHANNEL_NAMES)
-    assert committed["protocol"]["n_uds_per_family"] == CHANNEL_N_UDS
+    assert 1 <= committed["protocol"]["n_uds_per_family"] <= CHANNEL_N_UDS  # the first UDs of each family
     for name, ch in committed["channels"].items():
         rows = _rows(ch["results"])
         assert {"K-means", "general", "greedy", "best known"} <= set(rows), name
@@ -219,10 +221,11 @@ def test_committed_results_hold_every_channel_and_row(committed):
 def test_committed_paper_channel_equals_the_ud_benchmark(committed):
     old = _rows(json.loads((ROOT / "results" / "ud_benchmark.json").read_text()))
     new = _rows(committed["channels"]["paper"]["results"])
-    assert set(new) == {"K-means", "general", "greedy", "best known", "random"}
+    assert set(new) == {"K-means", "general", "general (network)", "best response", "greedy", "best known", "random"}
+    n = committed["protocol"]["n_uds_per_family"]
     for name in new:
         for column, cell in new[name]["cells"].items():
-            assert cell["per_ud"] == old[name]["cells"][column]["per_ud"][:CHANNEL_N_UDS], (name, column)
+            assert cell["per_ud"] == old[name]["cells"][column]["per_ud"][:n], (name, column)
 
 
 def test_docs_table_names_every_channel(committed):

@@ -174,25 +174,27 @@ def test_table2_rows_reproduce_per_ud(row, column):
 
     results = json.loads((ROOT / "results" / "table2.json").read_text())
     expected = next(r for r in results["rows"] if r["name"] == row)["cells"][column]["per_ud"][:15]
-    name = row.removesuffix(" + sym")
+    network_alone = row.endswith(" (network)")  # a controller's network, refine=False
+    name = row.removesuffix(" (network)").removesuffix(" + sym")
     model = load_models([ROOT / "models" / name])[0]
     setting = {"teS1": "setting1", "teS2": "setting2", "teS3": "setting3"}[column]
     cell = make_cells([setting], ["test"], 15)[0]
-    policy = SymmetrizedPolicy(model.model) if row.endswith("+ sym") else model.model
+    policy = SymmetrizedPolicy(model.model) if " + sym" in row else model.model
     episodes = rollout_many(policy, model_cell_cfg(model.cfg, cell.cfg), list(cell.uds),
-                            seed=results["protocol"]["seed"])
+                            seed=results["protocol"]["seed"], refine=not network_alone)
     assert [e.final_served for e in episodes] == expected
 
 
 #: benchmark cells of the per-UD check: in-stream and held-out families, few and many UAVs
 _BENCHMARK_CELLS = (("hotspots", 2), ("ring", 4), ("spiral", 6), ("street_grid", 3))
-_BENCHMARK_ROWS = ("general", "general + sym", "setting123_hm")
+_BENCHMARK_ROWS = ("general", "general (network)", "general + sym", "setting123_hm")
 
 
 @pytest.mark.parametrize("row,cell", [(r, c) for r in _BENCHMARK_ROWS for c in _BENCHMARK_CELLS])
 def test_ud_benchmark_rows_reproduce_per_ud(row, cell):
     """The committed UD benchmark (results/ud_benchmark.json), UD by UD, on the first 8 UDs of
-    four cells, for the shipped models' plain and symmetrised rows."""
+    four cells, for the shipped models' plain and symmetrised rows (the general controller and
+    its network alone)."""
     from sb3_mun.evaluation.cells import model_cell_cfg
     from sb3_mun.evaluation.loading import load_models
     from sb3_mun.evaluation.rollout import rollout_many
@@ -203,9 +205,10 @@ def test_ud_benchmark_rows_reproduce_per_ud(row, cell):
     family, n_uavs = cell
     column = f"{family}/{n_uavs}"
     expected = next(r for r in results["rows"] if r["name"] == row)["cells"][column]["per_ud"][:8]
-    model = load_models([ROOT / "models" / row.removesuffix(" + sym")])[0]
+    network_alone = row.endswith(" (network)")
+    model = load_models([ROOT / "models" / row.removesuffix(" (network)").removesuffix(" + sym")])[0]
     bench = benchmark_cells([family], [n_uavs], n_uds=8)[0]
-    policy = SymmetrizedPolicy(model.model) if row.endswith("+ sym") else model.model
+    policy = SymmetrizedPolicy(model.model) if " + sym" in row else model.model
     episodes = rollout_many(policy, model_cell_cfg(model.cfg, bench.cfg), list(bench.uds),
-                            seed=results["protocol"]["seed"])
+                            seed=results["protocol"]["seed"], refine=not network_alone)
     assert [e.final_served for e in episodes] == expected

@@ -309,13 +309,14 @@ def test_committed_dynamic_results_reproduce_per_mission(column):
     from pathlib import Path
 
     from sb3_mun.evaluation.benchmarks.dynamic import run_cell
+    from sb3_mun.evaluation.controller import NetworkAlone
     from sb3_mun.evaluation.loading import load_dqn
-    from sb3_mun.policies.symmetry import SymmetrizedPolicy
 
     root = Path(__file__).resolve().parents[1]
     committed = {c["column"]: c for c in json.loads((root / "results" / "dynamic_benchmark.json").read_text())["cells"]}
     cell = next(c for c in dynamic_cells(n_missions=3) if c.column == column)
     model = load_dqn(str(root / "models" / "general" / "best_model.zip"))
-    out = run_cell(cell, [("general", model), ("general + sym", SymmetrizedPolicy(model))])
-    for row in ("general", "general + sym", "greedy re-planner", "K-means every 5", "held", "upper bound"):
+    out = run_cell(cell, [("general", model), ("general (network)", NetworkAlone(model))])
+    for row in ("general", "general (network)", "greedy re-planner", "best response", "K-means every 5", "held",
+                "upper bound"):
         assert [round(v, 4) for v in out["rows"][row]["mean_served"]] == committed[column]["rows"][row]["mean_served"][:3]

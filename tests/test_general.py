@@ -175,7 +175,7 @@ def test_evaluate_cli_scores_the_benchmark(tmp_path, monkeypatch):
     assert list(res["columns"]) == ["ring/2", "ring/4", "spiral/2", "spiral/4"]
     assert res["columns"]["spiral/4"]["held_out"] is True
     names = [r["name"] for r in res["rows"]]
-    assert names == ["K-means", "setting123_hm", "greedy", "best known", "random"]  # no + sym: not general
+    assert names == ["K-means", "setting123_hm", "best response", "greedy", "best known", "random"]  # no + sym
     assert set(res["summary"]["rows"]) == set(names)
     assert not (out / "results.json").exists()  # --benchmark-only: no Table II
 

@@ -309,7 +309,8 @@ def test_evaluate_scale_cli(window_model, tmp_path, capsys):
     results = json.loads((out / "scale" / "results.json").read_text())
     assert list(results["columns"]) == ["spiral/11x11/2", "spiral/13x13/3"]
     assert results["columns"]["spiral/13x13/3"]["grid_m"] == 13
-    assert set(results["summary"]["rows"]) == {"K-means", "greedy", "best known", "random", "window_run0"}
+    assert set(results["summary"]["rows"]) == {"K-means", "best response", "greedy", "best known", "random",
+                                               "window_run0"}
     assert results["summary"]["rows"]["window_run0"]["11x11/2"]["trained"]
     assert not results["summary"]["rows"]["window_run0"]["13x13/3"]["trained"]
     assert "13x13/3" in capsys.readouterr().out
