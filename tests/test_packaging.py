@@ -54,8 +54,8 @@ EXTRA_MODULES = {"sionna": ("raytracing", "sionna-rt"), "mitsuba": ("raytracing"
 
 def test_every_imported_distribution_is_declared_and_pinned():
     """Every distribution sb3_mun imports is a dependency pinned in requirements.txt, or one of
-    an optional extra's (``cluster``: Ray, imported lazily only when asked for; not needed by
-    the README's commands, so not pinned there)."""
+    an optional extra's (``cluster``: Ray, ``raytracing``: Sionna RT, imported lazily only when
+    asked for; not needed by the README's commands, so not pinned there)."""
     dists = importlib.metadata.packages_distributions()
     declared = {_name(r) for r in PYPROJECT["project"]["dependencies"]}
     extras = {_name(r) for reqs in PYPROJECT["project"].get("optional-dependencies", {}).values() for r in reqs}
@@ -64,9 +64,9 @@ def test_every_imported_distribution_is_declared_and_pinned():
               if "==" in line and not line.startswith("#")}
     modules = _third_party_imports()
     assert {"scipy", "joblib", "torch", "stable_baselines3"} <= set(modules)
-    extras = PYPROJECT["project"]["optional-dependencies"]
+    extra_reqs = PYPROJECT["project"]["optional-dependencies"]
     for module, (extra, dist) in EXTRA_MODULES.items():
-        assert dist in {_name(r) for r in extras[extra]}, f"{module}: not in the {extra!r} extra"
+        assert dist in {_name(r) for r in extra_reqs[extra]}, f"{module}: not in the {extra!r} extra"
         assert dist not in pinned, f"{dist}: an optional extra, not pinned in requirements.txt"
     for module in (m for m in modules if m not in EXTRA_MODULES):
         names = {_name(d) for d in dists.get(module, [])}
