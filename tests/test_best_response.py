@@ -185,14 +185,14 @@ def test_bad_input():
 @given(seed=st.integers(0, 10_000), n_uavs=st.integers(2, 8), reach=st.sampled_from([1, 2, 3]),
        shortlist=st.sampled_from([None, 0, 2]))
 def test_scoring_by_what_a_uav_hears_of_keeps_the_rules(seed, n_uavs, reach, shortlist):
-    """Scored by the UAVs within the hearing range and their users: the same constraints,
-    it stops, and the served users it reports are the network's."""
+    """Scored by the UAVs within the hearing range and their users: the same constraints, and
+    the served users it reports are the network's. (It need not stop: a move that raises what
+    one UAV hears of may lower the network's served users, so there is no potential.)"""
     cfg, uds = _pool(n_uavs, family="hotspots", n=1)
     users = uds[0]
     start = random_start_positions(np.random.default_rng(seed), n_uavs, cfg.grid_m)
     res = best_response_search(users, cfg, start, reach=reach, range_cells=hearing_range(cfg, reach),
-                               shortlist=shortlist, max_sweeps=60)
-    assert res.converged
+                               shortlist=shortlist, max_sweeps=20)
     for before, after, served in zip(res.positions_by_sweep[:-1], res.positions_by_sweep[1:], res.served_by_sweep[1:]):
         assert served == placement_served(users, after, cfg)
         assert np.abs(after - before).max() <= reach

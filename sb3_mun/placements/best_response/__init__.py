@@ -82,7 +82,8 @@ class BestResponseRefiner:
         network (under full load): the UAVs within this many intersections along both axes
         and the users they or the candidates cover, associated alone (``None``: the whole
         network's served users, exactly). :func:`hearing_range` gives the smallest range that
-        holds every UAV whose disc can overlap a candidate's
+        holds every UAV whose disc can overlap a candidate's. Sweeps scored so need not stop: a
+        move that raises what a UAV hears of may lower the network's served users
     """
 
     def __init__(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0, incremental: bool = True,

@@ -7,7 +7,7 @@ import numba as nb
 import numpy as np
 
 from sb3_mun.core.association import associate_positions
-from sb3_mun.placements.best_response.sweeps import candidates, move_uav, uav_lists
+from sb3_mun.placements.best_response.sweeps import candidates, move_uav, only_covered_by, uav_lists
 
 
 @nb.njit(cache=True)
@@ -175,11 +175,7 @@ def heard_sweep(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap, c
             v = heard_association(i, d, heard, sub_users, pts, users, grid_xy, cp, ap)[0]
             if v < best_v:
                 continue
-            uniq = 0
-            for t in range(cov_ptr[d], cov_ptr[d + 1]):
-                u = cov_users[t]
-                if cnt[u] - (1 if mark[u] == stamp else 0) == 0:
-                    uniq += 1
+            uniq = only_covered_by(d, cov_ptr, cov_users, cnt, mark, stamp)
             if v > best_v or uniq > best_uniq:
                 best_c = c
                 best_v = v

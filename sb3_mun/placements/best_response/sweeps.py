@@ -25,6 +25,18 @@ def uav_lists(pts, n_points):
 
 
 @nb.njit(cache=True)
+def only_covered_by(d, cov_ptr, cov_users, cnt, mark, stamp) -> int:
+    """Users intersection ``d`` covers that no UAV but the deciding one covers: ``cnt`` counts
+    every UAV covering a user, ``mark[u] == stamp`` the users the deciding UAV covers now."""
+    n = 0
+    for t in range(cov_ptr[d], cov_ptr[d + 1]):
+        u = cov_users[t]
+        if cnt[u] - (1 if mark[u] == stamp else 0) == 0:
+            n += 1
+    return n
+
+
+@nb.njit(cache=True)
 def move_uav(i, d, pts, cnt, occ, head, nxt, cov_ptr, cov_users):
     """Move UAV ``i`` to intersection ``d``: the coverage counts of the users of the two discs,
     the intersections' UAV counts and lists, its position."""
@@ -193,11 +205,7 @@ def exact_sweep(pts, grid_m, users, grid_xy, cov_ptr, cov_users, pu_ptr, pu_pts,
                 trial[i] = cur
             if v < best_v:
                 continue
-            uniq = 0
-            for t in range(cov_ptr[d], cov_ptr[d + 1]):
-                u = cov_users[t]
-                if cnt[u] - (1 if mark[u] == stamp else 0) == 0:
-                    uniq += 1
+            uniq = only_covered_by(d, cov_ptr, cov_users, cnt, mark, stamp)
             if v > best_v or uniq > best_uniq:
                 best_a = a
                 best_v = v
