@@ -7,7 +7,7 @@ import numba as nb
 import numpy as np
 
 from sb3_mun.core.association import associate_positions
-from sb3_mun.placements.best_response.sweeps import candidates, move_uav, only_covered_by, uav_lists
+from sb3_mun.placements.best_response.sweeps import add_covered, candidates, move_uav, only_covered_by, uav_lists
 
 
 @nb.njit(cache=True)
@@ -21,14 +21,7 @@ def heard_set(i, pts, head, nxt, grid_m, span, cov_ptr, cov_users, candidates_pt
     """
     n_u = 0
     for c in range(n_cand):
-        q = candidates_pts[c]
-        for s in range(cov_ptr[q], cov_ptr[q + 1]):
-            u = cov_users[s]
-            if user_seen[u] != stamp:
-                user_seen[u] = stamp
-                ubuf[n_u] = u
-                n_u += 1
-    n_near = n_u
+        n_u = add_covered(candidates_pts[c], cov_ptr, cov_users, user_seen, stamp, ubuf, n_u)
     cur = pts[i]
     x, y = cur // grid_m, cur % grid_m
     n_j = 0
@@ -50,14 +43,7 @@ def heard_set(i, pts, head, nxt, grid_m, span, cov_ptr, cov_users, candidates_pt
                 j = nxt[j]
     heard = np.sort(jbuf[:n_j])
     for t in range(n_j):
-        p = pts[heard[t]]
-        for s in range(cov_ptr[p], cov_ptr[p + 1]):
-            u = cov_users[s]
-            if user_seen[u] != stamp:
-                user_seen[u] = stamp
-                ubuf[n_u] = u
-                n_u += 1
-    assert n_u >= n_near
+        n_u = add_covered(pts[heard[t]], cov_ptr, cov_users, user_seen, stamp, ubuf, n_u)
     return heard, np.sort(ubuf[:n_u])
 
 

@@ -25,6 +25,19 @@ def uav_lists(pts, n_points):
 
 
 @nb.njit(cache=True)
+def add_covered(q, cov_ptr, cov_users, seen, stamp, buf, n) -> int:
+    """Append to ``buf[n:]`` the users intersection ``q`` covers that ``seen`` does not yet
+    hold at ``stamp`` (and stamp them); the new length."""
+    for t in range(cov_ptr[q], cov_ptr[q + 1]):
+        u = cov_users[t]
+        if seen[u] != stamp:
+            seen[u] = stamp
+            buf[n] = u
+            n += 1
+    return n
+
+
+@nb.njit(cache=True)
 def only_covered_by(d, cov_ptr, cov_users, cnt, mark, stamp) -> int:
     """Users intersection ``d`` covers that no UAV but the deciding one covers: ``cnt`` counts
     every UAV covering a user, ``mark[u] == stamp`` the users the deciding UAV covers now."""
@@ -97,25 +110,14 @@ def closure(i, pts, head, nxt, grid_m, steps, cov_ptr, cov_users, pu_ptr, pu_pts
             if nx < 0 or ny < 0 or nx >= grid_m or ny >= grid_m:
                 continue
             q = nx * grid_m + ny
-        for t in range(cov_ptr[q], cov_ptr[q + 1]):
-            u = cov_users[t]
-            if user_seen[u] != stamp:
-                user_seen[u] = stamp
-                user_queue[n_uq] = u
-                n_uq += 1
+        n_uq = add_covered(q, cov_ptr, cov_users, user_seen, stamp, user_queue, n_uq)
     hu = 0
     hv = 0
     while hu < n_uq or hv < n_vq:
         if hv < n_vq:
             j = uav_queue[hv]
             hv += 1
-            p = pts[j]
-            for t in range(cov_ptr[p], cov_ptr[p + 1]):
-                u = cov_users[t]
-                if user_seen[u] != stamp:
-                    user_seen[u] = stamp
-                    user_queue[n_uq] = u
-                    n_uq += 1
+            n_uq = add_covered(pts[j], cov_ptr, cov_users, user_seen, stamp, user_queue, n_uq)
         else:
             u = user_queue[hu]
             hu += 1
