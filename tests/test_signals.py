@@ -292,6 +292,34 @@ def test_a_storage_that_never_opens_gives_one_clear_error_without_its_password()
         optimize.retry_storage(lambda: (_ for _ in ()).throw(ValueError("bad input")), "z")
 
 
+def test_a_schema_object_another_worker_created_first_is_retried_and_other_sql_errors_are_not():
+    import sqlalchemy
+
+    from sb3_mun.experiment import optimize
+
+    class DatabaseError(Exception):
+        def __init__(self, sqlstate):
+            super().__init__(f"sqlstate {sqlstate}")
+            self.sqlstate = sqlstate
+
+    def failing(sqlstate, calls):
+        def fn():
+            calls.append(1)
+            if len(calls) == 1:
+                raise sqlalchemy.exc.ProgrammingError("CREATE TYPE studydirection", {}, DatabaseError(sqlstate))
+            return "opened"
+        return fn
+
+    for duplicate in ("42710", "42P07"):  # duplicate_object (an enum type), duplicate_table
+        calls = []
+        assert optimize.retry_storage(failing(duplicate, calls), "s", base_s=0.0) == "opened"
+        assert len(calls) == 2
+    calls = []
+    with pytest.raises(sqlalchemy.exc.ProgrammingError, match="42601"):  # a syntax error: raised at once
+        optimize.retry_storage(failing("42601", calls), "s", base_s=0.0)
+    assert len(calls) == 1
+
+
 def test_an_interrupt_inside_an_extension_is_still_the_interrupt():
     """numba (or torch) turns an exception of a signal handler into its own SystemError with the
     interrupt as the cause; the run treats it as that interrupt."""

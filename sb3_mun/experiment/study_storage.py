@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import random
 import time
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Callable, List, Optional, Tuple, TypeVar
+from typing import Any, Callable, Iterator, List, Optional, Tuple, TypeVar
 
 T = TypeVar("T")
 
@@ -15,6 +16,11 @@ T = TypeVar("T")
 HEARTBEAT_ATTR = "sb3_mun:heartbeat"
 #: tries of :func:`retry_storage` before it gives up
 STORAGE_TRIES = 8
+#: the PostgreSQL advisory lock under which workers create Optuna's schema one at a time
+SCHEMA_LOCK_KEY = 0x5B3_3C0D
+#: SQLSTATEs of a schema object that another worker created first: duplicate_object (an enum
+#: type), duplicate_table
+DUPLICATE_SQLSTATES = ("42710", "42P07")
 
 
 def _journal_storage_class():
@@ -63,7 +69,9 @@ def _transient_storage_errors() -> Tuple[type, ...]:
     """The errors of workers that create one storage or study at the same moment: SQLAlchemy's
     ``IntegrityError`` (a row another worker inserted first, e.g. the schema version) and
     ``OperationalError`` (a table another worker created first, a locked SQLite file), Optuna's
-    ``StorageInternalError`` (its wrapper of the latter) and ``DuplicatedStudyError``."""
+    ``StorageInternalError`` (its wrapper of the latter) and ``DuplicatedStudyError``.
+    A ``ProgrammingError`` is transient only for a duplicate schema object
+    (:func:`is_transient_storage_error`)."""
     import optuna
 
     errors: Tuple[type, ...] = (optuna.exceptions.DuplicatedStudyError, optuna.exceptions.StorageInternalError)
@@ -74,10 +82,62 @@ def _transient_storage_errors() -> Tuple[type, ...]:
     return errors + (exc.IntegrityError, exc.OperationalError)
 
 
+def is_transient_storage_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is an error of simultaneous starts: one of
+    :func:`_transient_storage_errors`, or a ``ProgrammingError`` whose database error is a
+    schema object (an enum type, a table) another worker created first
+    (:data:`DUPLICATE_SQLSTATES`).
+
+    :param exc: the error an attempt raised
+    """
+    if isinstance(exc, _transient_storage_errors()):
+        return True
+    try:
+        from sqlalchemy import exc as sa_exc
+    except ImportError:
+        return False
+    if not isinstance(exc, sa_exc.ProgrammingError):
+        return False
+    orig = getattr(exc, "orig", None)
+    sqlstate = getattr(orig, "sqlstate", None) or getattr(orig, "pgcode", None)
+    return sqlstate in DUPLICATE_SQLSTATES
+
+
+@contextmanager
+def schema_lock(storage: str) -> Iterator[None]:
+    """Held while an RDB storage is opened: on PostgreSQL, the session-level advisory lock
+    :data:`SCHEMA_LOCK_KEY` on a connection of its own, so that workers started at the same
+    moment create Optuna's tables and enum types one after the other (SQLAlchemy checks that
+    each exists, then creates it: two workers in that gap both create it and one fails);
+    other databases: nothing (SQLite locks its file, the errors of the rest are retried).
+
+    :param storage: the SQLAlchemy URL
+    """
+    from sqlalchemy import create_engine, text
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.pool import NullPool
+
+    if make_url(storage).get_backend_name() != "postgresql":
+        yield
+        return
+    engine = create_engine(storage, poolclass=NullPool)
+    try:
+        with engine.connect() as conn:
+            conn.execute(text("SELECT pg_advisory_lock(:key)"), {"key": SCHEMA_LOCK_KEY})
+            conn.commit()
+            try:
+                yield
+            finally:  # closing the connection would release it too
+                conn.execute(text("SELECT pg_advisory_unlock(:key)"), {"key": SCHEMA_LOCK_KEY})
+                conn.commit()
+    finally:
+        engine.dispose()
+
+
 def retry_storage(fn: Callable[[], T], what: str, tries: int = STORAGE_TRIES, base_s: float = 0.05,
                   max_s: float = 1.0) -> T:
     """``fn()``, called again after the errors of simultaneous starts
-    (:func:`_transient_storage_errors`), with a jittered exponential backoff.
+    (:func:`is_transient_storage_error`), with a jittered exponential backoff.
 
     :param fn: opens the storage or study (safe to call again)
     :param what: what it opens (the error message)
@@ -89,12 +149,13 @@ def retry_storage(fn: Callable[[], T], what: str, tries: int = STORAGE_TRIES, ba
     """
     if not (isinstance(tries, int) and tries >= 1):
         raise ValueError(f"tries={tries!r}: must be an int >= 1")
-    errors = _transient_storage_errors()
     jitter = random.SystemRandom()  # workers forked with one random state wait differently
     for attempt in range(tries):
         try:
             return fn()
-        except errors as exc:
+        except Exception as exc:
+            if not is_transient_storage_error(exc):
+                raise
             if attempt + 1 >= tries:
                 first = (str(exc).strip().splitlines() or [""])[0]
                 raise StorageUnavailable(f"{what}: failed {tries} times, last with {type(exc).__name__}: "
@@ -120,8 +181,9 @@ def shown_storage(storage: str) -> str:
 
 def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     """An Optuna storage with a heartbeat: a journal file for a path ending in ``.log``, else
-    an RDB storage for the SQLAlchemy URL (its schema creation retried when other workers
-    create it at the same moment: :func:`retry_storage`).
+    an RDB storage for the SQLAlchemy URL, its schema created under :func:`schema_lock` and
+    retried after the errors of other workers opening it at the same moment
+    (:func:`retry_storage`).
 
     :param storage: ``path/to/study.log`` or ``sqlite:///study.db``, ``postgresql://...``
     :param heartbeat_s: heartbeat interval of running trials (s); a trial without a heartbeat
@@ -142,7 +204,7 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     import warnings
 
     def rdb() -> Any:
-        with warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
+        with schema_lock(storage), warnings.catch_warnings():  # optuna marks the RDB heartbeat experimental
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             return optuna.storages.RDBStorage(storage, heartbeat_interval=heartbeat_s, grace_period=grace)
 
