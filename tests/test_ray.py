@@ -102,6 +102,63 @@ def test_teacher_labels_on_a_cluster_are_those_of_one_process(cluster):
     assert all(np.array_equal(a, b) for a, b in zip(here, there))
 
 
+#: a tiny seed-sweep run (a few gradient steps, one evaluation)
+SWEEP = ["--setting", "setting1", "--total-timesteps", "60", "--n-envs", "1", "--eval-freq", "60", "--save-freq", "60",
+         "--n-eval-uds", "1", "--threads", "1", "--no-progress-bar", "--params", "learning_starts=20", "batch_size=8"]
+
+
+def test_a_seed_sweep_on_a_cluster_trains_the_runs_of_a_local_sweep(cluster, tmp_path):
+    import csv
+    import zipfile
+    from concurrent.futures import ThreadPoolExecutor
+
+    from sb3_mun.cli.train import main as train_main
+    from sb3_mun.common.files import read_jsonl
+    from sb3_mun.experiment.seed_sweep import SeedSweep, read_sweep
+
+    c, _ = cluster
+    with ThreadPoolExecutor(1) as pool:  # the local sweep at the same time, beside the cluster's
+        local = pool.submit(SeedSweep(SWEEP, [0], tmp_path / "here", verbose=0).run)
+        assert train_main(SWEEP + ["--seeds", "0", "--ray", c.address, "--run-dir", str(tmp_path / "ray")]) == 0
+        assert local.result()["runs"]["0"]["state"] == "done"
+    state = read_sweep(tmp_path / "ray")
+    assert state["train_args"] == SWEEP and state["runs"]["0"]["state"] == "done"
+    assert state["runs"]["0"]["engine"] == f"ray {c.address}"
+    # the driver wrote the run folder and the log, nothing else (no temporary folder left)
+    assert sorted(p.name for p in (tmp_path / "ray").iterdir()) == ["logs", "seed_0", "sweep.json"]
+    assert "final model" in (tmp_path / "ray" / "logs" / "seed_0.log").read_text()
+    here, there = tmp_path / "here" / "seed_0", tmp_path / "ray" / "seed_0"
+    assert sorted(p.name for p in here.rglob("*") if "tfevents" not in p.name) == \
+        sorted(p.name for p in there.rglob("*") if "tfevents" not in p.name)
+    for name in ("final_model.zip", "best_model.zip"):  # the same weights, bit for bit
+        a, b = (zipfile.ZipFile(d / name) for d in (here, there))
+        assert a.read("policy.pth") == b.read("policy.pth"), name
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in read_jsonl(here / "evaluations.jsonl")] == \
+        [{k: v for k, v in r.items() if k != "wall_s"} for r in read_jsonl(there / "evaluations.jsonl")]
+    assert [dict(r) for r in csv.DictReader((here / "progress.csv").open())] == \
+        [dict(r) for r in csv.DictReader((there / "progress.csv").open())]  # (columns in any order)
+
+
+def _sleep_then_mark(folder, task):
+    """Sleep ``task`` seconds, then leave a file (the task ran to its end)."""
+    time.sleep(task)
+    (Path(folder) / f"done_{task}").touch()
+    return task
+
+
+def test_an_interrupt_cancels_the_tasks_on_the_cluster(cluster, tmp_path):
+    c, _ = cluster
+
+    def interrupt(i, result):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):  # at the first result: one task running, two queued
+        Engine(ray_address=c.address).map(_sleep_then_mark, [0.2, 2.0, 2.1, 2.2], shared=str(tmp_path),
+                                          on_result=interrupt)
+    time.sleep(3.0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["done_0.2"]
+
+
 def _square_slowly(context, task):
     """A task of a known result that takes a while (so a node can die under it)."""
     time.sleep(0.4)

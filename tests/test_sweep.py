@@ -132,3 +132,67 @@ def test_evaluate_refuses_a_sweep_without_finished_runs(tmp_path, capsys):
     assert code == 2
     assert "no finished run" in capsys.readouterr().err
     assert not Path("evaluations/empty").exists()
+
+
+# --------------------------------------------------------------------------- on a cluster, without one
+def test_a_folder_travels_as_bytes_and_replaces_the_old_one_whole(tmp_path):
+    from sb3_mun.common.files import atomic_write_folder, folder_bytes
+
+    src = tmp_path / "run"
+    (src / "checkpoints").mkdir(parents=True)
+    (src / "config.yaml").write_text("seed: 0\n")
+    (src / "checkpoints" / "latest.json").write_text("{}")
+    dest = tmp_path / "sweep" / "seed_0"
+    (dest / "old").mkdir(parents=True)
+    atomic_write_folder(dest, folder_bytes(src))
+    assert sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*")) == [
+        "checkpoints", "checkpoints/latest.json", "config.yaml"]
+    assert [p.name for p in dest.parent.iterdir()] == ["seed_0"]  # no temporary folder left
+    with pytest.raises(FileNotFoundError, match="not a folder"):
+        folder_bytes(tmp_path / "none")
+
+
+def test_a_remote_run_ships_the_files_its_options_name_and_a_checkpointed_folder(tmp_path):
+    from sb3_mun.experiment.remote_run import RemoteRun, run_options
+
+    hp = tmp_path / "best.yml"
+    hp.write_text("default: {}\n")
+    args = ["--setting", "setting1", "--hyperparams", str(hp), f"--mun={hp}", "--params", "batch_size=8"]
+    run = RemoteRun.of(3, args, tmp_path / "seed_3")
+    assert [i for i, _, _ in run.files] == [3, 4] and run.folder is None
+    there = run.arguments(tmp_path / "worker")
+    assert there[:3] == args[:3] and there[5:] == args[5:]
+    assert Path(there[3]).read_text() == "default: {}\n" and there[4].startswith("--mun=")
+    assert Path(there[4].split("=", 1)[1]).read_text() == "default: {}\n"
+    (tmp_path / "seed_3" / "checkpoints").mkdir(parents=True)
+    assert RemoteRun.of(3, args, tmp_path / "seed_3").folder is None  # no checkpoint: a fresh run
+    (tmp_path / "seed_3" / "checkpoints" / "latest.json").write_text("{}")
+    assert RemoteRun.of(3, args, tmp_path / "seed_3").folder is not None
+    assert run_options(tmp_path / "seed_3", 3) == ["--resume", str(tmp_path / "seed_3"), "--seed", "3"]
+
+
+def test_a_stopped_sweep_on_a_cluster_keeps_the_runs_that_came_back(tmp_path, monkeypatch):
+    """The engine (patched: no cluster) returns seed 0's run, then the sweep is interrupted."""
+    from sb3_mun.common.files import folder_bytes
+    from sb3_mun.common.runner import Engine
+    from sb3_mun.experiment.remote_run import RunOutcome
+
+    (tmp_path / "made" / "seed_0").mkdir(parents=True)
+    (tmp_path / "made" / "seed_0" / "final_model.zip").write_bytes(b"zip")
+
+    def map_then_stop(self, fn, tasks, on_result=None, **kwargs):
+        assert self.ray_address == "host:6379" and self.cpus_per_task == 2 and [t.seed for t in tasks] == [0, 1]
+        on_result(0, RunOutcome(0, 0, b"seed 0 log\n", folder_bytes(tmp_path / "made" / "seed_0"), 12.0, ["x"]))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Engine, "map", map_then_stop)
+    sweep = SeedSweep(["--setting", "setting1"], [0, 1], tmp_path / "s", verbose=0, ray_address="host:6379",
+                      cpus_per_run=2)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run()
+    state = read_sweep(tmp_path / "s")
+    assert state["runs"]["0"]["state"] == "done" and state["runs"]["0"]["wall_s"] == 12.0
+    assert state["runs"]["1"]["state"] == "interrupted" and state["runs"]["1"]["returncode"] is None
+    assert (tmp_path / "s" / "seed_0" / "final_model.zip").read_bytes() == b"zip"
+    assert (tmp_path / "s" / "logs" / "seed_0.log").read_text() == "seed 0 log\n"
+    assert not (tmp_path / "s" / "seed_1").exists()

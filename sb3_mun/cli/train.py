@@ -118,9 +118,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="torch CPU threads (default: torch's choice, all cores)")
     p.add_argument("--no-progress-bar", action="store_true", help="no SB3 progress bar (logs, CI)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
-                   help="compute the teacher's labels and the validation's placements on the Ray "
-                        "cluster at ADDRESS ('auto': the one `ray start --head` started here; HOST:PORT) "
-                        "instead of --n-jobs processes: the same run (pip install 'sb3_mun[cluster]')")
+                   help="compute DAgger's state collection, the teacher's labels and the validation's "
+                        "placements on the Ray cluster at ADDRESS ('auto': the one `ray start --head` "
+                        "started here; HOST:PORT) instead of --n-jobs processes: the same run; with "
+                        "--seeds: each seed's run is a task there (pip install 'sb3_mun[cluster]')")
     sweep = p.add_argument_group("seed sweeps")
     sweep.add_argument("--seeds", default=None,
                        help="train the same configuration once per seed, e.g. 0,1,2 or 0-4: runs "
@@ -129,7 +130,8 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                             "continues the sweep; evaluate the folder with sb3-mun-evaluate --model")
     sweep.add_argument("--n-workers", type=int, default=1,
                        help="with --seeds: runs at the same time (one process each, "
-                            "--threads <cores / n-workers> unless given)")
+                            "--threads <cores / n-workers> unless given); with --ray the cluster "
+                            "runs as many as its CPUs hold (--threads 1 unless given)")
     opt = p.add_argument_group("hyperparameter studies (Optuna)")
     opt.add_argument("--optimize", action="store_true",
                      help="run trials of an Optuna study instead of one run: each trial a run "
@@ -228,12 +230,7 @@ def _run(args: argparse.Namespace, argv: List[str]) -> int:
     if args.ray is not None:
         if args.optimize:
             raise ValueError("--ray: a study's workers share their study through --storage, not Ray")
-        from sb3_mun.common.runner import use_ray
-
-        try:
-            use_ray(args.ray)
-        except (ConnectionError, RuntimeError) as exc:
-            raise ValueError(f"--ray {args.ray}: {exc}") from None
+        _connect(args.ray, share=True)
     if args.optimize:
         return _optimize(args, settings, overrides)
     from sb3_mun.experiment.manager import TrainConfig, train
@@ -242,6 +239,20 @@ def _run(args: argparse.Namespace, argv: List[str]) -> int:
                       overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
                       mun_overrides=mun))
     return 0
+
+
+def _connect(address: str, share: bool) -> None:
+    """Connect to the Ray cluster at ``address``; ``share``: every runner of this process then
+    uses it (:func:`sb3_mun.common.runner.use_ray`).
+
+    :raises ValueError: no cluster there, or Ray is not installed
+    """
+    from sb3_mun.common.runner import connect_ray, use_ray
+
+    try:
+        (use_ray if share else connect_ray)(address)
+    except (ConnectionError, RuntimeError) as exc:
+        raise ValueError(f"--ray {address}: {exc}") from None
 
 
 def train_kwargs(args: argparse.Namespace, settings: Optional[List[str]]) -> Dict[str, Any]:
@@ -316,18 +327,24 @@ def _seed_sweep(args: argparse.Namespace, argv: List[str]) -> int:
         raise ValueError(f"--n-workers={args.n_workers}: must be >= 1")
     settings = csv_list(args.setting or "setting1")
     shared = strip_options(argv, PER_RUN_OPTIONS)
+    method = resolve_method(settings, args.method)
+    # on a cluster: one torch thread per run unless given, the run's CPUs held for its task
+    threads = args.threads or (1 if args.ray is not None else threads_per_worker(args.n_workers))
     if args.threads is None:
-        shared += ["--threads", str(threads_per_worker(args.n_workers))]
+        shared += ["--threads", str(threads)]
     if not args.no_progress_bar:
         shared.append("--no-progress-bar")
+    labellers = (2 if args.n_jobs is None else args.n_jobs) if method == "teacher" else 1
+    if args.ray is not None:
+        _connect(args.ray, share=False)
     # the runs' own default name without the seed (general_<method>_<mode> for the general policy)
-    method = resolve_method(settings, args.method)
     stream = on_stream(settings)
     name = run_name(settings, args.reward_mode or "heatmap", 0, method if stream else None).rsplit("_", 1)[0]
     from pathlib import Path
 
     sweep_dir = Path(args.run_dir) if args.run_dir else Path(args.tensorboard_log) / "sweeps" / name
-    state = SeedSweep(shared, seeds, sweep_dir, n_workers=args.n_workers).run()
+    state = SeedSweep(shared, seeds, sweep_dir, n_workers=args.n_workers, ray_address=args.ray,
+                      cpus_per_run=max(threads, labellers)).run()
     failed = sorted(r["seed"] for r in state["runs"].values() if r["state"] != "done")
     print(f"sweep {sweep_dir}: {len(state['runs']) - len(failed)} of {len(state['runs'])} runs done"
           + (f"; failed: seeds {failed} (see {sweep_dir}/logs)" if failed else ""))

@@ -7,11 +7,20 @@ import csv
 import io
 import json
 import os
+import shutil
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Sequence, Union
 
 PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _umask() -> int:
+    """This process's file-mode creation mask."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 @contextlib.contextmanager
@@ -30,9 +39,7 @@ def atomic_path(path: PathLike, suffix: str = "") -> Iterator[Path]:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp_path, 0o666 & ~umask)  # mkstemp's 0600 would make results private
+    os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp's 0600 would make results private
     try:
         yield tmp_path
         with open(tmp_path, "rb") as fh:
@@ -41,6 +48,54 @@ def atomic_path(path: PathLike, suffix: str = "") -> Iterator[Path]:
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def folder_bytes(folder: PathLike) -> bytes:
+    """A folder's files as one zip archive in memory (paths relative to the folder), e.g. a run
+    folder sent from a worker machine to the driver (:func:`atomic_write_folder` writes it).
+
+    :param folder: an existing folder
+    :raises FileNotFoundError: ``folder`` is not a folder
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: not a folder")
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
+        for path in sorted(folder.rglob("*")):
+            if path.is_file():
+                archive.write(path, path.relative_to(folder).as_posix())
+    return buf.getvalue()
+
+
+def atomic_write_folder(path: PathLike, data: bytes) -> None:
+    """Write the folder of a :func:`folder_bytes` archive to ``path``, replacing what is there.
+
+    The archive is unpacked into a temporary folder beside ``path``, which is then renamed onto
+    it: a killed process leaves the old folder or the new one, never a partial one (an old
+    folder in the way is first renamed aside, then removed; one left aside by a kill between
+    the two renames is ``.<name>.old*`` beside it).
+
+    :param path: the destination folder
+    :param data: a zip archive (:func:`folder_bytes`)
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            archive.extractall(tmp)
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp's 0700 would make the folder private
+        old = None
+        if path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+            os.replace(path, old / path.name)
+        os.replace(tmp, path)
+        if old is not None:
+            shutil.rmtree(old)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp)
 
 
 def read_jsonl(path: PathLike) -> list:

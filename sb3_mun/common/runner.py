@@ -15,7 +15,9 @@ it.
   node of the cluster; ``shared`` goes once into Ray's object store (no shared filesystem
   assumed) and each worker process builds its context once; the results come back to the
   driver, which alone writes files. A task whose node dies runs again elsewhere
-  (``max_retries``), so a lost node costs time, not results.
+  (``max_retries``), so a lost node costs time, not results. A task holds ``cpus_per_task``
+  of the cluster's CPUs while it runs. An interrupt of the driver (Ctrl-C, SIGTERM) cancels
+  the tasks not done yet: a running one gets a ``KeyboardInterrupt`` on its worker.
 """
 
 from __future__ import annotations
@@ -98,16 +100,22 @@ class Engine:
     :param n_jobs: local worker processes (1: this process); ignored with ``ray_address``
     :param ray_address: a Ray cluster's address (:func:`connect_ray`), or ``None``: the one
         :func:`use_ray` set, if any
+    :param cpus_per_task: the cluster's CPUs each Ray task holds (e.g. a training run's torch
+        threads); ignored without Ray
     """
 
     n_jobs: int = 1
     ray_address: Optional[str] = None
+    cpus_per_task: int = 1
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n_jobs, int) and not isinstance(self.n_jobs, bool) and self.n_jobs >= 1):
             raise ValueError(f"n_jobs={self.n_jobs!r}: must be an int >= 1")
         if self.ray_address is not None and not (isinstance(self.ray_address, str) and self.ray_address):
             raise ValueError(f"ray_address={self.ray_address!r}: must be a non-empty address or 'auto'")
+        if not (isinstance(self.cpus_per_task, int) and not isinstance(self.cpus_per_task, bool)
+                and self.cpus_per_task >= 1):
+            raise ValueError(f"cpus_per_task={self.cpus_per_task!r}: must be an int >= 1")
 
     @property
     def address(self) -> Optional[str]:
@@ -195,20 +203,25 @@ class Engine:
 
         connect_ray(self.address)
         shared_ref = ray.put(shared)
-        remote = ray.remote(_run_one).options(num_cpus=1, max_retries=RAY_TASK_RETRIES)
+        remote = ray.remote(_run_one).options(num_cpus=self.cpus_per_task, max_retries=RAY_TASK_RETRIES)
         order = sorted(range(len(tasks)), key=lambda i: -costs[i])
         index = {}
         for i in order:
             index[remote.remote(fn, setup, shared_ref, key, tasks[i])] = i
         out: List[Any] = [None] * len(tasks)
         pending = list(index)
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                out[index[ref]] = ray.get(ref)
-                if on_result is not None:
-                    on_result(index[ref], out[index[ref]])
-            _advance(bar, len(ready), len(tasks) - len(pending), len(tasks), on_done)
+        try:
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                for ref in ready:
+                    out[index[ref]] = ray.get(ref)
+                    if on_result is not None:
+                        on_result(index[ref], out[index[ref]])
+                _advance(bar, len(ready), len(tasks) - len(pending), len(tasks), on_done)
+        except BaseException:
+            for ref in pending:  # a queued task never starts; a running one gets a KeyboardInterrupt
+                ray.cancel(ref)
+            raise
         return out
 
 

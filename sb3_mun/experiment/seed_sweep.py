@@ -1,4 +1,5 @@
-"""Seed sweeps: one training configuration over several seeds, in parallel processes.
+"""Seed sweeps: one training configuration over several seeds, in parallel processes or on a
+Ray cluster.
 
 ``sb3-mun-train --seeds 0,1,2 --n-workers 2 <the run's other options>`` trains one run per
 seed, each an ordinary ``sb3-mun-train`` process with ``--seed <s>`` and ``--run-dir
@@ -10,6 +11,13 @@ the sweep records it as interrupted. Running the same command again continues th
 finished runs are kept, interrupted DQN runs resume from their last checkpoint, the others
 start again. ``sb3-mun-evaluate --model <sweep folder>`` scores every seed's model and
 reports the mean over seeds with a 95 % interval across seeds (:mod:`sb3_mun.evaluation.seed_stats`).
+
+On a Ray cluster (``--ray ADDRESS``: :class:`sb3_mun.common.runner.Engine`), each run is one
+task: the same command in a temporary folder of a worker (:mod:`sb3_mun.experiment.remote_run`),
+whose run folder and log come back to this process as bytes; it alone writes them, each run
+folder atomically, as each run ends. Stopped, the sweep cancels the runs on the cluster and
+records them as interrupted: the finished runs are kept, the interrupted ones start again
+from their start (or from a checkpoint the sweep folder holds) when the same command runs again.
 """
 
 from __future__ import annotations
@@ -23,14 +31,14 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
-from sb3_mun.common.files import PathLike, atomic_write_text
-from sb3_mun.common.run_folder import LATEST_CHECKPOINT
+from sb3_mun.common.files import PathLike, atomic_write_folder, atomic_write_text
 from sb3_mun.common.signals import Terminated
+from sb3_mun.experiment.remote_run import RemoteRun, run_options, train_remotely
 
 #: name of a sweep's manifest inside its folder
 SWEEP_FILE = "sweep.json"
-#: options a sweep sets per run itself (so they may not be in its shared options)
-PER_RUN_OPTIONS = ("--seed", "--run-dir", "--resume", "--overwrite", "--seeds", "--n-workers")
+#: options of the sweep itself or that it sets per run (so they may not be in its shared options)
+PER_RUN_OPTIONS = ("--seed", "--run-dir", "--resume", "--overwrite", "--seeds", "--n-workers", "--ray")
 
 
 def parse_seeds(text: str) -> List[int]:
@@ -107,20 +115,24 @@ def sweep_model_paths(sweep_dir: PathLike, finished_only: bool = True) -> List[P
 
 
 class SeedSweep:
-    """Run one configuration over several seeds, ``n_workers`` processes at a time.
+    """Run one configuration over several seeds, ``n_workers`` processes at a time, or each
+    run as one task of a Ray cluster.
 
     :param train_args: the shared ``sb3-mun-train`` options (no per-run option of
         :data:`PER_RUN_OPTIONS`)
     :param seeds: the seeds, one run each
     :param sweep_dir: the sweep folder (runs in ``seed_<s>/``, logs in ``logs/``)
     :param n_workers: runs at the same time (one process each)
-    :param python: the interpreter that runs ``sb3_mun.cli.train``
+    :param python: the interpreter that runs ``sb3_mun.cli.train`` (on a cluster: each worker's own)
     :param verbose: 0 silent, 1 a line per started and finished run
+    :param ray_address: a Ray cluster that trains the runs (:func:`sb3_mun.common.runner.connect_ray`;
+        ``n_workers`` is then ignored), or ``None``: local processes
+    :param cpus_per_run: the cluster's CPUs each run holds (its torch threads, its processes)
     """
 
     def __init__(self, train_args: Sequence[str], seeds: Sequence[int], sweep_dir: PathLike,
                  n_workers: int = 1, python: str = sys.executable,
-                 verbose: int = 1) -> None:
+                 verbose: int = 1, ray_address: Optional[str] = None, cpus_per_run: int = 1) -> None:
         if not (isinstance(n_workers, int) and n_workers >= 1):
             raise ValueError(f"--n-workers={n_workers!r}: must be an int >= 1")
         clash = sorted({a.split("=", 1)[0] for a in train_args} & set(PER_RUN_OPTIONS))
@@ -132,6 +144,8 @@ class SeedSweep:
         self.n_workers = n_workers
         self.python = python
         self.verbose = verbose
+        self.ray_address = ray_address
+        self.cpus_per_run = cpus_per_run
         self.state = self._load_or_create()
 
     @staticmethod
@@ -159,18 +173,16 @@ class SeedSweep:
     def command(self, seed: int) -> List[str]:
         """The ``sb3-mun-train`` command of one seed's run (resuming an interrupted one from its
         last checkpoint, whatever its method)."""
-        run_dir = seed_run_dir(self.sweep_dir, seed)
-        cmd = [self.python, "-m", "sb3_mun.cli.train", *self.train_args]
-        if (run_dir / LATEST_CHECKPOINT).is_file():
-            return cmd + ["--resume", str(run_dir), "--seed", str(seed)]
-        overwrite = ["--overwrite"] if (run_dir / "config.yaml").exists() else []
-        return cmd + ["--seed", str(seed), "--run-dir", str(run_dir), *overwrite]
+        return [self.python, "-m", "sb3_mun.cli.train", *self.train_args,
+                *run_options(seed_run_dir(self.sweep_dir, seed), seed)]
 
     def run(self) -> Dict[str, Any]:
         """Train every seed that has not finished; returns the manifest (``sweep.json``)."""
         self.sweep_dir.mkdir(parents=True, exist_ok=True)
         (self.sweep_dir / "logs").mkdir(exist_ok=True)
         todo = [s for s in self.seeds if self.state["runs"][str(s)]["state"] != "done"]
+        if self.ray_address is not None:
+            return self._run_on_ray(todo)
         running: Dict[int, Any] = {}
         try:
             while todo or running:
@@ -218,6 +230,47 @@ class SeedSweep:
             if self.verbose:
                 print(f"sweep {self.sweep_dir}: {signal.Signals(signum).name}: {len(running)} running run(s) "
                       "stopped and saved; the same command continues the sweep", flush=True)
+            raise
+        return self.state
+
+    def _run_on_ray(self, todo: List[int]) -> Dict[str, Any]:
+        """:meth:`run` on the Ray cluster: one task per run, each run folder written here as its
+        task ends."""
+        from sb3_mun.common.runner import Engine
+
+        runs = [RemoteRun.of(s, self.train_args, seed_run_dir(self.sweep_dir, s)) for s in todo]
+        for seed in todo:
+            self.state["runs"][str(seed)].update(state="running", engine=f"ray {self.ray_address}")
+        self._save()
+        if self.verbose and todo:
+            print(f"seeds {todo}: sent to the Ray cluster at {self.ray_address} ({self.cpus_per_run} CPU(s) each)",
+                  flush=True)
+
+        def store(i: int, outcome) -> None:
+            entry = self.state["runs"][str(outcome.seed)]
+            with open(self.sweep_dir / entry["log"], "ab") as log:
+                log.write(outcome.log)
+            if outcome.folder is not None:
+                atomic_write_folder(seed_run_dir(self.sweep_dir, outcome.seed), outcome.folder)
+            entry.update(state="done" if outcome.returncode == 0 else "failed", returncode=outcome.returncode,
+                         wall_s=round(entry["wall_s"] + outcome.wall_s, 1), command=outcome.command)
+            self._save()
+            if self.verbose:
+                print(f"seed {outcome.seed}: {entry['state']} (exit {outcome.returncode}, "
+                      f"{outcome.wall_s / 60:.1f} min on the cluster)", flush=True)
+
+        engine = Engine(ray_address=self.ray_address, cpus_per_task=self.cpus_per_run)
+        try:
+            engine.map(train_remotely, runs, on_result=store)
+        except BaseException as exc:  # an interrupt (or a lost cluster): the runs not back are cancelled
+            left = [s for s in todo if self.state["runs"][str(s)]["state"] == "running"]
+            for seed in left:
+                self.state["runs"][str(seed)].update(state="interrupted", returncode=None)
+            self._save()
+            if self.verbose and isinstance(exc, KeyboardInterrupt):
+                signum = exc.signum if isinstance(exc, Terminated) else int(signal.SIGINT)
+                print(f"sweep {self.sweep_dir}: {signal.Signals(signum).name}: {len(left)} run(s) on the cluster "
+                      "cancelled (finished runs kept); the same command trains them again", flush=True)
             raise
         return self.state
 

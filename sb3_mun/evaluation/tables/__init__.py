@@ -25,7 +25,7 @@ missing, instead of failing.
 
 The renderers, by topic: :mod:`.table2` (Table II), :mod:`.benchmark` (the UD benchmark), :mod:`.scale`
 (the scale benchmark), :mod:`.dynamic` (the dynamic benchmark), :mod:`.channels` (the
-cross-channel benchmark), :mod:`.cities` (the city benchmark and its radio maps),
+cross-channel benchmark), :mod:`.cities` (the city benchmark and its radio maps), :mod:`.cluster` (Optuna on PostgreSQL),
 :mod:`.seeds` (rows over training seeds), :mod:`.training` (the shipped models, training
 cost, the general policy's curves, the study), :mod:`.studies` (generalisation, heatmap
 sweeps, reward landscape and alignment), :mod:`.configuration` (``MUNConfig``, presets,
@@ -38,6 +38,7 @@ from sb3_mun.evaluation.tables import (  # noqa: F401
     benchmark,
     channels,
     cities,
+    cluster,
     configuration,
     dynamic,
     finishing,
