@@ -102,6 +102,42 @@ def test_teacher_labels_on_a_cluster_are_those_of_one_process(cluster):
     assert all(np.array_equal(a, b) for a, b in zip(here, there))
 
 
+def test_daggers_rounds_on_a_cluster_collect_the_states_of_one_process(cluster, tmp_path):
+    """The roll-in round and a DAgger round (the policy's episodes, then the teacher's labels),
+    here and on the cluster: the same labelled states."""
+    import numpy as np
+
+    from sb3_mun.common.runner import use_ray
+    from sb3_mun.config import MUNConfig
+    from sb3_mun.dqn.dqn import build_dqn
+    from sb3_mun.imitation.config import ImitationConfig
+    from sb3_mun.imitation.dagger import DAgger
+    from sb3_mun.policies import arch_kwargs
+
+    c, _ = cluster
+    cfg = MUNConfig()
+    icfg = ImitationConfig(n_uavs=(2, 3), first_round_uds=3, uds_per_round=5, n_jobs=1, teacher_restarts=1)
+
+    def two_rounds(name):
+        loop = DAgger(build_dqn(cfg, arch_kwargs("cpu"), seed=0), cfg, icfg, tmp_path / name, seed=3,
+                      val=object(), verbose=0)  # (no validation here)
+        loop.collect()
+        n_rollin = len(loop.data)
+        loop.round_no = 1
+        loop.collect()
+        assert 0 < n_rollin < len(loop.data)
+        return loop.data._arrays(), loop.data.maps
+
+    here = two_rounds("here")
+    use_ray(c.address)
+    try:
+        there = two_rounds("ray")
+    finally:
+        use_ray(None)
+    assert all(np.array_equal(a, b) for a, b in zip(here[0], there[0]))
+    assert all(np.array_equal(a, b) for a, b in zip(here[1], there[1]))
+
+
 #: a tiny seed-sweep run (a few gradient steps, one evaluation)
 SWEEP = ["--setting", "setting1", "--total-timesteps", "60", "--n-envs", "1", "--eval-freq", "60", "--save-freq", "60",
          "--n-eval-uds", "1", "--threads", "1", "--no-progress-bar", "--params", "learning_starts=20", "batch_size=8"]

@@ -186,3 +186,26 @@ def test_multilabel_loss_hand_computed():
     lab = torch.tensor([[True, True, False, False, False], [True, False, False, False, False]])
     expected = (np.log(5 / 2) + np.log((np.exp(2) + 4) / np.exp(2))) / 2
     assert float(multilabel_loss(q, lab)) == pytest.approx(expected)
+
+
+def test_a_uds_policy_episode_is_the_same_whichever_uds_fly_beside_it():
+    """DAgger's episodes (sb3_mun.imitation.collect): each UD's random moves come from its own
+    generator, so the UDs may be shared out in any groups, to any process."""
+    from sb3_mun.dqn.dqn import build_dqn
+    from sb3_mun.imitation.collect import Flights, fly
+    from sb3_mun.policies import arch_kwargs
+
+    cfg = MUNConfig()
+    model = build_dqn(cfg, arch_kwargs("cpu"), seed=0)
+    model.policy.set_training_mode(False)
+    rng = np.random.default_rng(0)
+    counts = (2, 3, 2)
+    flights = Flights(cfg, tuple(benchmark_pool("uniform", 3)), counts,
+                      tuple(random_start_positions(rng, k, cfg.grid_m) for k in counts), indices=(5, 6, 7), seed=1,
+                      epsilon=0.3)
+    together = fly(model, flights)
+    assert [p.shape for p in together] == [(cfg.episode_steps + 1, k, 2) for k in counts]
+    for j in range(3):
+        assert np.array_equal(fly(model, flights.subset([j]))[0], together[j])
+    other = fly(model, dataclasses.replace(flights, seed=2))  # another run's random moves
+    assert not all(np.array_equal(a, b) for a, b in zip(together, other))

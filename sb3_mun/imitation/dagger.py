@@ -13,8 +13,10 @@ The loop, within a wall-time budget:
    (2-6) from distinct random starts along the teacher's moves, with random moves mixed in
    (``epsilon_rollin``), so that states off the teacher's paths are seen too.
 2. **DAgger rounds**: fresh UDs flown by the current policy (greedy, ``epsilon_rollout``
-   random moves); every visited state is labelled with the teacher's correct moves and added
-   to the aggregated data set (the oldest samples leave it beyond ``max_samples``).
+   random moves, each UD's from its own generator: :mod:`sb3_mun.imitation.collect`, which
+   shares the episodes out like the teacher's placements); every visited state is labelled
+   with the teacher's correct moves and added to the aggregated data set (the oldest samples
+   leave it beyond ``max_samples``).
 3. After each round, ``gradient_steps`` minibatch updates of a multi-label cross-entropy on
    the Q-values seen as logits, ``-log sum_{a correct} softmax(Q(s))_a``, each minibatch
    under a random one of the square's 8 symmetries (states and moves transformed together).
@@ -42,13 +44,14 @@ import torch
 
 from sb3_mun.common.files import atomic_write_bytes, atomic_write_text, atomic_write_with
 from sb3_mun.common.progress import Progress
+from sb3_mun.common.runner import Engine
 from sb3_mun.common.run_folder import LATEST_CHECKPOINT, latest_checkpoint
 from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import apply_moves, random_start_positions
 from sb3_mun.core.observation import observation_map, observation_shape
-from sb3_mun.evaluation.rollout import rollouts_by_uav_count
 from sb3_mun.evaluation.validation import ValidationLog, ValidationSet
+from sb3_mun.imitation.collect import Flights, policy_positions
 from sb3_mun.imitation.config import ImitationConfig
 from sb3_mun.imitation.dataset import LabelledStates
 from sb3_mun.placements.teacher import follow_labels, move_labels, teacher_positions_many
@@ -57,30 +60,6 @@ from sb3_mun.uds import sample_stream_ud, stream_rng
 
 
 # ----------------------------------------------------------------------------- episodes
-class EpsilonGreedy:
-    """A model's greedy actions with probability ``1 - epsilon``, else a random move
-    (``predict`` as SB3's, for :func:`sb3_mun.evaluation.rollout.rollout_many`).
-
-    :param model: an SB3 model
-    :param epsilon: probability of a random move
-    :param rng: random generator
-    """
-
-    def __init__(self, model, epsilon: float, rng: np.random.Generator) -> None:
-        self.model = model
-        self.epsilon = epsilon
-        self.rng = rng
-        self.observation_space = model.observation_space
-        self.action_space = model.action_space
-
-    def predict(self, observation: np.ndarray, state=None, episode_start=None, deterministic: bool = True):
-        actions, _ = self.model.predict(observation, deterministic=True)
-        actions = np.array(actions, copy=True)
-        noise = self.rng.random(actions.shape) < self.epsilon
-        actions[noise] = self.rng.integers(self.action_space.n, size=int(noise.sum()))
-        return actions, None
-
-
 def rollin_episode(targets: np.ndarray, start: np.ndarray, steps: int, grid_m: int,
                    rng: np.random.Generator, epsilon: float) -> Tuple[np.ndarray, np.ndarray]:
     """States and labels of one episode flown along the teacher's moves (with random moves).
@@ -259,28 +238,38 @@ class DAgger:
 
     def collect(self) -> None:
         """One round's data: fresh stream UDs (each on a grid of ``grid_cells`` with a fleet of
-        :meth:`ImitationConfig.fleet_sizes`), their teacher placements, labelled states."""
+        :meth:`ImitationConfig.fleet_sizes`), their teacher placements, labelled states. After
+        round 0, the round's episodes of the current policy are flown first, all at once
+        (:func:`sb3_mun.imitation.collect.policy_positions`), then labelled in chunks."""
         cfg, icfg = self.cfg, self.icfg
         t_lab = time.time()
         n_new = icfg.first_round_uds if self.round_no == 0 else icfg.uds_per_round
-        groups: Dict[int, Tuple[MUNConfig, List[np.ndarray], List[int], List[np.ndarray]]] = {}
+        groups: Dict[int, Tuple[MUNConfig, List[np.ndarray], List[int], List[np.ndarray], List[int]]] = {}
         for _ in range(n_new):
             r = stream_rng(self.seed, "train", self.ud_counter)
-            self.ud_counter += 1
             g = int(icfg.grid_cells[int(r.integers(len(icfg.grid_cells)))]) if len(icfg.grid_cells) > 1 else icfg.grid_cells[0]
             if g not in groups:
-                groups[g] = (cfg if g == cfg.grid_cells else dataclasses.replace(cfg, grid_cells=g), [], [], [])
-            cfg_g, uds, counts, starts = groups[g]
+                groups[g] = (cfg if g == cfg.grid_cells else dataclasses.replace(cfg, grid_cells=g), [], [], [], [])
+            cfg_g, uds, counts, starts, indices = groups[g]
             fleets = icfg.fleet_sizes(g, cfg.cell_m)
             users, _ = sample_stream_ud(r, cfg_g, min_users=max(fleets))
             uds.append(users)
             counts.append(int(fleets[int(r.integers(len(fleets)))]))
             starts.append(random_start_positions(r, counts[-1], cfg_g.grid_m))
+            indices.append(self.ud_counter)
+            self.ud_counter += 1
+        engine = Engine(icfg.n_jobs)  # (a Ray cluster when sb3_mun.common.runner.use_ray set one)
+        grids = sorted(groups)
+        flown = None
+        if self.round_no > 0 and not (self.out_of_budget() and len(self.data)):  # (else none labelled below)
+            flown = dict(zip(grids, policy_positions(self.model, [
+                Flights(groups[g][0], tuple(groups[g][1]), tuple(groups[g][2]), tuple(groups[g][3]),
+                        tuple(groups[g][4]), self.seed, icfg.epsilon_rollout) for g in grids], engine)))
         progress = Progress(n_new, f"round {self.round_no}: labelling", bar=self.progress_bar,
                             enabled=self.verbose > 0)
-        chunk = max(2, 2 * icfg.n_jobs)
-        for g in sorted(groups):
-            cfg_g, uds, counts, starts = groups[g]
+        chunk = max(2, 2 * engine.workers)
+        for g in grids:
+            cfg_g, uds, counts, starts, _ = groups[g]
             # in chunks of UDs, so that the budget holds inside a round: the UDs beyond it are left
             for lo in range(0, len(uds), chunk):
                 if self.out_of_budget() and len(self.data):
@@ -288,30 +277,29 @@ class DAgger:
                     self.label_s += time.time() - t_lab
                     return
                 sl = slice(lo, lo + chunk)
-                self._label(cfg_g, uds[sl], counts[sl], starts[sl])
+                self._label(cfg_g, uds[sl], counts[sl], starts[sl], None if flown is None else flown[g][sl])
                 progress.update(len(uds[sl]), **self._progress_notes())
         progress.close()
         self.label_s += time.time() - t_lab
 
-    def _label(self, cfg_g: MUNConfig, uds: List[np.ndarray], counts: List[int], starts: List[np.ndarray]) -> None:
+    def _label(self, cfg_g: MUNConfig, uds: List[np.ndarray], counts: List[int], starts: List[np.ndarray],
+               flown: Optional[List[np.ndarray]]) -> None:
         """Teacher placements and labelled states of some UDs of one grid: the roll-in's
-        episodes toward the targets in round 0, the policy's epsilon-greedy episodes after."""
+        episodes toward the targets in round 0, the policy's episodes (``flown``: their
+        positions) after."""
         icfg = self.icfg
         targets = teacher_positions_many(uds, counts, cfg_g, n_jobs=icfg.n_jobs, cache=self.cache,
                                          max_restarts=icfg.teacher_restarts)
         maps = [self.data.add_map(observation_map(u, cfg_g)[0]) for u in uds]
-        if self.round_no == 0:
+        if flown is None:
             for j in range(len(uds)):
                 pos, lab = rollin_episode(targets[j], starts[j], cfg_g.episode_steps, cfg_g.grid_m, self.rng,
                                           icfg.epsilon_rollin)
                 self.data.add_episode(maps[j], pos, lab)
             return
-        self.model.policy.set_training_mode(False)
-        explorer = EpsilonGreedy(self.model, icfg.epsilon_rollout, self.rng)
-        for idx, eps in rollouts_by_uav_count(explorer, cfg_g, uds, counts, starts, stop_on_cycle=False):
-            for j, e in zip(idx, eps):
-                lab = np.stack([move_labels(p, targets[j], cfg_g.grid_m) for p in e.positions])
-                self.data.add_episode(maps[j], e.positions, lab)
+        for j, positions in enumerate(flown):
+            lab = np.stack([move_labels(p, targets[j], cfg_g.grid_m) for p in positions])
+            self.data.add_episode(maps[j], positions, lab)
 
     def out_of_budget(self) -> bool:
         """Whether the wall-time budget is spent."""
