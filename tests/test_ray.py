@@ -189,10 +189,10 @@ def test_an_interrupt_cancels_the_tasks_on_the_cluster(cluster, tmp_path):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):  # at the first result: one task running, two queued
-        Engine(ray_address=c.address).map(_sleep_then_mark, [0.2, 2.0, 2.1, 2.2], shared=str(tmp_path),
+        Engine(ray_address=c.address).map(_sleep_then_mark, [0.1, 1.0, 1.1, 1.2], shared=str(tmp_path),
                                           on_result=interrupt)
-    time.sleep(3.0)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["done_0.2"]
+    time.sleep(1.5)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["done_0.1"]
 
 
 def _square_slowly(context, task):

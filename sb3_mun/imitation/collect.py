@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import zipfile
 from dataclasses import dataclass
 from typing import Dict, List, Sequence, Tuple
 
@@ -132,10 +133,29 @@ def _fly_task(model, flights: Flights) -> List[np.ndarray]:
 
 
 def model_bytes(model) -> bytes:
-    """An SB3 model saved as its ``.zip`` in memory."""
+    """A DQN's ``.zip`` in memory, as the shipped models are: the target network's weights as
+    zeros (it does not act; :func:`sb3_mun.evaluation.loading.load_dqn` copies the Q-network
+    into a zero target) and the members deflated, so about the Q-network's size. ``model``
+    itself is left as it is.
+
+    :param model: an SB3 DQN
+    """
+    import torch
+
     buf = io.BytesIO()
     model.save(buf)
-    return buf.getvalue()
+    out = io.BytesIO()
+    with zipfile.ZipFile(buf) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "policy.pth":
+                state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+                state = {k: torch.zeros_like(v) if k.startswith("q_net_target.") else v for k, v in state.items()}
+                slim = io.BytesIO()
+                torch.save(state, slim)
+                data = slim.getvalue()
+            zout.writestr(item.filename, data)
+    return out.getvalue()
 
 
 def policy_positions(model, flights: Sequence[Flights], engine: Engine) -> List[List[np.ndarray]]:
