@@ -175,24 +175,42 @@ def test_a_seed_sweep_on_a_cluster_trains_the_runs_of_a_local_sweep(cluster, tmp
         [dict(r) for r in csv.DictReader((there / "progress.csv").open())]  # (columns in any order)
 
 
-def _sleep_then_mark(folder, task):
-    """Sleep ``task`` seconds, then leave a file (the task ran to its end)."""
-    time.sleep(task)
-    (Path(folder) / f"done_{task}").touch()
-    return task
+def _wait_for_a_child_then_mark(folder, task):
+    """Run a child process that sleeps ``task[1]`` seconds, then leaves a file (as a seed
+    sweep's task runs its training), then leave a file."""
+    import sys
+
+    from sb3_mun.experiment.remote_run import run_to_end
+
+    folder = Path(folder)
+    (folder / f"started_{task[0]}").touch()
+    child = f"import time, pathlib; time.sleep({task[1]}); pathlib.Path({str(folder)!r}, 'child_{task[0]}').touch()"
+    with open(os.devnull, "wb") as out:
+        run_to_end([sys.executable, "-c", child], out, folder)
+    (folder / f"done_{task[0]}").touch()
 
 
-def test_an_interrupt_cancels_the_tasks_on_the_cluster(cluster, tmp_path):
+def test_sigterm_to_the_driver_cancels_its_tasks_on_the_cluster(cluster, tmp_path):
+    import signal
+    import threading
+
+    from sb3_mun.common.signals import Terminated, terminate_as_interrupt
+
     c, _ = cluster
 
-    def interrupt(i, result):
-        raise KeyboardInterrupt
+    def stop_once_one_started():  # as a scheduler would: SIGTERM to the driver
+        deadline = time.time() + 120
+        while not any(tmp_path.glob("started_*")) and time.time() < deadline:
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGTERM)
 
-    with pytest.raises(KeyboardInterrupt):  # at the first result: one task running, two queued
-        Engine(ray_address=c.address).map(_sleep_then_mark, [0.1, 1.0, 1.1, 1.2], shared=str(tmp_path),
-                                          on_result=interrupt)
-    time.sleep(1.5)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["done_0.1"]
+    with terminate_as_interrupt(), pytest.raises(Terminated):  # (not the plain KeyboardInterrupt of ray.wait)
+        threading.Thread(target=stop_once_one_started, daemon=True).start()
+        Engine(ray_address=c.address).map(_wait_for_a_child_then_mark, [(i, 2.0) for i in range(3)],
+                                          shared=str(tmp_path))
+    time.sleep(2.5)  # past the children's end: a child not killed, a task not cancelled would have left a file
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names and all(n.startswith("started_") for n in names), names  # the running ones were cancelled
 
 
 def _square_slowly(context, task):

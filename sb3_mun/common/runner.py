@@ -22,16 +22,21 @@ it.
 
 from __future__ import annotations
 
+import signal
+import threading
 import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
 from sb3_mun.common.scheduling import share_out
+from sb3_mun.common.signals import Terminated, received_termination
 
 #: an engine's kinds, by :attr:`Engine.kind`
 ENGINES = ("local", "processes", "ray")
 #: tries of a Ray task after its worker or node died (Ray's ``max_retries``)
 RAY_TASK_RETRIES = 4
+#: seconds an interrupted driver waits for its cancelled Ray tasks to end (their clean-up)
+RAY_CANCEL_WAIT_S = 10.0
 
 #: per worker process: the contexts built by ``setup``, by the key of their ``shared`` value
 _CONTEXTS: Dict[str, Any] = {}
@@ -64,7 +69,9 @@ def _run_one(fn: Callable[[Any, Any], Any], setup: Optional[Callable[[Any], Any]
 def connect_ray(address: str, **init_kwargs: Any) -> None:
     """Connect this process to the Ray cluster at ``address`` (``"auto"``: the one
     ``ray start --head`` started on this machine; ``"host:6379"``; ``"ray://host:10001"``),
-    unless it is connected already.
+    unless it is connected already. A SIGTERM handler of this process stays in place (``ray.init``
+    puts one that exits at once in its stead), so that SIGTERM still stops a command as Ctrl-C does
+    (:func:`sb3_mun.common.signals.terminate_as_interrupt`).
 
     :param address: the cluster's address
     :param init_kwargs: further arguments of ``ray.init``
@@ -75,8 +82,14 @@ def connect_ray(address: str, **init_kwargs: Any) -> None:
     except ImportError:
         raise ValueError(f"--ray {address}: Ray is not installed (pip install 'sb3_mun[cluster]' "
                          "or pip install ray)") from None
-    if not ray.is_initialized():
-        ray.init(address=address, logging_level="WARNING", log_to_driver=False, **init_kwargs)
+    if ray.is_initialized():
+        return
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.getsignal(signal.SIGTERM) if main else None
+    ray.init(address=address, logging_level="WARNING", log_to_driver=False, **init_kwargs)
+    if callable(previous) and signal.getsignal(signal.SIGTERM) is not previous:
+        # ray.init's handler exits at once: the caller's stays (SIGTERM as Ctrl-C: sb3_mun.common.signals)
+        signal.signal(signal.SIGTERM, previous)
 
 
 def use_ray(address: Optional[str]) -> None:
@@ -218,9 +231,14 @@ class Engine:
                     if on_result is not None:
                         on_result(index[ref], out[index[ref]])
                 _advance(bar, len(ready), len(tasks) - len(pending), len(tasks), on_done)
-        except BaseException:
+        except BaseException as exc:
             for ref in pending:  # a queued task never starts; a running one gets a KeyboardInterrupt
                 ray.cancel(ref)
+            if pending:  # the running ones a moment to clean up before this driver leaves
+                ray.wait(pending, num_returns=len(pending), timeout=RAY_CANCEL_WAIT_S)
+            signum = received_termination()
+            if isinstance(exc, KeyboardInterrupt) and not isinstance(exc, Terminated) and signum is not None:
+                raise Terminated(signum) from None  # (ray.wait reports SIGTERM as a plain KeyboardInterrupt)
             raise
         return out
 

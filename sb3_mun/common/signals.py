@@ -71,6 +71,15 @@ def interrupt_of(exc: BaseException) -> Optional[KeyboardInterrupt]:
     return None
 
 
+def received_termination() -> Optional[int]:
+    """The signal the active :func:`terminate_as_interrupt` handler of SIGTERM has received, if
+    any: for code whose interrupt reaches it as a plain ``KeyboardInterrupt`` (Ray's ``wait``
+    reports any signal handler's exception so).
+    """
+    handler = signal.getsignal(signal.SIGTERM)
+    return handler.received if isinstance(handler, _Handler) else None
+
+
 class _Handler:
     """The installed handler: raises :class:`Terminated` for the first signal, ignores the rest."""
 

@@ -21,7 +21,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import List, Optional, Sequence, Tuple
+from typing import IO, List, Optional, Sequence, Tuple
 
 from sb3_mun.common.files import atomic_write_folder, folder_bytes
 from sb3_mun.common.run_folder import LATEST_CHECKPOINT
@@ -132,16 +132,34 @@ def train_remotely(context, run: RemoteRun) -> RunOutcome:
         log = workdir / "train.log"
         start = time.time()
         with open(log, "wb") as out:
-            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=workdir,
-                                    env=dict(os.environ, PYTHONUNBUFFERED="1"), start_new_session=True,
-                                    preexec_fn=_die_with_parent)
-            try:
-                code = proc.wait()
-            except BaseException:  # cancelled: the run and its processes go with the task
-                _kill_group(proc)
-                raise
+            code = run_to_end(cmd, out, workdir)
         return RunOutcome(run.seed, code, log.read_bytes(), folder_bytes(run_dir) if run_dir.is_dir() else None,
                           round(time.time() - start, 1), cmd[1:])
+
+
+def run_to_end(cmd: Sequence[str], out: IO[bytes], cwd: Path) -> int:
+    """Run ``cmd`` in a process group of its own, its output to ``out``, and return its exit
+    code. Interrupted meanwhile (a cancelled Ray task), the group is killed first: the command
+    goes with the task. The wait is in short steps, since Ray cancels a running task by raising
+    ``KeyboardInterrupt`` in it, which reaches Python code only, not a thread blocked in one
+    ``waitpid``.
+
+    :param cmd: the command
+    :param out: where its stdout and stderr go
+    :param cwd: its working folder
+    """
+    proc = subprocess.Popen(list(cmd), stdout=out, stderr=subprocess.STDOUT, cwd=cwd,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"), start_new_session=True,
+                            preexec_fn=_die_with_parent)
+    try:
+        while True:
+            try:
+                return proc.wait(timeout=0.5)
+            except subprocess.TimeoutExpired:
+                continue
+    except BaseException:
+        _kill_group(proc)
+        raise
 
 
 def _die_with_parent() -> None:
