@@ -175,19 +175,27 @@ def test_a_seed_sweep_on_a_cluster_trains_the_runs_of_a_local_sweep(cluster, tmp
         [dict(r) for r in csv.DictReader((there / "progress.csv").open())]  # (columns in any order)
 
 
-def _wait_for_a_child_then_mark(folder, task):
-    """Run a child process that sleeps ``task[1]`` seconds, then leaves a file (as a seed
-    sweep's task runs its training), then leave a file."""
+def _wait_for_a_child_then_mark(folder, i):
+    """Run a child process that writes its pid, sleeps 30 s and leaves a file (as a seed sweep's
+    task runs its training), then leave a file."""
     import sys
 
     from sb3_mun.experiment.remote_run import run_to_end
 
-    folder = Path(folder)
-    (folder / f"started_{task[0]}").touch()
-    child = f"import time, pathlib; time.sleep({task[1]}); pathlib.Path({str(folder)!r}, 'child_{task[0]}').touch()"
+    child = (f"import os, pathlib, time; d = pathlib.Path({str(folder)!r}); "
+             f"(d / 'pid_{i}.tmp').write_text(str(os.getpid())); (d / 'pid_{i}.tmp').rename(d / 'pid_{i}'); "
+             f"time.sleep(30); (d / 'child_done_{i}').touch()")
     with open(os.devnull, "wb") as out:
-        run_to_end([sys.executable, "-c", child], out, folder)
-    (folder / f"done_{task[0]}").touch()
+        run_to_end([sys.executable, "-c", child], out, Path(folder))
+    (Path(folder) / f"done_{i}").touch()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def test_sigterm_to_the_driver_cancels_its_tasks_on_the_cluster(cluster, tmp_path):
@@ -198,19 +206,22 @@ def test_sigterm_to_the_driver_cancels_its_tasks_on_the_cluster(cluster, tmp_pat
 
     c, _ = cluster
 
-    def stop_once_one_started():  # as a scheduler would: SIGTERM to the driver
+    def stop_once_a_child_runs():  # as a scheduler would: SIGTERM to the driver
         deadline = time.time() + 120
-        while not any(tmp_path.glob("started_*")) and time.time() < deadline:
+        while not list(tmp_path.glob("pid_?")) and time.time() < deadline:
             time.sleep(0.05)
         os.kill(os.getpid(), signal.SIGTERM)
 
     with terminate_as_interrupt(), pytest.raises(Terminated):  # (not the plain KeyboardInterrupt of ray.wait)
-        threading.Thread(target=stop_once_one_started, daemon=True).start()
-        Engine(ray_address=c.address).map(_wait_for_a_child_then_mark, [(i, 2.0) for i in range(3)],
-                                          shared=str(tmp_path))
-    time.sleep(2.5)  # past the children's end: a child not killed, a task not cancelled would have left a file
-    names = sorted(p.name for p in tmp_path.iterdir())
-    assert names and all(n.startswith("started_") for n in names), names  # the running ones were cancelled
+        threading.Thread(target=stop_once_a_child_runs, daemon=True).start()
+        Engine(ray_address=c.address).map(_wait_for_a_child_then_mark, [0, 1, 2], shared=str(tmp_path))
+    pids = [int(p.read_text()) for p in tmp_path.glob("pid_?")]
+    assert pids
+    deadline = time.time() + 20
+    while any(_alive(pid) for pid in pids) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in pids)  # each running task's child was killed with it
+    assert not list(tmp_path.glob("*done_*"))
 
 
 def _square_slowly(context, task):
