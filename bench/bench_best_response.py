@@ -12,11 +12,14 @@ associations (``incremental=False``, the same moves) and its ratio to the compon
 ``setup`` is the per-UD preparation (coverage lists of every intersection), once per UD, or once
 per move when users move.
 
-``--heard`` scores by what each UAV hears of (``range_cells``, the shipped controller's scoring),
-``--shortlist N`` with it scores only the four neighbours and ``N`` farther candidates.
+``--heard`` scores by what each UAV hears of (``range_cells``, the shipped controller's scoring;
+the sweep's report of the network's served users, which a decision does not need, is left out),
+``--shortlist N`` with it scores only the four neighbours and ``N`` farther candidates, and
+``--rotate N`` ``N`` more farther ones per sweep.
 
 Run: ``python bench/bench_best_response.py`` (``--reach 1 3``, ``--repeats 5``); the shipped
-controller's refinement: ``python bench/bench_best_response.py --heard --reach 1 3 --shortlist 4``.
+controller's refinement: ``python bench/bench_best_response.py --heard --reach 1 6 --shortlist 4
+--rotate 16``.
 """
 
 from __future__ import annotations
@@ -68,11 +71,15 @@ def main(argv: List[str] | None = None) -> int:
     parser.add_argument("--heard", action="store_true", help="score by what each UAV hears of (range_cells)")
     parser.add_argument("--shortlist", type=int, default=None,
                         help="with --heard: far candidates scored (models/general/controller.yaml: 4)")
+    parser.add_argument("--rotate", type=int, default=0,
+                        help="with --shortlist: more far candidates scored per sweep, in turn (controller.yaml: rotate)")
     args = parser.parse_args(argv)
     if any(r < 1 for r in args.reach) or args.repeats < 1:
         parser.error("--reach values and --repeats must be >= 1")
     if args.shortlist is not None and (args.shortlist < 0 or not args.heard):
         parser.error("--shortlist takes an int >= 0, with --heard")
+    if args.rotate < 0 or (args.rotate and args.shortlist is None):
+        parser.error("--rotate takes an int >= 0, with --shortlist")
     scenarios = list(dict.fromkeys((g, k) for g, fleets in SCALE_GRIDS for k in (fleets[0], fleets[-1])))
     rows = []
     for g, k in scenarios:
@@ -82,9 +89,10 @@ def main(argv: List[str] | None = None) -> int:
         t_setup = best_of(lambda: BestResponseRefiner(users, cfg), args.repeats)
         per_reach, full = [], None
         for r in args.reach:
+            shortlist = args.shortlist if args.heard and r > 1 else None
             refiner = BestResponseRefiner(users, cfg, reach=r, range_cells=hearing_range(cfg, r) if args.heard else None,
-                                          shortlist=args.shortlist if args.heard else None)
-            per_reach.append(best_of(lambda: refiner.sweep(start), args.repeats) / k)
+                                          shortlist=shortlist, rotate=args.rotate if shortlist is not None else 0)
+            per_reach.append(best_of(lambda: refiner.sweep(start, score=not args.heard), args.repeats) / k)
             if r == 1 and cfg.grid_m <= MAX_FULL_GRID_M and not args.heard:
                 slow = BestResponseRefiner(users, cfg, reach=r, incremental=False)
                 assert np.array_equal(slow.sweep(start)[0], refiner.sweep(start)[0])
@@ -96,7 +104,9 @@ def main(argv: List[str] | None = None) -> int:
         head += f"{f'reach {r} (ms/UAV)':>20s}{'ratio':>8s}"
     scoring = "what each UAV hears of" if args.heard else "the whole network's served users"
     if args.shortlist is not None:
-        scoring += f", {args.shortlist} far candidates shortlisted"
+        scoring += f", {args.shortlist} far candidates shortlisted (reach > 1)"
+    if args.rotate:
+        scoring += f" and {args.rotate} more in turn"
     print(f"best response, one core, scored by {scoring}: milliseconds per UAV decision (a sweep / UAVs)")
     print(head + f"{'full assoc. / local':>21s}")
     for label, n_users, t_setup, per_reach, full in rows:

@@ -33,12 +33,16 @@ FAMILIES = ("hotspots", "uniform", "campus_blocks")
 
 
 def parse_variant(text: str) -> Refinement:
-    """``"0.5:3:4"`` -> ``Refinement(network_fraction=0.5, reach=3, shortlist=4)``."""
+    """``"0.5:3:4"`` -> ``Refinement(network_fraction=0.5, reach=3, shortlist=4)``;
+    ``"0.5:6:4:8"`` adds ``rotate=8``."""
     try:
-        f, r, k = text.split(":")
-        return Refinement(network_fraction=float(f), reach=int(r), shortlist=None if k == "-" else int(k))
+        f, r, k, *rot = text.split(":")
+        if len(rot) > 1:
+            raise ValueError("at most four fields")
+        return Refinement(network_fraction=float(f), reach=int(r), shortlist=None if k == "-" else int(k),
+                          rotate=int(rot[0]) if rot else 0)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected FRACTION:REACH:SHORTLIST ({exc})") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected FRACTION:REACH:SHORTLIST[:ROTATE] ({exc})") from None
 
 
 def main(argv: List[str] | None = None) -> int:
@@ -69,7 +73,8 @@ def main(argv: List[str] | None = None) -> int:
             for ref in args.variants:
                 t = time.perf_counter()
                 eps = [refine_episode(e, cfg, ref.network_moves(cfg), refinement=ref) for e in network]
-                name = f"{ref.network_fraction:g}:{ref.reach}:{'-' if ref.shortlist is None else ref.shortlist}"
+                name = (f"{ref.network_fraction:g}:{ref.reach}:{'-' if ref.shortlist is None else ref.shortlist}"
+                        + (f":{ref.rotate}" if ref.rotate else ""))
                 row[f"{name} pct_greedy"] = round(100 * float(np.mean([e.final_served for e in eps])) / greedy, 2)
                 row[f"{name} s_per_ud"] = round((time.perf_counter() - t) / len(eps), 3)
             rows.append(row)

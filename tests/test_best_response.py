@@ -218,3 +218,54 @@ def test_hearing_range():
         BestResponseRefiner(np.array([[1.0, 1.0]]), MUNConfig(n_uavs=1), reach=3, range_cells=2)
     with pytest.raises(ValueError, match="shortlist"):
         BestResponseRefiner(np.array([[1.0, 1.0]]), MUNConfig(n_uavs=1), shortlist=2)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), n_uavs=st.integers(2, 8), reach=st.sampled_from([2, 3]),
+       shortlist=st.sampled_from([0, 2]))
+def test_rotating_every_far_candidate_in_is_the_unshortlisted_sweep(seed, n_uavs, reach, shortlist):
+    """A shortlist plus ``rotate`` at least the candidates left scores every candidate: the
+    same sweep as no shortlist (ties to the lower candidate number, whatever the order)."""
+    cfg, uds = _pool(n_uavs, family="hotspots", n=1)
+    users = uds[0]
+    start = random_start_positions(np.random.default_rng(seed), n_uavs, cfg.grid_m)
+    span = hearing_range(cfg, reach)
+    every = BestResponseRefiner(users, cfg, reach=reach, range_cells=span)
+    rotated = BestResponseRefiner(users, cfg, reach=reach, range_cells=span, shortlist=shortlist,
+                                  rotate=(2 * reach + 1) ** 2)
+    pos = start
+    for offset in range(4):
+        want = every.sweep(pos)
+        got = rotated.sweep(pos, offset=offset)
+        assert np.array_equal(want[0], got[0]) and want[1:] == got[1:]
+        pos = want[0]
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), n_uavs=st.integers(2, 6), rotate=st.integers(1, 6))
+def test_rotated_candidates_cover_every_candidate_over_a_turn(seed, n_uavs, rotate):
+    """From a fixed placement, sweeps at offsets 0..m-1 (m * rotate >= the candidates left
+    after the shortlist) together score every candidate: a UAV that one candidate of the
+    unshortlisted sweep would move takes some move in one of them, and none moves anywhere the
+    unshortlisted sweep would not rank at least as high (its served users then are at most)."""
+    reach, shortlist = 2, 1
+    cfg, uds = _pool(n_uavs, family="hotspots", n=1)
+    users = uds[0]
+    start = random_start_positions(np.random.default_rng(seed), n_uavs, cfg.grid_m)
+    span = hearing_range(cfg, reach)
+    rotated = BestResponseRefiner(users, cfg, reach=reach, range_cells=span, shortlist=shortlist, rotate=rotate)
+    every = BestResponseRefiner(users, cfg, reach=reach, range_cells=span)
+    turn = -(-((2 * reach + 1) ** 2 - 5 - shortlist) // rotate)
+    moved_any = [rotated.sweep(start, offset=o)[2] > 0 for o in range(turn)]
+    assert any(moved_any) == (every.sweep(start)[2] > 0)
+
+
+def test_rotate_needs_a_shortlist():
+    users = np.array([[1.0, 1.0]])
+    cfg = MUNConfig(n_uavs=1)
+    with pytest.raises(ValueError, match="rotate=4"):
+        BestResponseRefiner(users, cfg, reach=3, range_cells=hearing_range(cfg, 3), rotate=4)
+    with pytest.raises(ValueError, match="rotate=-1"):
+        BestResponseRefiner(users, cfg, reach=3, range_cells=hearing_range(cfg, 3), shortlist=2, rotate=-1)
+    assert BestResponseRefiner(users, cfg, reach=3, range_cells=hearing_range(cfg, 3), shortlist=2).sweep(
+        np.array([[0, 0]]), score=False)[1] is None

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from sb3_mun import MUNConfig
+from sb3_mun.core.geometry import MOVES
 from sb3_mun.evaluation.cells import model_cell_cfg
 from sb3_mun.evaluation.controller import CONTROLLER_FILE, Refinement, load_refinement, refinement_of
 from sb3_mun.evaluation.loading import load_model
@@ -44,7 +45,11 @@ def test_the_shipped_general_model_carries_its_refinement(general):
 def test_refinement_fields_are_checked(tmp_path):
     for bad, field in [({"network_fraction": 1.5}, "network_fraction"), ({"network_fraction": "half"}, "network_fraction"),
                        ({"reach": 0}, "reach"), ({"refinement": "magic"}, "refinement"),
-                       ({"shortlist": -1}, "shortlist"), ({"colour": "red"}, "colour")]:
+                       ({"shortlist": -1}, "shortlist"), ({"colour": "red"}, "colour"),
+                       ({"rotate": -1, "reach": 3, "shortlist": 4}, "rotate=-1"),
+                       ({"rotate": 8, "reach": 3}, "rotate=8: needs a shortlist"),
+                       ({"rotate": 8, "reach": 1, "shortlist": 4}, "reach >= 2"),
+                       ({"rotate": 1.5, "reach": 3, "shortlist": 4}, "rotate=1.5")]:
         with pytest.raises(ValueError, match=field):
             Refinement.from_dict(bad)
     (tmp_path / CONTROLLER_FILE).write_text("refinement: [best\n")
@@ -53,6 +58,8 @@ def test_refinement_fields_are_checked(tmp_path):
     (tmp_path / CONTROLLER_FILE).write_text("reach: 3\nnetwork_fraction: 0.25\n")
     assert load_refinement(tmp_path) == Refinement(network_fraction=0.25, reach=3)
     assert Refinement.from_dict(Refinement(reach=2, shortlist=4).to_dict()) == Refinement(reach=2, shortlist=4)
+    rotating = Refinement(reach=3, shortlist=4, rotate=8)
+    assert Refinement.from_dict(rotating.to_dict()) == rotating
     assert load_refinement(tmp_path / "nowhere") is None
 
 
@@ -128,3 +135,31 @@ def test_missions_fly_the_network_again_after_a_fleet_event(general):
                     fleet_events=[(e.move, e.kind, e.target) for e in mission.fleet_events],
                     user_ids_per_move=mission.user_ids_per_move)
     assert np.array_equal(again.served_total, ctrl.served_total)
+
+
+def test_a_rotating_refinement_settles_only_after_a_whole_turn(general):
+    """With ``rotate``, a sweep that moves nothing is not the end: the next sweeps score other
+    candidates. The flight settles after 1 + ceil(candidates left / rotate) quiet sweeps
+    (reach 3, shortlist 4: 49 - 5 - 4 = 40 left, rotate 8: 6 sweeps), without rotate after 1."""
+    from sb3_mun.evaluation.controller import RefinementFlight
+    from sb3_mun.placements.baselines import greedy_positions
+
+    _, cfg = general
+    cell_cfg, uds = _cell(cfg, n_uavs=3, n=1)
+    users = uds[0]
+    for ref, turn in [(Refinement(reach=3, shortlist=4, rotate=8), 6), (Refinement(reach=3, shortlist=4), 1),
+                      (Refinement(reach=2, shortlist=0, rotate=30), 2)]:
+        flight = RefinementFlight(ref, cell_cfg)
+        assert flight.quiet_sweeps_to_settle == turn
+        pos = greedy_positions(users, cell_cfg)
+        quiet = 0
+        for _ in range(60):  # fly until settled: `turn` sweeps in a row that move no target
+            before = pos.copy() if flight.targets is None else flight.targets.copy()
+            pos = pos + MOVES[flight.moves(users, pos)]
+            quiet = quiet + 1 if np.array_equal(before, flight.targets) else 0
+            assert flight.settled == (quiet >= turn)
+            if flight.settled:
+                break
+        assert flight.settled
+        flight.reset()
+        assert not flight.settled

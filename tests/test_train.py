@@ -176,9 +176,27 @@ def test_bad_model_files(tmp_path, tiny_run):
         load_dqn(tiny_run[0] / "final_model.zip", expected_shape=(3, 6, 6))
 
 
-def test_cli_errors_exit_2(tmp_path):
-    for args, msg in [(["--setting", "setting9"], "unknown preset"),
-                      (["--resume", str(tmp_path / "nope")], "no such file"),
+def run_cli_in_process(capsys, *args):
+    """``sb3-mun-train *args`` in this process: its exit code and standard error (the torch
+    threads it sets are restored)."""
+    import torch
+
+    from sb3_mun.cli.train import main
+
+    threads = torch.get_num_threads()
+    try:
+        code = main(["--threads", "1", *args], prog="train.py")
+    except SystemExit as exc:
+        code = exc.code
+    finally:
+        torch.set_num_threads(threads)
+    return code, capsys.readouterr().err
+
+
+def test_cli_errors_exit_2(tmp_path, capsys):
+    proc = run_cli("--setting", "setting9", "--tensorboard-log", str(tmp_path))  # one real process
+    assert proc.returncode == 2 and "unknown preset" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    for args, msg in [(["--resume", str(tmp_path / "nope")], "no such file"),
                       (["--params", "learning_rat=1"], "unknown key"),
                       (["--setting", "setting1,setting4"], "unknown preset"),
                       (["--mun", "d_pp=1"], "unknown key(s) ['d_pp']"),
@@ -186,9 +204,9 @@ def test_cli_errors_exit_2(tmp_path):
                       (["--mun", "d_p=-1"], "MUNConfig.d_p=-1"),
                       (["--device", "tpu"], "device"),
                       (["--eval-pool", "train"], "--eval-pool: invalid choice: 'train'")]:
-        proc = run_cli(*args, "--tensorboard-log", str(tmp_path))
-        assert proc.returncode == 2, (args, proc.stderr)
-        assert msg in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+        code, err = run_cli_in_process(capsys, *args, "--tensorboard-log", str(tmp_path))
+        assert code == 2, (args, err)
+        assert msg in err and "Traceback" not in err, err
 
 
 def test_existing_run_is_not_overwritten(tiny_run):

@@ -6,6 +6,7 @@ A model folder may hold ``controller.yaml`` beside its ``config.yaml``::
     network_fraction: 0.5       # the network flies this share of the episode's moves first
     reach: 3                    # a UAV's best-response targets lie within 3 cells along each axis
     shortlist: 4                # of which it scores its 4 neighbours and 4 farther ones
+    rotate: 8                   # and 8 more farther ones, the next 8 at every move
 
 With it, :func:`sb3_mun.evaluation.rollout.rollout` (and ``rollout_many``, the mission flights)
 fly the network for the first ``round(network_fraction * episode_steps)`` moves, and then
@@ -38,7 +39,7 @@ CONTROLLER_FILE = "controller.yaml"
 #: the refinement phases a controller can have
 REFINEMENTS = ("best_response",)
 #: the fields of ``controller.yaml``
-FIELDS = ("refinement", "network_fraction", "reach", "shortlist")
+FIELDS = ("refinement", "network_fraction", "reach", "shortlist", "rotate")
 
 
 @dataclass(frozen=True)
@@ -53,12 +54,16 @@ class Refinement:
     :param shortlist: with ``reach > 1``, the farther candidates a UAV scores besides its four
         neighbouring intersections: those covering the most users no other UAV covers
         (``None``: every candidate)
+    :param rotate: with a shortlist, the farther candidates a UAV scores besides it at each
+        move, the next ones in the shortlist's order at every move (so that a UAV at rest goes
+        on looking farther, a bounded number of candidates per decision)
     """
 
     refinement: str = "best_response"
     network_fraction: float = 0.5
     reach: int = 1
     shortlist: Optional[int] = None
+    rotate: int = 0
 
     def __post_init__(self) -> None:
         if self.refinement not in REFINEMENTS:
@@ -71,6 +76,11 @@ class Refinement:
         k = self.shortlist
         if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 0):
             raise ValueError(f"shortlist={k!r}: must be null or an int >= 0")
+        r = self.rotate
+        if isinstance(r, bool) or not isinstance(r, int) or r < 0:
+            raise ValueError(f"rotate={r!r}: must be an int >= 0")
+        if r > 0 and (k is None or self.reach < 2):
+            raise ValueError(f"rotate={r!r}: needs a shortlist and reach >= 2 (shortlist={k!r}, reach={self.reach!r})")
 
     def refiner(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0) -> BestResponseRefiner:
         """The best-response sweeps of this phase on ``users_xy``: each UAV scores its
@@ -82,7 +92,8 @@ class Refinement:
         :param seed: RB seed of the scoring under ``rb_model="random"``
         """
         return BestResponseRefiner(users_xy, cfg, seed=seed, reach=self.reach,
-                                   range_cells=hearing_range(cfg, self.reach), shortlist=self.shortlist)
+                                   range_cells=hearing_range(cfg, self.reach), shortlist=self.shortlist,
+                                   rotate=self.rotate)
 
     def network_moves(self, cfg: MUNConfig) -> int:
         """Moves the network flies before the refinement: ``round(network_fraction * episode_steps)``.
@@ -160,10 +171,31 @@ class RefinementFlight:
         self.targets: Optional[np.ndarray] = None
         self._users: Optional[np.ndarray] = None
         self._refiner: Optional[BestResponseRefiner] = None
+        self.n_sweeps = 0
+        self._quiet = 0
 
     def reset(self) -> None:
         """Forget the targets (the fleet changed, or the network flies again)."""
         self.targets = None
+        self.n_sweeps = 0
+        self._quiet = 0
+
+    @property
+    def quiet_sweeps_to_settle(self) -> int:
+        """Sweeps in a row that move no target after which no later sweep on the same users
+        moves one: 1, or with ``rotate`` enough sweeps for every UAV to have scored each of its
+        candidates beyond the shortlist once."""
+        ref = self.refinement
+        if not ref.rotate or ref.shortlist is None:
+            return 1
+        rest = max(0, (2 * ref.reach + 1) ** 2 - 5 - ref.shortlist)
+        return 1 + -(-rest // ref.rotate)
+
+    @property
+    def settled(self) -> bool:
+        """The last :attr:`quiet_sweeps_to_settle` sweeps moved no target: on the same users
+        the targets stay where they are for good."""
+        return self._quiet >= self.quiet_sweeps_to_settle
 
     def moves(self, users_xy: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """The fleet's actions ``(I,)`` for one move.
@@ -174,11 +206,14 @@ class RefinementFlight:
         positions = np.asarray(positions, dtype=np.int64)
         if users_xy is not self._users or self._refiner is None:
             self._users = users_xy
+            self._quiet = 0
             self._refiner = None if len(users_xy) == 0 else self.refinement.refiner(users_xy, self.cfg, self.seed)
         if self.targets is None or self.targets.shape != positions.shape:
             self.targets = positions.copy()
         if self._refiner is not None:
-            self.targets = self._refiner.sweep(self.targets)[0]
+            self.targets, _, n_moved = self._refiner.sweep(self.targets, offset=self.n_sweeps, score=False)
+            self.n_sweeps += 1
+            self._quiet = self._quiet + 1 if n_moved == 0 else 0
         return moves_toward(positions, self.targets)
 
 

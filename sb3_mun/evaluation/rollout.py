@@ -183,7 +183,7 @@ def refine_episode(episode: Episode, cfg: MUNConfig, from_step: int, seed: int =
         serving = env.serving
         for _ in range(from_step + 1, n_steps + 1):
             actions = flight.moves(users, env.uav_positions)
-            if cfg.rb_model == "full_load" and np.all(actions == STAY):  # at rest for good
+            if cfg.rb_model == "full_load" and flight.settled and np.all(actions == STAY):  # at rest for good
                 positions.extend([positions[-1]] * (n_steps + 1 - len(positions)))
                 served.extend([served[-1]] * (n_steps + 1 - len(served)))
                 break

@@ -84,10 +84,18 @@ class BestResponseRefiner:
         network's served users, exactly). :func:`hearing_range` gives the smallest range that
         holds every UAV whose disc can overlap a candidate's. Sweeps scored so need not stop: a
         move that raises what a UAV hears of may lower the network's served users
+    :param shortlist: with ``range_cells`` and ``reach > 1``: of the candidates beyond the four
+        neighbouring intersections, score only the ``shortlist`` that cover the most users the
+        UAV could serve without taking them from another (unserved, or served by it), and
+        ``rotate`` more (``None``: every candidate)
+    :param rotate: with ``shortlist``: the farther candidates scored beside the shortlist in
+        each sweep, the next ones in that order at every sweep (:meth:`sweep`'s ``offset``), so
+        that a UAV at rest goes on scoring new candidates, a bounded number per sweep
     """
 
     def __init__(self, users_xy: np.ndarray, cfg: MUNConfig, seed: int = 0, incremental: bool = True,
-                 reach: int = 1, range_cells: Optional[int] = None, shortlist: Optional[int] = None) -> None:
+                 reach: int = 1, range_cells: Optional[int] = None, shortlist: Optional[int] = None,
+                 rotate: int = 0) -> None:
         if isinstance(reach, bool) or not isinstance(reach, (int, np.integer)) or reach < 1:
             raise ValueError(f"reach={reach!r}: must be an int >= 1 (cells)")
         if range_cells is not None and (isinstance(range_cells, bool) or not isinstance(range_cells, (int, np.integer))
@@ -100,6 +108,10 @@ class BestResponseRefiner:
                                       or shortlist < 0 or range_cells is None):
             raise ValueError(f"shortlist={shortlist!r}: must be None or an int >= 0, with range_cells")
         self.shortlist = None if shortlist is None else int(shortlist)
+        if isinstance(rotate, bool) or not isinstance(rotate, (int, np.integer)) or rotate < 0 or (
+                rotate > 0 and shortlist is None):
+            raise ValueError(f"rotate={rotate!r}: must be an int >= 0, > 0 only with a shortlist")
+        self.rotate = int(rotate)
         self.problem = _Problem(users_xy, cfg, _check_seed(seed))
         p = self.problem
         if not p.local:  # the coverage lists (the searches build them under full load only)
@@ -117,10 +129,13 @@ class BestResponseRefiner:
         p = self.problem
         return int(_score(p.users, self._flat(positions), p.grid_xy, p.cp, p.ap, p.rb_seed))
 
-    def sweep(self, positions: np.ndarray) -> Tuple[np.ndarray, int, int]:
+    def sweep(self, positions: np.ndarray, offset: int = 0, score: bool = True) -> Tuple[np.ndarray, Optional[int], int]:
         """One sweep from ``positions``.
 
         :param positions: ``(I, 2)`` grid indices, in UAV order
+        :param offset: the sweep's number, which picks the ``rotate`` candidates
+        :param score: count the served users of the positions reached (a whole-network
+            association, needed by the heard scoring only for the report); ``False``: ``None``
         :return: the positions after it ``(I, 2)``, their served users and the UAVs that moved
         """
         p = self.problem
@@ -133,9 +148,9 @@ class BestResponseRefiner:
         if self.range_cells is not None and self.local:
             n_moved = heard_sweep(pts, self.cfg.grid_m, self.range_cells, p.users, p.grid_xy, p.cov_ptr,
                                     p.cov_users, p.cp, p.ap, cnt, occ, self._mark, self._tick, chosen, self.reach,
-                                    -1 if self.shortlist is None else self.shortlist)
+                                    -1 if self.shortlist is None else self.shortlist, self.rotate, int(offset))
             new = p.grid[pts].copy()
-            return new, self.served(new), int(n_moved)
+            return new, self.served(new) if score else None, int(n_moved)
         total, n_moved = exact_sweep(pts, self.cfg.grid_m, p.users, p.grid_xy, p.cov_ptr, p.cov_users, p.pu_ptr,
                                 p.pu_pts, p.caps, p.cp,
                                 p.ap, p.rb_seed, self.local, cnt, occ, self._mark, self._tick,

@@ -73,12 +73,15 @@ def heard_association(i, d, heard, sub_users, pts, users, grid_xy, cp, ap):
 
 @nb.njit(cache=True)
 def heard_sweep(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap, cnt, occ, mark, tick,
-                  actions, reach, shortlist):
+                  actions, reach, shortlist, rotate=0, offset=0):
     """:func:`sb3_mun.placements.best_response.sweeps.exact_sweep` with each candidate scored by :func:`heard_association` (what the UAV
     hears of) instead of the whole network's served users; the same ties and moves. With
     ``shortlist >= 0`` only the four neighbouring intersections and the ``shortlist`` farther
     candidates that cover the most users it could serve without taking them from another UAV
-    (users unserved, or served by it, where it stands) are scored."""
+    (users unserved, or served by it, where it stands) are scored, and ``rotate`` more of the
+    farther ones in that order, taken in turn: those from ``offset * rotate`` on (modulo the
+    candidates left after the shortlist), so that successive sweeps (``offset`` 0, 1, 2, ...)
+    score every candidate."""
     n = pts.shape[0]
     n_users = users.shape[0]
     steps = candidates(reach)
@@ -126,33 +129,36 @@ def heard_sweep(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap, c
             for t in range(sub_users.shape[0]):
                 if stay_serving[t] < 0 or stay_serving[t] == i_heard:
                     user_seen[sub_users[t]] = fstamp
+            # the farther candidates go to their own lists before the neighbours are packed
+            # to the front of cand (which overwrites entries already read)
             n_near = 1
-            far_uniq = np.empty(n_cand, dtype=np.int64)
-            for c in range(1, n_cand):
-                a = cand_a[c]
-                if abs(steps[a, 0]) + abs(steps[a, 1]) == 1:  # a neighbour: always scored
-                    cand[n_near], cand_a[n_near] = cand[c], a
-                    n_near += 1
-                    far_uniq[c] = -1
-                else:
-                    q = cand[c]
-                    k = 0
-                    for t in range(cov_ptr[q], cov_ptr[q + 1]):
-                        if user_seen[cov_users[t]] == fstamp:
-                            k += 1
-                    far_uniq[c] = k
             far = np.empty(n_cand, dtype=np.int64)
             far_a = np.empty(n_cand, dtype=np.int64)
             fk = np.empty(n_cand, dtype=np.int64)
             n_far = 0
             for c in range(1, n_cand):
-                if far_uniq[c] >= 0:
-                    far[n_far], far_a[n_far], fk[n_far] = cand[c], cand_a[c], -far_uniq[c]
+                a = cand_a[c]
+                q = cand[c]
+                if abs(steps[a, 0]) + abs(steps[a, 1]) == 1:  # a neighbour: always scored
+                    cand[n_near], cand_a[n_near] = q, a
+                    n_near += 1
+                else:
+                    k = 0
+                    for t in range(cov_ptr[q], cov_ptr[q + 1]):
+                        if user_seen[cov_users[t]] == fstamp:
+                            k += 1
+                    far[n_far], far_a[n_far], fk[n_far] = q, a, -k
                     n_far += 1
             order = np.argsort(fk[:n_far], kind="mergesort")
             n_cand = n_near
-            for r in range(min(shortlist, n_far)):
+            top = min(shortlist, n_far)
+            for r in range(top):
                 cand[n_cand], cand_a[n_cand] = far[order[r]], far_a[order[r]]
+                n_cand += 1
+            rest = n_far - top
+            for r in range(min(rotate, rest)):  # distinct: r < rest
+                k = top + (offset * rotate + r) % rest
+                cand[n_cand], cand_a[n_cand] = far[order[k]], far_a[order[k]]
                 n_cand += 1
         best_c = 0
         best_uniq = uniq_stay
@@ -162,7 +168,8 @@ def heard_sweep(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap, c
             if v < best_v:
                 continue
             uniq = only_covered_by(d, cov_ptr, cov_users, cnt, mark, stamp)
-            if v > best_v or uniq > best_uniq:
+            # a full tie goes to the lower candidate number, whatever order the shortlist scored them in
+            if v > best_v or uniq > best_uniq or (uniq == best_uniq and best_c > 0 and cand_a[c] < cand_a[best_c]):
                 best_c = c
                 best_v = v
                 best_uniq = uniq
