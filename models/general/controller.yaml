@@ -5,3 +5,4 @@ refinement: best_response
 network_fraction: 0.5
 reach: 3
 shortlist: 4
+rotate: 8
