@@ -159,3 +159,19 @@ def finishing_targets_table(scale: Path, bench: Path, table2: Path, channels: Pa
             "`general (network)`: its network alone (`refine=False`). A benchmark whose results file has no "
             "network-alone row (results made before the controller) has no line.")
     return f"{md_table(['target', 'measured', ''], body)}\n\n{note}{created_note(scale_res)}"
+
+
+@register("controller_selection", "results/controller_selection.csv")
+def controller_selection(path: Path) -> str:
+    """The refinement's variants on the scale benchmark's validation UDs
+    (``scripts/controller_selection.py``): served users after the last move as % of greedy's
+    per cell, the network alone beside them, and the seconds per UD of each."""
+    from sb3_mun.evaluation.tables.markdown import read_csv
+
+    rows = read_csv(path)
+    variants = [k[:-len(" pct_greedy")] for k in rows[0] if k.endswith(" pct_greedy")]
+    head = ["cell (validation UDs)", "network alone"] + [f"`{v}`" for v in variants]
+    body = [[r["cell"], f"{float(r['network_pct_greedy']):.1f} %"]
+            + [f"{float(r[f'{v} pct_greedy']):.1f} % ({float(r[f'{v} s_per_ud']):.2f} s)" for v in variants]
+            for r in rows]
+    return md_table(head, body)
