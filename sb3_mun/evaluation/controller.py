@@ -4,16 +4,20 @@ A model folder may hold ``controller.yaml`` beside its ``config.yaml``::
 
     refinement: best_response   # the finishing phase (sb3_mun.placements.best_response)
     network_fraction: 0.5       # the network flies this share of the episode's moves first
+    network_after: [start]      # ... after these occasions (NETWORK_OCCASIONS)
     reach: 3                    # a UAV's best-response targets lie within 3 cells along each axis
     shortlist: 4                # of which it scores its 4 neighbours and 4 farther ones
 
 With it, :func:`sb3_mun.evaluation.rollout.rollout` (and ``rollout_many``, the mission flights)
-fly the network for the first ``round(network_fraction * episode_steps)`` moves, and then
-one best-response sweep per move until the episode ends: every UAV in turn takes its move that
-serves the most users given the moves the UAVs before it announced (one intersection per
-move, as the network's moves). In a mission (moving users, a changing fleet) the network flies
-those moves after the start and again after every fleet event (a UAV lost or arriving, which
-every UAV is told), the refinement in between. ``refine=False`` flies the network alone.
+fly the network for the first ``round(network_fraction * episode_steps)`` moves after each
+occasion of ``network_after``, and one best-response sweep per move otherwise: every UAV in
+turn takes its move that serves the most users given the moves the UAVs before it announced
+(one intersection per move, as the network's moves). The occasions
+(:data:`NETWORK_OCCASIONS`): ``start``, a flight from start intersections that are not a
+planned placement; ``deployed_start``, a flight whose fleet starts deployed at a planned
+placement (:attr:`sb3_mun.evaluation.missions.Mission.deployed`); ``loss`` and ``arrival``, a
+UAV of a mission lost or arriving (which every UAV is told). ``refine=False`` flies the network
+alone.
 
 :func:`load_refinement` reads the file; :func:`sb3_mun.evaluation.loading.load_model` attaches
 it to the model it loads (``model.refinement``), so the controller travels with the model.
@@ -24,7 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 import yaml
@@ -37,8 +41,13 @@ from sb3_mun.placements.best_response import BestResponseRefiner, hearing_range,
 CONTROLLER_FILE = "controller.yaml"
 #: the refinement phases a controller can have
 REFINEMENTS = ("best_response",)
+#: the occasions after which the network can fly its moves: a start that is not a planned
+#: placement, a start deployed at one, a UAV lost, a UAV arriving
+NETWORK_OCCASIONS = ("start", "deployed_start", "loss", "arrival")
+#: the occasion of each fleet event's kind (:mod:`sb3_mun.core.fleet`)
+EVENT_OCCASIONS = {"lose": "loss", "arrive": "arrival"}
 #: the fields of ``controller.yaml``
-FIELDS = ("refinement", "network_fraction", "reach", "shortlist")
+FIELDS = ("refinement", "network_fraction", "network_after", "reach", "shortlist")
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,9 @@ class Refinement:
 
     :param refinement: the phase's rule (:data:`REFINEMENTS`)
     :param network_fraction: share of ``cfg.episode_steps`` the network flies first, in ``[0, 1]``
+    :param network_after: the occasions (:data:`NETWORK_OCCASIONS`) after which the network
+        flies those moves; after any other, best response flies (a list in ``controller.yaml``,
+        a tuple here; default: every occasion)
     :param reach: cells along each axis within which a UAV picks its best-response target
         (:class:`sb3_mun.placements.best_response.BestResponseRefiner`; 1: the four
         neighbouring intersections)
@@ -57,6 +69,7 @@ class Refinement:
 
     refinement: str = "best_response"
     network_fraction: float = 0.5
+    network_after: Tuple[str, ...] = NETWORK_OCCASIONS
     reach: int = 1
     shortlist: Optional[int] = None
 
@@ -66,6 +79,11 @@ class Refinement:
         f = self.network_fraction
         if isinstance(f, bool) or not isinstance(f, (int, float)) or not math.isfinite(f) or not 0 <= f <= 1:
             raise ValueError(f"network_fraction={f!r}: must be a number in [0, 1]")
+        after = self.network_after
+        if (not isinstance(after, (list, tuple)) or any(not isinstance(o, str) or o not in NETWORK_OCCASIONS
+                                                        for o in after) or len(set(after)) != len(after)):
+            raise ValueError(f"network_after={after!r}: must be a list of distinct occasions of {NETWORK_OCCASIONS}")
+        object.__setattr__(self, "network_after", tuple(after))
         if isinstance(self.reach, bool) or not isinstance(self.reach, int) or self.reach < 1:
             raise ValueError(f"reach={self.reach!r}: must be an int >= 1 (cells)")
         k = self.shortlist
@@ -84,16 +102,23 @@ class Refinement:
         return BestResponseRefiner(users_xy, cfg, seed=seed, reach=self.reach,
                                    range_cells=hearing_range(cfg, self.reach), shortlist=self.shortlist)
 
-    def network_moves(self, cfg: MUNConfig) -> int:
-        """Moves the network flies before the refinement: ``round(network_fraction * episode_steps)``.
+    def network_moves(self, cfg: MUNConfig, after: str = "start") -> int:
+        """Moves the network flies after the occasion ``after`` before the refinement:
+        ``round(network_fraction * episode_steps)`` if ``after`` is one of ``network_after``,
+        else 0.
 
         :param cfg: the scenario
+        :param after: an occasion of :data:`NETWORK_OCCASIONS`
         """
+        if after not in NETWORK_OCCASIONS:
+            raise ValueError(f"after={after!r}: expected one of {NETWORK_OCCASIONS}")
+        if after not in self.network_after:
+            return 0
         return int(round(self.network_fraction * cfg.episode_steps))
 
     def to_dict(self) -> Dict[str, Any]:
         """The fields, as ``controller.yaml`` holds them."""
-        return asdict(self)
+        return {**asdict(self), "network_after": list(self.network_after)}
 
     @classmethod
     def from_dict(cls, data: Dict[str, Any], source: str = "controller") -> "Refinement":
@@ -182,17 +207,18 @@ class RefinementFlight:
         return moves_toward(positions, self.targets)
 
 
-class NetworkAlone:
-    """A policy without its refinement phase: the network's greedy moves for every move
-    (``refine=False`` as a policy object, for code that takes a policy).
+class WithRefinement:
+    """A policy flown with a given refinement phase in place of its own (``None``: the network
+    alone), for code that takes a policy (e.g. controller variants compared on the same
+    network).
 
     :param policy: an SB3 model or a wrapper with ``predict``
+    :param refinement: the phase its flights use, or ``None``
     """
 
-    refinement = None
-
-    def __init__(self, policy: Any) -> None:
+    def __init__(self, policy: Any, refinement: Optional[Refinement]) -> None:
         self._policy = policy
+        self.refinement = refinement
 
     @property
     def observation_space(self):
@@ -202,3 +228,14 @@ class NetworkAlone:
     def predict(self, observation: np.ndarray, deterministic: bool = True, **kwargs: Any):
         """The policy's actions (``predict`` of SB3)."""
         return self._policy.predict(observation, deterministic=deterministic, **kwargs)
+
+
+class NetworkAlone(WithRefinement):
+    """A policy without its refinement phase: the network's greedy moves for every move
+    (``refine=False`` as a policy object, for code that takes a policy).
+
+    :param policy: an SB3 model or a wrapper with ``predict``
+    """
+
+    def __init__(self, policy: Any) -> None:
+        super().__init__(policy, None)

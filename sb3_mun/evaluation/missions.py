@@ -25,7 +25,7 @@ from sb3_mun.core.fleet import FleetEvent, fleet_events
 from sb3_mun.core.geometry import check_grid_positions, random_start_positions
 from sb3_mun.core.mobility import UAV_SPEED_MPS, UserMobility, make_mobility, trace_user_ids
 from sb3_mun.envs.dynamic_env import MUNDynamicParallelEnv
-from sb3_mun.evaluation.controller import RefinementFlight, refinement_of
+from sb3_mun.evaluation.controller import EVENT_OCCASIONS, RefinementFlight, refinement_of
 from sb3_mun.uds import validate_users
 
 
@@ -38,6 +38,10 @@ class Mission:
     :param fleet_events: checked fleet events (arrivals at given intersections)
     :param start_positions: the initial fleet's start intersections ``(I0, 2)``
     :param move_s: seconds per move
+    :param deployed: the fleet starts deployed at a planned placement for the first users (a
+        controller then flies its ``deployed_start`` occasion,
+        :data:`sb3_mun.evaluation.controller.NETWORK_OCCASIONS`); ``False``: start
+        intersections that are not a placement (e.g. the launch sites)
     """
 
     users_per_move: List[np.ndarray]
@@ -45,6 +49,11 @@ class Mission:
     fleet_events: List[FleetEvent]
     start_positions: np.ndarray
     move_s: float = 10.0
+    deployed: bool = False
+
+    def __post_init__(self) -> None:
+        check_deployed(self.deployed, self.start_positions)
+        self.deployed = bool(self.deployed)
 
     @property
     def n_moves(self) -> int:
@@ -79,6 +88,19 @@ class DynamicEpisode:
     def final_served(self) -> int:
         """Users served after the last move."""
         return int(self.served_total[-1])
+
+
+def check_deployed(deployed: Any, start_positions: Any) -> None:
+    """A ``deployed`` flag (:attr:`Mission.deployed`): a bool, and ``True`` only with given
+    start positions.
+
+    :param deployed: the flag
+    :param start_positions: the start positions given with it (``None``: none)
+    """
+    if not isinstance(deployed, (bool, np.bool_)):
+        raise ValueError(f"deployed={deployed!r}: must be a bool")
+    if deployed and start_positions is None:
+        raise ValueError("deployed=True: a deployed fleet needs its start_positions (the planned placement)")
 
 
 def _check_mobility(mobility: Union[str, UserMobility], params: Optional[Dict[str, Any]]) -> UserMobility:
@@ -134,7 +156,7 @@ def make_mission(cfg: MUNConfig, users_xy: np.ndarray, mobility: Union[str, User
 def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
                   user_ids_per_move: Optional[Sequence[np.ndarray]] = None,
                   events: Optional[Sequence[Sequence]] = None, start_positions: Optional[np.ndarray] = None,
-                  seed: int = 0, uav_speed_mps: float = UAV_SPEED_MPS) -> Mission:
+                  seed: int = 0, uav_speed_mps: float = UAV_SPEED_MPS, deployed: bool = False) -> Mission:
     """A mission from given user positions per move (a user's own mobility traces).
 
     :param cfg: the scenario
@@ -144,7 +166,10 @@ def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
     :param start_positions: the initial fleet's intersections ``(I0, 2)`` (default: seeded random)
     :param seed: seed of the default start intersections and random arrivals
     :param uav_speed_mps: UAV speed (m/s)
+    :param deployed: ``start_positions`` are a planned placement for the first users
+        (:attr:`Mission.deployed`)
     """
+    check_deployed(deployed, start_positions)
     users = [validate_users(u, cfg) for u in users_per_move]
     if len(users) < 2:
         raise ValueError(f"users_per_move has {len(users)} snapshot(s): expected the start and at least one move")
@@ -155,7 +180,7 @@ def trace_mission(cfg: MUNConfig, users_per_move: Sequence[np.ndarray],
         start = check_grid_positions(start_positions, cfg.n_uavs, cfg.grid_m, "start_positions")
     checked = fleet_events(events, cfg.n_uavs, cfg.grid_m, len(users) - 1)
     checked = _draw_arrivals(checked, rng, cfg.grid_m)
-    return Mission(users, ids, checked, start, cfg.cell_m / uav_speed_mps)
+    return Mission(users, ids, checked, start, cfg.cell_m / uav_speed_mps, deployed=deployed)
 
 
 def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission], refine: bool = True,
@@ -164,9 +189,12 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission], refine: bo
     move on the states of every live UAV the network moves).
 
     With a refinement phase (``policy.refinement``, :mod:`sb3_mun.evaluation.controller`) the
-    network flies the first ``network_moves`` moves after the start and after every fleet
-    event; the other moves are best-response sweeps on the users of that move
-    (:class:`sb3_mun.placements.best_response.BestResponseRefiner`).
+    network flies the first ``network_moves`` moves after each of the refinement's
+    ``network_after`` occasions: the start (``deployed_start`` for a mission whose fleet starts
+    deployed, :attr:`Mission.deployed`, else ``start``), a UAV lost (``loss``), a UAV arriving
+    (``arrival``); the other moves are best-response sweeps on the users of that move
+    (:class:`sb3_mun.placements.best_response.BestResponseRefiner`), whose targets restart
+    from the fleet's positions after every fleet event.
 
     :param policy: an SB3 model or a wrapper with ``predict`` (e.g.
         :class:`sb3_mun.policies.symmetry.SymmetrizedPolicy`); its observation space must be
@@ -177,9 +205,16 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission], refine: bo
     :param seed: RB seed of the sweeps' scoring under ``rb_model="random"``
     """
     refinement = refinement_of(policy) if refine else None
-    network_moves = refinement.network_moves(cfg) if refinement is not None else 0
-    network_until = [network_moves if refinement is not None else math.inf for _ in missions]
-    event_moves = [{e.move for e in m.fleet_events} for m in missions]
+    network_until = [math.inf if refinement is None else
+                     refinement.network_moves(cfg, "deployed_start" if m.deployed else "start") for m in missions]
+    # per mission, the moves before which the fleet changes, and the network's moves after them
+    event_moves: List[Dict[int, int]] = []
+    for m in missions:
+        moves: Dict[int, int] = {}
+        for e in m.fleet_events:
+            n = 0 if refinement is None else refinement.network_moves(cfg, EVENT_OCCASIONS[e.kind])
+            moves[e.move] = max(moves.get(e.move, 0), n)
+        event_moves.append(moves)
     flights = [RefinementFlight(refinement, cfg, seed=seed) if refinement is not None else None for _ in missions]
     envs, obs, episodes = [], [], []
     served: List[List[int]] = []  # per mission, the served users per move
@@ -207,7 +242,7 @@ def fly_missions(policy, cfg: MUNConfig, missions: Sequence[Mission], refine: bo
             break
         for k in live:
             if refinement is not None and t in event_moves[k]:  # the fleet changed before move t
-                network_until[k] = t - 1 + network_moves
+                network_until[k] = max(network_until[k], t - 1 + event_moves[k][t])
                 flights[k].reset()
         by_network = [k for k in live if t <= network_until[k]]
         if by_network:

@@ -32,7 +32,7 @@ from sb3_mun.config import MUNConfig
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.envs.mun_env import MUNParallelEnv
 from sb3_mun.evaluation.controller import Refinement, RefinementFlight, refinement_of
-from sb3_mun.evaluation.missions import fly_missions, trace_mission
+from sb3_mun.evaluation.missions import check_deployed, fly_missions, trace_mission
 from sb3_mun.placements.best_response import STAY
 
 
@@ -102,7 +102,7 @@ def channels_last(model) -> Iterator[None]:
 def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
                  start_positions: Optional[Sequence[np.ndarray]] = None,
                  seed: int = 0, fast_layout: bool = True, stop_on_cycle: bool = True,
-                 refine: bool = True) -> List[Episode]:
+                 refine: bool = True, deployed: bool = False) -> List[Episode]:
     """Deterministic greedy episodes of ``model``'s controller on each UD, batched across UDs:
     the network, then its refinement phase if the model has one
     (:mod:`sb3_mun.evaluation.controller`).
@@ -124,15 +124,18 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
         step); ``False`` steps every episode to the end
     :param refine: fly the model's refinement phase (``model.refinement``) after the network's
         moves; ``False``: the network alone for the whole episode
+    :param deployed: ``start_positions`` are planned placements of the UDs: the refinement's
+        ``deployed_start`` occasion decides whether the network flies first
+        (:data:`sb3_mun.evaluation.controller.NETWORK_OCCASIONS`; else its ``start``)
     """
+    check_deployed(deployed, start_positions)
     refinement = refinement_of(model) if refine else None
     if refinement is None:
         return _network_episodes(model, cfg, uds, start_positions, seed, fast_layout, stop_on_cycle,
                                  cfg.episode_steps)
-    network = _network_episodes(model, cfg, uds, start_positions, seed, fast_layout, stop_on_cycle,
-                                refinement.network_moves(cfg))
-    return [refine_episode(ep, cfg, refinement.network_moves(cfg), seed=seed + k, refinement=refinement)
-            for k, ep in enumerate(network)]
+    k = refinement.network_moves(cfg, "deployed_start" if deployed else "start")
+    network = _network_episodes(model, cfg, uds, start_positions, seed, fast_layout, stop_on_cycle, k)
+    return [refine_episode(ep, cfg, k, seed=seed + j, refinement=refinement) for j, ep in enumerate(network)]
 
 
 def rollout_network_and_controller(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
@@ -266,7 +269,8 @@ def _fill_cycle(*histories: List, first: int, repeat: int, n_steps: int) -> None
 
 def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarray] = None,
             seed: int = 0, fleet_events: Optional[Sequence[Sequence]] = None,
-            user_ids_per_move: Optional[Sequence[np.ndarray]] = None, refine: bool = True):
+            user_ids_per_move: Optional[Sequence[np.ndarray]] = None, refine: bool = True,
+            deployed: bool = False):
     """One deterministic greedy episode of ``model``'s controller: on one UD, or through given
     user positions per move and fleet events (a mission, :mod:`sb3_mun.evaluation.missions`).
     A model with a refinement phase (``model.refinement``, :mod:`sb3_mun.evaluation.controller`)
@@ -287,6 +291,8 @@ def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarra
     :param user_ids_per_move: persistent user ids per move (default ``arange(U_t)``), for
         handoff counts
     :param refine: fly the model's refinement phase; ``False``: the network alone
+    :param deployed: ``start_positions`` are a planned placement for the first users (the
+        refinement's ``deployed_start`` occasion, :data:`sb3_mun.evaluation.controller.NETWORK_OCCASIONS`)
     :return: an :class:`Episode` (one UD, no events), else a
         :class:`~sb3_mun.evaluation.missions.DynamicEpisode`: the positions, UAV numbers,
         served users and serving UAVs per move
@@ -295,13 +301,15 @@ def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarra
     if isinstance(users, (list, tuple)) and (not users or np.ndim(users[0]) != 2):
         raise ValueError(f"users_xy: a {type(users).__name__} of {len(users)} item(s) is read as users per move, "
                          "each a (U_t, 2) array; pass one UD as an array, np.asarray(users_xy) of shape (U, 2)")
+    check_deployed(deployed, start_positions)
     if isinstance(users, np.ndarray) and users.ndim == 2 and not fleet_events:
         starts = None if start_positions is None else [np.asarray(start_positions)]
-        return rollout_many(model, cfg, [users], starts, seed=seed, refine=refine)[0]
+        return rollout_many(model, cfg, [users], starts, seed=seed, refine=refine, deployed=deployed)[0]
     trace = [users] * (cfg.episode_steps + 1) if isinstance(users, np.ndarray) and users.ndim == 2 else list(users)
     if start_positions is None:
         start_positions = start_positions_for(cfg, seed)
-    mission = trace_mission(cfg, trace, user_ids_per_move, fleet_events, start_positions, seed=seed)
+    mission = trace_mission(cfg, trace, user_ids_per_move, fleet_events, start_positions, seed=seed,
+                            deployed=bool(deployed))
     return fly_missions(model, cfg, [mission], refine=refine)[0]
 
 

@@ -57,6 +57,10 @@ DYNAMIC_GRIDS: Tuple[Tuple[int, Tuple[int, ...], Tuple[str, ...]], ...] = (
     (10, (2, 3, 4, 5, 6), tuple(DYNAMIC_MOBILITY)),
     (20, (12,), ("pedestrian", "group", "road")),
 )
+#: the seed of the first validation mission of a cell (with ``split="val"``,
+#: :func:`cell_missions`): beyond every benchmark mission's seed
+#: (:data:`sb3_mun.cli.evaluate_checks.MAX_MISSIONS` missions at most)
+VALIDATION_FIRST_SEED = 1_000_000
 #: K-means re-placement periods tried (moves)
 KMEANS_PERIODS = (5, 15)
 #: rows of the tracking baselines, in order
@@ -127,25 +131,31 @@ def dynamic_cells(grids=DYNAMIC_GRIDS, schedules: Sequence[str] = SCHEDULES, n_m
     return cells
 
 
-def cell_missions(cell: DynamicCell, bounds: Optional[SnapshotBounds] = None) -> List[Mission]:
-    """The cell's missions (see the module docs): the fleet starts deployed, at the best
-    placement found for the mission's first users.
+def cell_missions(cell: DynamicCell, bounds: Optional[SnapshotBounds] = None, split: str = "test",
+                  first_seed: int = 0) -> List[Mission]:
+    """The cell's missions (see the module docs): the fleet starts deployed
+    (:attr:`~sb3_mun.evaluation.missions.Mission.deployed`), at the best placement found for the
+    mission's first users.
 
     :param cell: the cell
     :param bounds: the cell's :class:`~sb3_mun.evaluation.tracking.SnapshotBounds` (shares the
         start placements with the upper bound)
+    :param split: the split of the UDs (``"test"``: the benchmark's; ``"val"``: missions for
+        choosing a controller, :data:`VALIDATION_FIRST_SEED` with it)
+    :param first_seed: mission ``k`` is seeded by ``first_seed + k``
     """
     grid_cells = cell.cfg.grid_cells
     # the same UDs for every fleet on a grid: enough users for its largest fleet
     max_uavs = max([cell.cfg.n_uavs] + [f for g, fleets, _ in DYNAMIC_GRIDS if g == grid_cells for f in fleets])
-    uds = scale_pool("hotspots", grid_cells, cell.n_missions, max_uavs=max_uavs + 1)
+    uds = scale_pool("hotspots", grid_cells, cell.n_missions, split=split, max_uavs=max_uavs + 1)
     model, params = DYNAMIC_MOBILITY[cell.mobility]
     events = schedule_events(cell.schedule, cell.n_moves)
     bounds = bounds if bounds is not None else SnapshotBounds(cell.cfg)
-    missions = [make_mission(cell.cfg, users, model, cell.n_moves, seed=k, events=events, mobility_params=params)
-                for k, users in enumerate(uds)]
+    missions = [make_mission(cell.cfg, users, model, cell.n_moves, seed=first_seed + k, events=events,
+                             mobility_params=params) for k, users in enumerate(uds)]
     for m in missions:
         m.start_positions = bounds(m.users_per_move[0], cell.cfg.n_uavs)[1].copy()
+        m.deployed = True
     return missions
 
 
