@@ -4,6 +4,7 @@ alone."""
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -11,12 +12,21 @@ import numpy as np
 import pytest
 
 from sb3_mun import MUNConfig
+from sb3_mun.core.geometry import apply_moves
 from sb3_mun.evaluation.cells import model_cell_cfg
-from sb3_mun.evaluation.controller import CONTROLLER_FILE, Refinement, load_refinement, refinement_of
+from sb3_mun.evaluation.controller import (
+    CONTROLLER_FILE,
+    NETWORK_OCCASIONS,
+    Refinement,
+    RefinementFlight,
+    WithRefinement,
+    load_refinement,
+    refinement_of,
+)
 from sb3_mun.evaluation.loading import load_model
 from sb3_mun.evaluation.missions import fly_missions, make_mission
 from sb3_mun.evaluation.rollout import refine_episode, rollout, rollout_many, rollout_network_and_controller
-from sb3_mun.placements.baselines import placement_served
+from sb3_mun.placements.baselines import greedy_positions, placement_served
 from sb3_mun.uds import benchmark_pool
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,15 +54,27 @@ def test_the_shipped_general_model_carries_its_refinement(general):
 def test_refinement_fields_are_checked(tmp_path):
     for bad, field in [({"network_fraction": 1.5}, "network_fraction"), ({"network_fraction": "half"}, "network_fraction"),
                        ({"reach": 0}, "reach"), ({"refinement": "magic"}, "refinement"),
-                       ({"shortlist": -1}, "shortlist"), ({"colour": "red"}, "colour")]:
+                       ({"shortlist": -1}, "shortlist"), ({"colour": "red"}, "colour"),
+                       ({"network_after": "start"}, "network_after"), ({"network_after": ["start", "landing"]},
+                                                                        "network_after"),
+                       ({"network_after": ["loss", "loss"]}, "network_after"), ({"network_after": [1]}, "network_after")]:
         with pytest.raises(ValueError, match=field):
             Refinement.from_dict(bad)
+    with pytest.raises(ValueError, match="after='landing'"):
+        Refinement().network_moves(MUNConfig(), after="landing")
     (tmp_path / CONTROLLER_FILE).write_text("refinement: [best\n")
     with pytest.raises(ValueError, match="not valid YAML"):
         load_refinement(tmp_path)
     (tmp_path / CONTROLLER_FILE).write_text("reach: 3\nnetwork_fraction: 0.25\n")
     assert load_refinement(tmp_path) == Refinement(network_fraction=0.25, reach=3)
+    assert load_refinement(tmp_path).network_after == NETWORK_OCCASIONS
+    (tmp_path / CONTROLLER_FILE).write_text("network_after: [start, loss]\nnetwork_fraction: 0.5\n")
+    ref = load_refinement(tmp_path)
+    assert ref == Refinement(network_after=("start", "loss")) and ref.to_dict()["network_after"] == ["start", "loss"]
+    cfg = MUNConfig(episode_steps=30)
+    assert [ref.network_moves(cfg, o) for o in NETWORK_OCCASIONS] == [15, 0, 15, 0]
     assert Refinement.from_dict(Refinement(reach=2, shortlist=4).to_dict()) == Refinement(reach=2, shortlist=4)
+    assert Refinement.from_dict(Refinement(network_after=()).to_dict()) == Refinement(network_after=[])
     assert load_refinement(tmp_path / "nowhere") is None
 
 
@@ -107,16 +129,81 @@ def test_refine_episode_checks_its_step(general):
     assert np.array_equal(same.positions, ep.positions)
 
 
-def test_missions_fly_the_network_again_after_a_fleet_event(general):
+class _Counting(WithRefinement):
+    """The network's ``predict`` calls: one per move it flies in a flight of one mission."""
+
+    def __init__(self, policy, refinement):
+        super().__init__(policy, refinement)
+        self.calls = 0
+
+    def predict(self, observation, deterministic=True, **kwargs):
+        self.calls += 1
+        return super().predict(observation, deterministic=deterministic, **kwargs)
+
+
+def test_network_after_decides_when_the_network_flies(general):
+    """The network flies its k moves after each occasion of network_after, best response otherwise;
+    an event inside a network phase extends it to k moves after the event."""
+    model, cfg = general
+    cell_cfg, uds = _cell(cfg, n_uavs=4, n=1)
+    ref = refinement_of(model)
+    k = ref.network_moves(cell_cfg)
+    mission = make_mission(cell_cfg, uds[0], "random_waypoint", n_moves=3 * k + 4, seed=3,
+                           events=[(k + 2, "lose", 1), (2 * k + 3, "arrive", None)])
+    deployed = dataclasses.replace(mission, deployed=True)
+    everything, start = NETWORK_OCCASIONS, ("start",)
+    for after, flown, calls in [(everything, mission, 3 * k), (everything, deployed, 3 * k), (start, mission, k),
+                                (start, deployed, 0), (("start", "loss", "arrival"), deployed, 2 * k),
+                                (("deployed_start",), mission, 0), (("deployed_start",), deployed, k),
+                                (("arrival",), deployed, k), ((), mission, 0)]:
+        policy = _Counting(model, dataclasses.replace(ref, network_after=after))
+        ep = fly_missions(policy, cell_cfg, [flown])[0]
+        assert policy.calls == calls, (after, flown.deployed)
+        assert len(ep.served_total) == mission.n_moves + 1
+    early = make_mission(cell_cfg, uds[0], "random_waypoint", n_moves=2 * k, seed=3, events=[(3, "lose", 1)])
+    policy = _Counting(model, dataclasses.replace(ref, network_after=("start", "loss")))
+    fly_missions(policy, cell_cfg, [early])
+    assert policy.calls == k + 2
+
+
+def test_a_deployed_fleet_starts_with_best_response_and_a_launched_one_with_the_network(general):
+    """The shipped controller: from a deployed start its first moves are best-response moves
+    (the network is not called); from other start intersections the network's."""
+    model, cfg = general
+    cell_cfg, uds = _cell(cfg, n_uavs=4, n=1)
+    ref = refinement_of(model)
+    assert "deployed_start" not in ref.network_after and "start" in ref.network_after
+    k = ref.network_moves(cell_cfg)
+    mission = make_mission(cell_cfg, uds[0], "random_waypoint", n_moves=k + 3, seed=5)
+    placed = dataclasses.replace(mission, start_positions=greedy_positions(uds[0], cell_cfg), deployed=True)
+    ep = fly_missions(model, cell_cfg, [placed])[0]
+    flight, positions = RefinementFlight(ref, cell_cfg), placed.start_positions
+    for t in range(1, 4):
+        positions = apply_moves(positions, flight.moves(placed.users_per_move[t - 1], positions), cell_cfg.grid_m)
+        assert np.array_equal(ep.positions[t], positions)
+    counting = _Counting(model, ref)
+    fly_missions(counting, cell_cfg, [placed])
+    assert counting.calls == 0
+    launched = fly_missions(model, cell_cfg, [mission])[0]
+    net = fly_missions(model, cell_cfg, [mission], refine=False)[0]
+    for t in range(k + 1):
+        assert np.array_equal(launched.positions[t], net.positions[t])
+    # rollout flies the same flights, deployed or not
+    for flown, ep_ in ((placed, ep), (mission, launched)):
+        again = rollout(model, cell_cfg, flown.users_per_move, start_positions=flown.start_positions,
+                        user_ids_per_move=flown.user_ids_per_move, deployed=flown.deployed)
+        assert np.array_equal(again.served_total, ep_.served_total)
+    with pytest.raises(ValueError, match="deployed"):
+        rollout(model, cell_cfg, uds[0], deployed=True)
+
+
+def test_mission_flights_move_one_cell_and_replay_through_rollout(general):
     model, cfg = general
     cell_cfg, uds = _cell(cfg, n_uavs=4, n=1)
     k = refinement_of(model).network_moves(cell_cfg)
     mission = make_mission(cell_cfg, uds[0], "random_waypoint", n_moves=2 * k + 6, seed=3,
                            events=[(k + 4, "lose", 1), (k + 5, "arrive", None)])
     ctrl = fly_missions(model, cell_cfg, [mission])[0]
-    net = fly_missions(model, cell_cfg, [mission], refine=False)[0]
-    for t in range(k + 1):  # the network's moves
-        assert np.array_equal(ctrl.positions[t], net.positions[t])
     assert len(ctrl.served_total) == mission.n_moves + 1
     for before, after, nb, na in zip(ctrl.positions[:-1], ctrl.positions[1:], ctrl.uav_numbers[:-1],
                                      ctrl.uav_numbers[1:]):

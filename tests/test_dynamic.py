@@ -238,6 +238,25 @@ def test_make_mission_is_seeded_and_draws_arrivals():
     assert a.n_moves == 5 and a.move_s == 10.0
 
 
+def test_deployed_is_checked():
+    cfg = MUNConfig(n_uavs=2)
+    users = benchmark_pool("hotspots", 1)[0]
+    mission = make_mission(cfg, users, n_moves=2)
+    assert mission.deployed is False
+    with pytest.raises(ValueError, match="deployed='yes'"):
+        dataclasses.replace(mission, deployed="yes")
+    with pytest.raises(ValueError, match="deployed=True"):
+        trace_mission(cfg, mission.users_per_move, deployed=True)
+    traced = trace_mission(cfg, mission.users_per_move, start_positions=[[1, 1], [5, 5]], deployed=True)
+    assert traced.deployed is True
+    from sb3_mun.evaluation.benchmarks.dynamic import cell_missions
+
+    cell = dynamic_cells(n_missions=2, n_moves=3, mobility=["static"])[0]
+    test, val = cell_missions(cell), cell_missions(cell, split="val", first_seed=10)
+    assert all(m.deployed for m in test + val)
+    assert not np.array_equal(test[0].users_per_move[0], val[0].users_per_move[0])
+
+
 # ----------------------------------------------------------------------------- metrics
 def _episode(serving, ids):
     return DynamicEpisode([np.zeros((1, 2), dtype=np.int64)] * len(serving), [np.array([0])] * len(serving),

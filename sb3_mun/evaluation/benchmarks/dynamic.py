@@ -311,9 +311,16 @@ def rounded(value: Any, digits: int = 4) -> Any:
     return value
 
 
-def _recovery_mean(entries: Sequence[Sequence[Tuple[int, Optional[int]]]], index: int, n_moves: int):
+def recovery_mean(entries: Sequence[Sequence[Tuple[int, Optional[int]]]], index: int, n_moves: int):
     """Mean moves to recover after the ``index``-th event of each mission (censored at the end),
-    and how many missions never recovered."""
+    and how many missions never recovered.
+
+    :param entries: per mission, its ``(event move, moves to recover or None)`` pairs
+        (:func:`sb3_mun.evaluation.tracking.recovery_moves`)
+    :param index: which event of each mission
+    :param n_moves: moves per mission
+    :return: ``(mean moves or None without such an event, missions censored)``
+    """
     values, censored = [], 0
     for rec in entries:
         if len(rec) <= index:
@@ -339,8 +346,8 @@ def dynamic_summary(results: Dict[str, Any]) -> Dict[str, Any]:
         for name, row in rows.items():
             served = np.asarray(row["mean_served"])
             s = summarize(served)
-            loss = _recovery_mean(row["recovery"], 0, cell["n_moves"])
-            arrival = _recovery_mean(row["recovery"], 1, cell["n_moves"])
+            loss = recovery_mean(row["recovery"], 0, cell["n_moves"])
+            arrival = recovery_mean(row["recovery"], 1, cell["n_moves"])
             summary[name] = {
                 "mean": s["mean"], "ci95": s["ci95"],
                 "pct_bound": 100.0 * float(served.mean()) / float(bound.mean()) if bound.mean() > 0 else 100.0,
