@@ -13,9 +13,9 @@ end); the greedy re-planner and best response alone beside them. This is where
 highest mean % of the bound over the cells; the cells meeting the targets are printed beside
 it); the benchmark's own missions are never used.
 
-Run: ``python scripts/dynamic_controller_selection.py`` (``--n-missions 10``, ``--n-jobs 2``,
+Run: ``python scripts/select_network_after.py`` (``--n-missions 10``, ``--n-jobs 2``,
 ``--variants all deployed_start- start``: each a comma-separated ``network_after``, ``all``
-for every occasion; ``--out results/dynamic_controller_selection.csv``).
+for every occasion; ``--out results/network_after_selection.csv``).
 """
 
 from __future__ import annotations
@@ -150,18 +150,31 @@ def main(argv: List[str] | None = None) -> int:
         groups.setdefault((c.mobility, c.cfg.grid_cells), []).append(c)
     members = list(groups.values())
     costs = [sum(c.cfg.n_uavs * c.cfg.grid_m ** 2 for c in g) for g in members]
-    parts = Engine(args.n_jobs).map(_run_group, members, shared=(args.model, variants), setup=_setup, costs=costs)
+    done: Dict[int, List[Dict[str, Any]]] = {}
+
+    def keep(index: int, part: List[Dict[str, Any]]) -> None:  # the rows so far, in cell order
+        done[index] = part
+        if args.out is not None:
+            write_rows(args.out, [r for i in sorted(done) for r in done[i]])
+
+    parts = Engine(args.n_jobs).map(_run_group, members, shared=(args.model, variants), setup=_setup, costs=costs,
+                                    on_result=keep)
     rows = [r for part in parts for r in part]
     print("\n".join(summary(rows, [n for n, _ in variants] + list(BASELINES))))
     if args.out is not None:
-        def write(path: Path) -> None:
-            with open(path, "w", newline="") as fh:
-                w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-                w.writeheader()
-                w.writerows(rows)
-        atomic_write_with(args.out, write)
+        write_rows(args.out, rows)
         print(f"wrote {args.out}")
     return 0
+
+
+def write_rows(path: Path, rows: Sequence[Dict[str, Any]]) -> None:
+    """The rows as a CSV, written atomically."""
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    atomic_write_with(path, write)
 
 
 if __name__ == "__main__":
