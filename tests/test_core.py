@@ -187,14 +187,14 @@ def test_table2_rows_reproduce_per_ud(row, column):
 
 #: benchmark cells of the per-UD check: in-stream and held-out families, few and many UAVs
 _BENCHMARK_CELLS = (("hotspots", 2), ("ring", 4), ("spiral", 6), ("street_grid", 3))
-_BENCHMARK_ROWS = ("general", "general (network)", "general + sym", "setting123_hm")
+_BENCHMARK_ROWS = ("general", "general (network)", "setting123_hm")
 
 
 @pytest.mark.parametrize("row,cell", [(r, c) for r in _BENCHMARK_ROWS for c in _BENCHMARK_CELLS])
 def test_ud_benchmark_rows_reproduce_per_ud(row, cell):
     """The committed UD benchmark (results/ud_benchmark.json), UD by UD, on the first 8 UDs of
-    four cells, for the shipped models' plain and symmetrised rows (the general controller and
-    its network alone)."""
+    four cells, for the shipped models' rows (the general controller and its network alone; the
+    committed file has no symmetrized rows, Table II's test checks those)."""
     from sb3_mun.evaluation.cells import model_cell_cfg
     from sb3_mun.evaluation.loading import load_models
     from sb3_mun.evaluation.rollout import rollout_many
