@@ -132,8 +132,8 @@ def benchmark_targets(bench_path: Path, table2_path: Path) -> str:
     rows.append(["Table II test columns: at least every older shipped model (against the best "
                  "plain, or + sym, older row of each column)"] + t2_texts + [yes(t2_ok[0])])
     head = ["target"] + [f"`{n}`" for n in names] + ["plain policy"]
-    note = ("The targets' protocol is the plain greedy policy from seeded random starts; the "
-            "`+ sym` column is the symmetrised execution beside it.")
+    note = "The targets' protocol is the plain greedy policy from seeded random starts"
+    note += ("; the `+ sym` column is the symmetrised execution beside it." if len(names) > 1 else ".")
     return f"{md_table(head, rows)}\n\n{note}{created_note(results)}"
 
 
