@@ -47,3 +47,25 @@ def rng() -> np.random.Generator:
 import torch  # noqa: E402
 
 torch.set_num_threads(1)
+
+
+@pytest.fixture
+def train_in_process(capsys):
+    """``train.py --threads 1 --no-progress-bar *args`` in this process, as a callable of the
+    arguments: its exit code, standard output and standard error (the torch threads it sets
+    are restored)."""
+    from sb3_mun.cli.train import main
+
+    def run(*args):
+        threads = torch.get_num_threads()
+        capsys.readouterr()
+        try:
+            code = main(["--threads", "1", "--no-progress-bar", *args], prog="train.py")
+        except SystemExit as exc:
+            code = exc.code
+        finally:
+            torch.set_num_threads(threads)
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

@@ -27,25 +27,6 @@ def train_cli(*args, timeout=300):
                           capture_output=True, text=True, timeout=timeout, cwd=ROOT)
 
 
-def train_in_process(capsys, *args):
-    """``train.py args`` in this process: its exit code, standard output and error (the torch
-    threads it sets are restored)."""
-    import torch
-
-    from sb3_mun.cli.train import main
-
-    threads = torch.get_num_threads()
-    capsys.readouterr()
-    try:
-        code = main(["--threads", "1", "--no-progress-bar", *args], prog="train.py")
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        torch.set_num_threads(threads)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def start_and_stop(run_dir: Path, args, at: int, sig=signal.SIGTERM) -> int:
     """Start ``train.py args``, stop it with ``sig`` once a checkpoint at ``>= at`` timesteps is
     written; the checkpoint's timesteps."""
@@ -63,7 +44,7 @@ def start_and_stop(run_dir: Path, args, at: int, sig=signal.SIGTERM) -> int:
     return json.loads(latest.read_text())["timesteps"]
 
 
-def test_resume_alone_keeps_the_runs_settings(tmp_path, capsys):
+def test_resume_alone_keeps_the_runs_settings(tmp_path, capsys, train_in_process):
     from sb3_mun.cli.train import main as train_main
 
     run_dir = tmp_path / "run"
@@ -72,7 +53,7 @@ def test_resume_alone_keeps_the_runs_settings(tmp_path, capsys):
     stopped = start_and_stop(run_dir, args, 300)
     assert stopped < 1800
     started = yaml.safe_load((run_dir / "config.yaml").read_text())
-    code, _, err = train_in_process(capsys, "--resume", str(run_dir))  # the README's resume: the folder alone
+    code, _, err = train_in_process("--resume", str(run_dir))  # the README's resume: the folder alone
     assert code == 0, err[-3000:]
     assert load_dqn(run_dir / "final_model.zip").num_timesteps == 1800  # its own target
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())
@@ -88,7 +69,7 @@ def test_resume_alone_keeps_the_runs_settings(tmp_path, capsys):
     assert not list(run_dir.rglob(".*.tmp*"))
 
     # a changeable setting given again: printed and appended to the history
-    code, out, err = train_in_process(capsys, "--resume", str(run_dir), "--total-timesteps", "2100", "--eval-freq", "600")
+    code, out, err = train_in_process("--resume", str(run_dir), "--total-timesteps", "2100", "--eval-freq", "600")
     assert code == 0, err[-3000:]
     assert "total_timesteps 1800 -> 2100" in out
     conf = yaml.safe_load((run_dir / "config.yaml").read_text())

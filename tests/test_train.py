@@ -176,24 +176,7 @@ def test_bad_model_files(tmp_path, tiny_run):
         load_dqn(tiny_run[0] / "final_model.zip", expected_shape=(3, 6, 6))
 
 
-def run_cli_in_process(capsys, *args):
-    """``sb3-mun-train *args`` in this process: its exit code and standard error (the torch
-    threads it sets are restored)."""
-    import torch
-
-    from sb3_mun.cli.train import main
-
-    threads = torch.get_num_threads()
-    try:
-        code = main(["--threads", "1", *args], prog="train.py")
-    except SystemExit as exc:
-        code = exc.code
-    finally:
-        torch.set_num_threads(threads)
-    return code, capsys.readouterr().err
-
-
-def test_cli_errors_exit_2(tmp_path, capsys):
+def test_cli_errors_exit_2(tmp_path, train_in_process):
     proc = run_cli("--setting", "setting9", "--tensorboard-log", str(tmp_path))  # one real process
     assert proc.returncode == 2 and "unknown preset" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     for args, msg in [(["--resume", str(tmp_path / "nope")], "no such file"),
@@ -204,7 +187,7 @@ def test_cli_errors_exit_2(tmp_path, capsys):
                       (["--mun", "d_p=-1"], "MUNConfig.d_p=-1"),
                       (["--device", "tpu"], "device"),
                       (["--eval-pool", "train"], "--eval-pool: invalid choice: 'train'")]:
-        code, err = run_cli_in_process(capsys, *args, "--tensorboard-log", str(tmp_path))
+        code, _, err = train_in_process(*args, "--tensorboard-log", str(tmp_path))
         assert code == 2, (args, err)
         assert msg in err and "Traceback" not in err, err
 

@@ -36,7 +36,7 @@ import yaml
 
 from sb3_mun.common.files import PathLike
 from sb3_mun.config import MUNConfig
-from sb3_mun.placements.best_response import BestResponseRefiner, hearing_range, moves_toward
+from sb3_mun.placements.best_response import BestResponseRefiner, hearing_range, moves_toward, rotation_sweeps
 
 #: the controller file of a model folder
 CONTROLLER_FILE = "controller.yaml"
@@ -211,10 +211,7 @@ class RefinementFlight:
         moves one: 1, or with ``rotate`` enough sweeps for every UAV to have scored each of its
         candidates beyond the shortlist once."""
         ref = self.refinement
-        if not ref.rotate or ref.shortlist is None:
-            return 1
-        rest = max(0, (2 * ref.reach + 1) ** 2 - 5 - ref.shortlist)
-        return 1 + -(-rest // ref.rotate)
+        return 1 + rotation_sweeps(ref.reach, ref.shortlist, ref.rotate)
 
     @property
     def settled(self) -> bool:

@@ -9,7 +9,7 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-from sb3_mun.evaluation.tables.markdown import created_note, md_table, read_json
+from sb3_mun.evaluation.tables.markdown import created_note, md_table, read_csv, read_json
 from sb3_mun.evaluation.tables.registry import register
 
 #: the controller's row, and the network's
@@ -166,8 +166,6 @@ def controller_selection(path: Path) -> str:
     """The refinement's variants on the scale benchmark's validation UDs
     (``scripts/controller_selection.py``): served users after the last move as % of greedy's
     per cell, the network alone beside them, and the seconds per UD of each."""
-    from sb3_mun.evaluation.tables.markdown import read_csv
-
     rows = read_csv(path)
     variants = [k[:-len(" pct_greedy")] for k in rows[0] if k.endswith(" pct_greedy")]
     head = ["cell (validation UDs)", "network alone"] + [f"`{v}`" for v in variants]

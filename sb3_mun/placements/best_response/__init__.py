@@ -160,7 +160,23 @@ class BestResponseRefiner:
     def moves(self, positions: np.ndarray) -> np.ndarray:
         """The actions ``(I,)`` (:data:`~sb3_mun.core.geometry.MOVES`) of one sweep from
         ``positions``: toward the placement it reaches (:func:`moves_toward`)."""
-        return moves_toward(positions, self.sweep(positions)[0])
+        return moves_toward(positions, self.sweep(positions, score=False)[0])
+
+
+def rotation_sweeps(reach: int, shortlist: Optional[int], rotate: int) -> int:
+    """Sweeps (``offset`` 0, 1, ...) that :meth:`BestResponseRefiner.sweep`'s ``rotate``
+    candidates take to come round every far candidate (beyond the four neighbouring
+    intersections and the shortlist: ``(2 reach + 1)^2 - 5 - shortlist`` at most):
+    ``ceil(far / rotate)``; 0 without rotation.
+
+    :param reach: the candidates' reach (cells)
+    :param shortlist: far candidates always scored (``None``: every candidate, no rotation)
+    :param rotate: far candidates scored in turn per sweep
+    """
+    if not rotate or shortlist is None:
+        return 0
+    far = max(0, (2 * int(reach) + 1) ** 2 - 5 - int(shortlist))
+    return -(-far // int(rotate))
 
 
 def hearing_range(cfg: MUNConfig, reach: int = 1) -> int:

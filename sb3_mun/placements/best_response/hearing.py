@@ -91,6 +91,9 @@ def heard_sweep(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap, c
     jbuf = np.empty(n, dtype=np.int64)
     cand = np.empty(steps.shape[0] + 1, dtype=np.int64)
     cand_a = np.empty(steps.shape[0] + 1, dtype=np.int64)
+    far = np.empty(steps.shape[0], dtype=np.int64)  # the shortlist's far candidates, and their keys
+    far_a = np.empty(steps.shape[0], dtype=np.int64)
+    fk = np.empty(steps.shape[0], dtype=np.int64)
     n_moved = 0
     for i in range(n):
         cur = pts[i]
@@ -132,9 +135,6 @@ def heard_sweep(pts, grid_m, span, users, grid_xy, cov_ptr, cov_users, cp, ap, c
             # the farther candidates go to their own lists before the neighbours are packed
             # to the front of cand (which overwrites entries already read)
             n_near = 1
-            far = np.empty(n_cand, dtype=np.int64)
-            far_a = np.empty(n_cand, dtype=np.int64)
-            fk = np.empty(n_cand, dtype=np.int64)
             n_far = 0
             for c in range(1, n_cand):
                 a = cand_a[c]
