@@ -5,6 +5,7 @@ lines, every hyperparameter of both methods and every MUNConfig field give one c
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
 import math
 
@@ -148,6 +149,29 @@ def test_output_folders_in_the_way(tmp_path, capsys, no_training):
     with pytest.raises(SystemExit):
         train_cli.main(["--n-eval-uds", "0"])
     assert "--n-eval-uds=0: must be >= 1" in capsys.readouterr().err
+
+
+def test_study_storage_and_options(tmp_path, capsys, no_training):
+    """A study's storage that cannot be (an unknown dialect, a driver not installed, no server
+    there) is one line naming --storage, with its password hidden, and leaves no study folder;
+    a study's option without --optimize is refused."""
+    study = tmp_path / "study"
+    for storage, match in [("junk://", "Can't load plugin"), ("mysql://u@h/db", "driver is not installed"),
+                           ("study.db", "expected a SQLAlchemy URL")]:
+        line = train_fails_with_one_line(["--optimize", "--storage", storage, "--run-dir", str(study)],
+                                         tmp_path, capsys)
+        assert line.startswith(f"train.py: error: --storage={storage!r}: ") and match in line, line
+    line = train_fails_with_one_line(["--optimize", "--storage", "postgresql://me:secret@127.0.0.1:1/db",
+                                      "--run-dir", str(study), "--n-trials", "1"], tmp_path, capsys)
+    if importlib.util.find_spec("psycopg") is not None:  # the server is reached: nobody listens on port 1
+        assert line.startswith("train.py: error: --storage: ") and "Connection refused" in line, line
+    else:
+        assert "driver is not installed" in line, line
+    assert "secret" not in line and "me:***@" in line and not study.exists(), line
+    for flag, value in (("--storage", "x.log"), ("--study-name", "s"), ("--search", "dqn"),
+                        ("--max-total-trials", "3")):
+        line = train_fails_with_one_line([flag, value], tmp_path, capsys)
+        assert line.startswith(f"train.py: error: {flag}=") and "only with --optimize" in line, line
 
 
 def evaluate_fails_with_one_line(argv, tmp_path, capsys) -> str:

@@ -214,6 +214,15 @@ def check_args(args: argparse.Namespace) -> None:
     if args.setting is not None and not csv_list(args.setting):
         raise ValueError(f"--setting={args.setting!r}: name at least one preset")
     check_folders([("--tensorboard-log", args.tensorboard_log), ("--run-dir", args.run_dir)])
+    if not args.optimize:
+        for flag, value in (("--storage", args.storage), ("--study-name", args.study_name),
+                            ("--search", args.search), ("--max-total-trials", args.max_total_trials)):
+            if value is not None:
+                raise ValueError(f"{flag}={value!r}: a study's option, only with --optimize")
+    if args.storage is not None:
+        from sb3_mun.experiment.study_storage import check_storage
+
+        check_storage(args.storage)
 
 
 def _run(args: argparse.Namespace, argv: List[str]) -> int:
@@ -275,6 +284,7 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
     from sb3_mun.common.run_folder import run_name
     from sb3_mun.experiment.manager import resolve_method
     from sb3_mun.experiment.optimize import StudySpec, optimize
+    from sb3_mun.experiment.study_storage import StorageUnavailable
 
     settings = settings or ["setting1"]
     method = resolve_method(settings, args.method)
@@ -301,7 +311,10 @@ def _optimize(args: argparse.Namespace, settings: List[str], overrides: Dict[str
     budget = (f"{kwargs['max_minutes']:g} min" if method == "teacher" else f"{kwargs['total_timesteps']} timesteps")
     print(f"study {name}: {spec.storage}, trials in {study_dir}/trial_<n>, {n_jobs} worker(s) here, "
           f"method {method}, search {search}, {budget} per trial", flush=True)
-    summary = optimize(spec, n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=n_jobs)
+    try:
+        summary = optimize(spec, n_trials=args.n_trials, max_total_trials=args.max_total_trials, n_jobs=n_jobs)
+    except StorageUnavailable as exc:
+        raise ValueError(f"--storage: {exc}") from None
     states = ", ".join(f"{n} {s.lower()}" for s, n in sorted(summary["n_trials"].items()))
     best = summary["best"]
     print(f"study {name}: {states}"

@@ -280,8 +280,8 @@ def optimize(spec: StudySpec, n_trials: Optional[int] = 20, max_total_trials: Op
     for name, value in (("--n-trials", n_trials), ("--max-total-trials", max_total_trials)):
         if value is not None and not (isinstance(value, int) and value >= 1):
             raise ValueError(f"{name}={value!r}: must be an int >= 1")
+    spec.open_study()  # create it once before the workers race to (nothing is written if it fails)
     spec.study_dir.mkdir(parents=True, exist_ok=True)
-    spec.open_study()  # create it once before the workers race to
     if n_jobs == 1:
         run_worker(spec, n_trials, max_total_trials, 0, verbose)
     else:

@@ -179,6 +179,32 @@ def shown_storage(storage: str) -> str:
         return storage
 
 
+def check_storage(storage: str) -> None:
+    """``--storage``'s form, checked before any compute: a journal path ending in ``.log``, or a
+    SQLAlchemy URL whose dialect and database driver are installed (the server itself is
+    reached when the study opens: :func:`make_storage`).
+
+    :param storage: ``path/to/study.log`` or ``sqlite:///study.db``, ``postgresql://...``
+    :raises ValueError: one line naming ``--storage`` (password hidden) and what is wrong
+    """
+    if storage.endswith(".log"):
+        return
+    shown = shown_storage(storage)
+    if "://" not in storage:
+        raise ValueError(f"--storage={shown!r}: expected a SQLAlchemy URL (sqlite:///study.db, "
+                         "postgresql://user:pass@host/db) or a journal file path ending in .log")
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError
+
+    try:
+        make_url(storage).get_dialect().import_dbapi()
+    except (ArgumentError, NoSuchModuleError, ImportError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        if isinstance(exc, ImportError):
+            first = f"its database driver is not installed ({first})"
+        raise ValueError(f"--storage={shown!r}: {first}") from None
+
+
 def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     """An Optuna storage with a heartbeat: a journal file for a path ending in ``.log``, else
     an RDB storage for the SQLAlchemy URL, its schema created under :func:`schema_lock` and
@@ -198,9 +224,7 @@ def make_storage(storage: str, heartbeat_s: int = 60) -> Any:
     if storage.endswith(".log"):
         Path(storage).parent.mkdir(parents=True, exist_ok=True)
         return _journal_storage_class()(storage, heartbeat_s, grace)
-    if "://" not in storage:
-        raise ValueError(f"--storage={storage!r}: expected a SQLAlchemy URL (sqlite:///study.db, "
-                         "postgresql://user:pass@host/db) or a journal file path ending in .log")
+    check_storage(storage)
     import warnings
 
     def rdb() -> Any:
