@@ -111,6 +111,10 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                    help="resource-block model (default full_load)")
     p.add_argument("--amp", default="none", choices=["none", "bf16"],
                    help="bfloat16 autocast of the gradient updates")
+    p.add_argument("--init-model", default=None, metavar="PATH",
+                   help="a teacher-guided run starts from this model's weights (a .zip or a model folder "
+                        "such as models/general: the same network and observation; a fine-tuning), e.g. "
+                        "on city scenes: --params 'radio_maps=[etoile,florence]' --mun altitude_m=120")
     p.add_argument("--max-minutes", type=float, default=None,
                    help="stop after this much wall time, then evaluate and save as usual (a "
                         "teacher-guided run's budget; default: its hyperparameters' max_minutes)")
@@ -237,7 +241,7 @@ def _run(args: argparse.Namespace, argv: List[str]) -> int:
 
     train(TrainConfig(**train_kwargs(args, settings), run_dir=args.run_dir, resume=args.resume,
                       overrides=overrides, progress_bar=not args.no_progress_bar, overwrite=args.overwrite,
-                      mun_overrides=mun))
+                      mun_overrides=mun, init_model=args.init_model))
     return 0
 
 

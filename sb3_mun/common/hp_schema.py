@@ -18,7 +18,7 @@ class Key:
     """One hyperparameter.
 
     :param kind: ``int``, ``float``, ``bool``, ``str``, ``ints`` (a non-empty list of whole
-        numbers), ``dict`` or ``lr`` (a number or rl-baselines3-zoo's ``lin_<number>``)
+        numbers), ``strs`` (a list, possibly empty, of distinct non-empty texts), ``dict`` or ``lr`` (a number or rl-baselines3-zoo's ``lin_<number>``)
     :param low: the smallest value (of each element of ``ints``)
     :param high: the largest value
     :param low_open: ``low`` itself excluded
@@ -36,7 +36,8 @@ class Key:
         if self.choices:
             return "one of " + ", ".join(self.choices)
         what = {"int": "a whole number", "float": "a number", "bool": "true or false", "str": "a text",
-                "ints": "a list of whole numbers", "dict": "a mapping", "lr": "a number or lin_<number>"}[self.kind]
+                "ints": "a list of whole numbers",
+                "strs": "a list of distinct names", "dict": "a mapping", "lr": "a number or lin_<number>"}[self.kind]
         if self.low is not None and self.high is not None:
             return f"{what} in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}]"
         if self.low is not None:
@@ -51,6 +52,9 @@ class Key:
             return isinstance(value, str) and bool(value) and (not self.choices or value in self.choices)
         if self.kind == "dict":
             return isinstance(value, dict)
+        if self.kind == "strs":
+            return (isinstance(value, (list, tuple)) and all(isinstance(v, str) and v for v in value)
+                    and len(set(value)) == len(value))
         if self.kind == "ints":
             return (isinstance(value, (list, tuple)) and len(value) > 0
                     and all(_is_int(v) and self._in_range(v) for v in value))
@@ -131,6 +135,7 @@ TEACHER_KEYS: Dict[str, Key] = {
     "max_samples": COUNT,
     "n_jobs": COUNT,
     "teacher_restarts": COUNT,
+    "radio_maps": Key("strs"),
 }
 #: the schema of each method
 SCHEMAS = {"dqn": DQN_KEYS, "teacher": TEACHER_KEYS}

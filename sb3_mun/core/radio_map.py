@@ -24,6 +24,7 @@ kernels take holds the gains' address (kept alive by this module for the life of
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -360,6 +361,19 @@ def street_users(cfg, users_xy: np.ndarray) -> np.ndarray:
     return table_of(cfg).street(users_xy)
 
 
+def scenario_of(cfg, radio_map: str):
+    """A scenario flown over a table: ``cfg`` with the table's grid (cells per side, cell side),
+    ``channel="radio_map"`` and ``radio_map``, at ``cfg``'s altitude (every other field kept).
+
+    :param cfg: a ``MUNConfig`` (its altitude picks a committed table)
+    :param radio_map: a committed scene name or the path of an ``.npz``
+    :raises ValueError: no table of that name at ``cfg.altitude_m``
+    """
+    meta = meta_of(radio_map, cfg.altitude_m)
+    return dataclasses.replace(cfg, grid_cells=int(meta["grid_cells"]), cell_m=float(meta["cell_m"]),
+                               channel="radio_map", radio_map=radio_map)
+
+
 def meta_of(radio_map: str, altitude_m: Optional[float] = None) -> Dict[str, Any]:
     """A table's metadata (a committed name needs the altitude).
 
@@ -371,4 +385,4 @@ def meta_of(radio_map: str, altitude_m: Optional[float] = None) -> Dict[str, Any
 
 __all__ = ["FORMAT", "NO_PATH", "TABLES_DIR", "RadioMapTable", "available_tables", "check", "digest_of",
            "free_space_loss_db", "indoor_gain", "load", "map_gain", "map_params", "map_view", "meta_of",
-           "resolve", "street_users", "table_meta", "table_of", "write_table"]
+           "resolve", "scenario_of", "street_users", "table_meta", "table_of", "write_table"]

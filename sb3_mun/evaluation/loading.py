@@ -149,6 +149,29 @@ def _resolve_model_file(path: Path) -> Path:
     return path
 
 
+def copy_q_network(model: MUNDQN, source: PathLike, device: str = "cpu") -> Path:
+    """Start ``model`` from a saved model's weights (a fine-tuning): its Q-network and target
+    network take those of ``source``, which must have the same observation shape and network.
+
+    :param model: a new DQN (:func:`~sb3_mun.dqn.dqn.build_dqn`)
+    :param source: a model ``.zip``, or a model folder (its ``best_model.zip``, else ``final_model.zip``)
+    :param device: torch device to load it on
+    :return: the model file read
+    :raises ValueError: another observation shape or network
+    """
+    path = _resolve_model_file(Path(source))
+    other = load_dqn(path, device=device, expected_shape=tuple(model.observation_space.shape or ()))
+    mine, theirs = model.q_net.state_dict(), other.q_net.state_dict()
+    differ = sorted(k for k in set(mine) | set(theirs)
+                    if k not in mine or k not in theirs or mine[k].shape != theirs[k].shape)
+    if differ:
+        raise ValueError(f"init model {path}: its network differs from this run's (arch/extractor) in "
+                         f"{differ[:3]}{' ...' if len(differ) > 3 else ''}")
+    model.q_net.load_state_dict(theirs)
+    model.q_net_target.load_state_dict(theirs)
+    return path
+
+
 def run_folder(model_path: PathLike) -> Path:
     """The run folder of a model file: its folder, or the parent of ``checkpoints/``.
 

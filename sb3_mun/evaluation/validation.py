@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
 from sb3_mun.common.files import atomic_write_text, atomic_write_with, read_jsonl
-from sb3_mun.config import MUNConfig
+from sb3_mun.config import MUNConfig, fleet_sizes
 from sb3_mun.core.geometry import random_start_positions
 from sb3_mun.evaluation.rollout import rollouts_by_uav_count
 from sb3_mun.placements.teacher import BEST_KNOWN_RESTARTS, teacher_positions_many
@@ -27,54 +27,91 @@ class ValidationSet:
     :param n_uavs: UAV count of each
     :param best_known: best-known served users of each
     :param starts: distinct start positions of each
+    :param scenarios: the scenarios the UDs lie on (empty: every UD on the model's own)
+    :param scenario: index into ``scenarios`` of each UD (empty with no scenarios)
     """
 
     uds: List[np.ndarray]
     n_uavs: List[int]
     best_known: List[int]
     starts: List[np.ndarray]
+    scenarios: List[MUNConfig] = field(default_factory=list)
+    scenario: List[int] = field(default_factory=list)
 
     @classmethod
     def make(cls, cfg: MUNConfig, n_uds: int, counts: Sequence[int], seed: int = 0, cache=None,
-             n_jobs: int = 1) -> "ValidationSet":
+             n_jobs: int = 1, scenarios: Optional[Sequence[MUNConfig]] = None) -> "ValidationSet":
         """``n_uds`` stream UDs of the validation split, UAV counts in turn.
 
         :param cfg: the scenario (physics, grid)
         :param n_uds: UDs
-        :param counts: UAV counts, assigned in turn
+        :param counts: UAV counts, assigned in turn; with ``scenarios``, UAVs per km^2 (each
+            times the area of the UD's square, rounded: :func:`sb3_mun.config.fleet_sizes`)
         :param seed: stream seed
         :param cache: baseline cache for the best-known placements
         :param n_jobs: processes for them
+        :param scenarios: scenarios of the UDs instead of ``cfg`` (city scenes under their radio
+            maps): UD ``k`` on ``scenarios[k % S]``, its counts in turn over the UDs of that scenario
         """
-        uds, ns, starts = [], [], []
+        uds, ns, starts, where = [], [], [], []
+        spread = list(scenarios) if scenarios else [cfg]
         for k in range(n_uds):
+            s, turn = (k % len(spread), k // len(spread)) if scenarios else (0, k)
+            c = spread[s]
+            fleets = fleet_sizes(counts, c.grid_cells, c.cell_m) if scenarios else tuple(counts)
             rng = stream_rng(seed, "val", k)
-            users, _ = sample_stream_ud(rng, cfg, min_users=max(counts))
+            users, _ = sample_stream_ud(rng, c, min_users=max(fleets))
             uds.append(users)
-            ns.append(int(counts[k % len(counts)]))
-            starts.append(random_start_positions(rng, ns[-1], cfg.grid_m))
-        served: List[int] = []
-        teacher_positions_many(uds, ns, cfg, n_jobs=n_jobs, cache=cache,
-                               max_restarts=BEST_KNOWN_RESTARTS, served=served)
-        return cls(uds, ns, served, starts)
+            ns.append(int(fleets[turn % len(fleets)]))
+            starts.append(random_start_positions(rng, ns[-1], c.grid_m))
+            where.append(s)
+        served = [0] * n_uds
+        for s, c in enumerate(spread):
+            idx = [j for j in range(n_uds) if where[j] == s]
+            if not idx:
+                continue
+            part: List[int] = []
+            teacher_positions_many([uds[j] for j in idx], [ns[j] for j in idx], c, n_jobs=n_jobs, cache=cache,
+                                   max_restarts=BEST_KNOWN_RESTARTS, served=part)
+            for j, v in zip(idx, part):
+                served[j] = int(v)
+        if not scenarios:
+            return cls(uds, ns, served, starts)
+        return cls(uds, ns, served, starts, list(spread), where)
 
     def score(self, policy, cfg: MUNConfig) -> Dict[str, float]:
-        """The greedy policy's final served users over the best known, overall and per count.
+        """The greedy policy's final served users over the best known, overall and per count
+        (the fraction of a count: its UDs' served users over their best known, every scenario
+        together; overall: the mean over counts).
 
         :param policy: an SB3 model (or a wrapper with ``predict``)
-        :param cfg: the model's scenario (observation fields); ``n_uavs`` is set per UD
+        :param cfg: the model's scenario (observation fields); ``n_uavs`` is set per UD, and
+            the set's own scenarios, if any, replace it
         """
         out: Dict[str, float] = {}
-        served_all, best_all, per_count = [], [], []
-        for idx, eps in rollouts_by_uav_count(policy, cfg, self.uds, self.n_uavs, self.starts):
-            served = [e.final_served for e in eps]
-            best = [self.best_known[j] for j in idx]
-            frac = float(np.sum(served) / max(np.sum(best), 1))
-            out[f"frac_best_known_{self.n_uavs[idx[0]]}uav"] = frac
-            per_count.append(frac)
-            served_all += served
-            best_all += best
-        out["frac_best_known"] = float(np.mean(per_count))
+        served_all, best_all = [], []
+        per_count: Dict[int, List[int]] = {}
+        groups = ([(c, [j for j, s in enumerate(self.scenario) if s == i]) for i, c in enumerate(self.scenarios)]
+                  if self.scenarios else [(cfg, list(range(len(self.uds))))])
+        for c, members in groups:
+            if not members:
+                continue
+            for idx, eps in rollouts_by_uav_count(policy, c, [self.uds[j] for j in members],
+                                                  [self.n_uavs[j] for j in members],
+                                                  [self.starts[j] for j in members]):
+                served = [e.final_served for e in eps]
+                best = [self.best_known[members[j]] for j in idx]
+                sums = per_count.setdefault(self.n_uavs[members[idx[0]]], [0, 0])
+                sums[0] += int(np.sum(served))
+                sums[1] += int(np.sum(best))
+                served_all += served
+                best_all += best
+        fracs = []
+        for k in sorted(per_count):
+            frac = float(per_count[k][0] / max(per_count[k][1], 1))
+            out[f"frac_best_known_{k}uav"] = frac
+            fracs.append(frac)
+        out["frac_best_known"] = float(np.mean(fracs))
         out["served_final"] = float(np.mean(served_all))
         out["best_known"] = float(np.mean(best_all))
         return out

@@ -36,7 +36,7 @@ from sb3_mun.config import MUNConfig, build_config, on_stream
 from sb3_mun.dqn.dqn import MUNDQN, build_dqn, intended_dqn_warnings
 from sb3_mun.dqn.hyperparams import SMOKE_FACTOR, dqn_arguments, smoke_learning_starts
 from sb3_mun.envs.vec_env import make_mixed_vec_env
-from sb3_mun.evaluation.loading import load_dqn
+from sb3_mun.evaluation.loading import copy_q_network, load_dqn
 from sb3_mun.evaluation.validation import ValidationLog, ValidationSet
 from sb3_mun.experiment.callbacks import (
     AtomicCheckpointCallback,
@@ -81,6 +81,7 @@ from sb3_mun.experiment.train_config import (  # noqa: F401 - the run's API, imp
 )
 from sb3_mun.imitation.config import ImitationConfig
 from sb3_mun.imitation.dagger import DAgger, teacher_checkpoint
+from sb3_mun.imitation.scenarios import training_scenarios
 from sb3_mun.placements.cache import BaselineCache
 from sb3_mun.policies import ResNetExtractor, arch_kwargs
 from sb3_mun.uds import PAPER_POOL_SIZE, paper_pool, sample_stream_ud
@@ -225,6 +226,8 @@ class ExperimentManager:
 
     def _setup_dqn(self) -> None:
         c, hp = self.config, self.hp
+        if c.init_model is not None:
+            raise ValueError(f"init_model={str(c.init_model)!r}: a teacher-guided run's option (--method teacher)")
         self.dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
         self.n_envs = int(c.n_envs if c.n_envs is not None else hp["n_envs"])
         self.total = int(c.total_timesteps if c.total_timesteps is not None else hp["n_timesteps"])
@@ -270,9 +273,12 @@ class ExperimentManager:
         buffer); then the logger and ``config.yaml``."""
         c, hp = self.config, self.hp
         resuming = self.resume_entry is not None
+        init = None
         if self.method == "teacher":
             model = (load_dqn(self.resume_entry["model"], device=self.device) if resuming
                      else build_dqn(self.cfgs[0], self.extractor_kwargs, c.seed, self.device))
+            if c.init_model is not None and not resuming:
+                init = copy_q_network(model, c.init_model, self.device)
         else:
             model = self._create_dqn(venv)
         self.logger = run_logger(self.run_dir, resume=resuming)
@@ -283,6 +289,8 @@ class ExperimentManager:
             append_history(self.run_dir, {"resumed": at, "changes": self.changes})
             return model
         run = {"reward_mode": c.reward_mode, "rb_model": c.rb_model}
+        if init is not None:
+            run["init_model"] = str(init)
         if self.method == "dqn":
             run.update(save_freq=c.save_freq, eval_freq=c.eval_freq, n_eval_uds=c.n_eval_uds)
         write_run_config(self.run_dir, method=self.method, settings=self.settings, cfgs=self.cfgs,
@@ -318,8 +326,10 @@ class ExperimentManager:
     def validation_set(self) -> ValidationSet:
         """The fixed validation UDs of a run on the stream, with their best-known placements."""
         hp = self.hp
+        cities = self.method == "teacher" and self.icfg.radio_maps
         return ValidationSet.make(self.cfgs[0], int(hp["n_val_uds"]), self.n_uavs, seed=0,
-                                  cache=self.cache, n_jobs=self.config.n_jobs)
+                                  cache=self.cache, n_jobs=self.config.n_jobs,
+                                  scenarios=training_scenarios(self.cfgs[0], self.icfg) if cities else None)
 
     def create_callbacks(self) -> List[BaseCallback]:
         """A DQN run's callbacks: connectivity logging (the paper's pools), the evaluations
@@ -440,7 +450,10 @@ class ExperimentManager:
         uavs = "/".join(str(k) for k in (self.n_uavs or [cfg.n_uavs for cfg in self.cfgs])) + " UAVs"
         if self.method == "teacher":
             grids = self.icfg.grid_cells
-            if grids != (self.cfgs[0].grid_cells,):
+            if self.icfg.radio_maps:
+                uavs = f"{uavs} per km^2 over {', '.join(self.icfg.radio_maps)} (radio maps at " \
+                       f"{self.cfgs[0].altitude_m:g} m)"
+            elif grids != (self.cfgs[0].grid_cells,):
                 sides = ", ".join(f"{g + 1}x{g + 1}" for g in grids)
                 uavs = f"{uavs} per km^2 on {sides}"
             budget = f"{self.max_minutes:g} min" + (f" (resumed at round {self.resume_entry['round']})"

@@ -191,6 +191,9 @@ class TrainConfig:
         e.g. ``{"d_p": 1.0}`` (reward, radio, heatmap and episode fields; not those of
         :data:`FIXED_MUN_FIELDS`); a resumed run takes those its ``config.yaml`` records
         (any given must make the same scenario)
+    :param init_model: a teacher-guided run starts from this model's weights (a ``.zip`` or a
+        model folder, same network and observation shape; a fine-tuning) instead of random ones;
+        recorded in ``config.yaml``; a resumed run continues from its own checkpoint
     :param verbose: 0 silent, 1 summary and evaluations
     """
 
@@ -219,6 +222,7 @@ class TrainConfig:
     overwrite: bool = False
     max_minutes: Optional[float] = None
     mun_overrides: Dict[str, Any] = field(default_factory=dict)
+    init_model: Optional[Path] = None
     verbose: int = 1
 
     def __post_init__(self) -> None:

@@ -23,6 +23,8 @@ default:
   n_val_uds: 100                # stream UDs of the validation set (UAV counts in turn)
   n_jobs: 2                     # processes for the teacher's placements; --n-jobs
   teacher_restarts: 5           # local-search descents of the teacher
+  radio_maps: []                # city scenes to train on instead of grid_cells, under their radio maps at the
+                                # run's altitude, users in streets (e.g. [etoile, florence]; --mun altitude_m=120)
 general:
   grid_cells: [10, 15, 20]      # the paper's 1 km square, 1.5 km and 2 km ones (fleets of 2-6, 4-14 and 8-24 UAVs)
   teacher_restarts: 1           # the descent from greedy only: 5-10x faster on 21 x 21 with 24 UAVs, same placements there

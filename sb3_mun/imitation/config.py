@@ -34,6 +34,10 @@ class ImitationConfig:
     :param n_val_uds: stream UDs of the validation set (UAV counts in turn)
     :param n_jobs: processes for the teacher's placements
     :param teacher_restarts: local-search descents of the teacher
+    :param radio_maps: city scenes to train on instead of ``grid_cells`` (empty: the grids): each
+        training and validation UD on one of them, uniformly, over its square under its
+        ray-traced table at the model's altitude, users in streets
+        (:mod:`sb3_mun.imitation.scenarios`); a scene not named is never drawn
     """
 
     n_uavs: Tuple[int, ...] = (2, 3, 4, 5, 6)
@@ -54,10 +58,12 @@ class ImitationConfig:
     n_val_uds: int = 100
     n_jobs: int = 2
     teacher_restarts: int = 5
+    radio_maps: Tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.n_uavs = tuple(int(k) for k in self.n_uavs)
         self.grid_cells = tuple(int(g) for g in self.grid_cells)
+        self.radio_maps = tuple(self.radio_maps)
         if not self.n_uavs or min(self.n_uavs) < 1:
             raise ValueError(f"ImitationConfig.n_uavs={self.n_uavs}: UAV counts must be >= 1")
         if not self.grid_cells or min(self.grid_cells) < 1:
@@ -67,6 +73,10 @@ class ImitationConfig:
             v = getattr(self, name)
             if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
                 raise ValueError(f"ImitationConfig.{name}={v!r}: must be an int >= 1")
+        bad_maps = [m for m in self.radio_maps if not (isinstance(m, str) and m)]
+        if bad_maps or len(set(self.radio_maps)) != len(self.radio_maps):
+            raise ValueError(f"ImitationConfig.radio_maps={list(self.radio_maps)}: distinct scene names (or "
+                             "table paths), e.g. [etoile, florence, san_francisco]")
         if not self.max_minutes > 0:
             raise ValueError(f"ImitationConfig.max_minutes={self.max_minutes!r}: must be > 0")
         for name in ("epsilon_rollin", "epsilon_rollout", "final_lr_fraction"):
@@ -82,10 +92,3 @@ class ImitationConfig:
         :param cell_m: side of one cell (m)
         """
         return fleet_sizes(self.n_uavs, grid_cells, cell_m)
-
-    def max_fleet(self, cell_m: float) -> int:
-        """The largest UAV count of any training UD.
-
-        :param cell_m: side of one cell (m)
-        """
-        return max(max(self.fleet_sizes(g, cell_m)) for g in self.grid_cells)

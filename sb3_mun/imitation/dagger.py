@@ -9,9 +9,10 @@ and ``evaluate.py`` take.
 The loop, within a wall-time budget:
 
 1. **Roll-in** (round 0): fresh UDs of the broad stream
-   (:func:`sb3_mun.uds.stream.sample_stream_ud`), each flown by a random UAV count
-   (2-6) from distinct random starts along the teacher's moves, with random moves mixed in
-   (``epsilon_rollin``), so that states off the teacher's paths are seen too.
+   (:func:`sb3_mun.uds.stream.sample_stream_ud`) on the training scenarios
+   (:mod:`sb3_mun.imitation.scenarios`: grids, or city scenes under their radio maps), each
+   flown by a random UAV count (2-6 per km^2) from distinct random starts along the
+   teacher's moves, with random moves mixed in (``epsilon_rollin``), so that states off the teacher's paths are seen too.
 2. **DAgger rounds**: fresh UDs flown by the current policy (greedy, ``epsilon_rollout``
    random moves, each UD's from its own generator: :mod:`sb3_mun.imitation.collect`, which
    shares the episodes out like the teacher's placements); every visited state is labelled
@@ -30,7 +31,6 @@ The loop, within a wall-time budget:
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import pickle
@@ -48,15 +48,16 @@ from sb3_mun.common.runner import Engine
 from sb3_mun.common.run_folder import LATEST_CHECKPOINT, latest_checkpoint
 from sb3_mun.common.signals import interrupt_of
 from sb3_mun.config import MUNConfig
-from sb3_mun.core.geometry import apply_moves, random_start_positions
+from sb3_mun.core.geometry import apply_moves
 from sb3_mun.core.observation import observation_map, observation_shape
 from sb3_mun.evaluation.validation import ValidationLog, ValidationSet
 from sb3_mun.imitation.collect import Flights, policy_positions
 from sb3_mun.imitation.config import ImitationConfig
 from sb3_mun.imitation.dataset import LabelledStates
+from sb3_mun.imitation.scenarios import draw_training_ud, training_scenarios
 from sb3_mun.placements.teacher import follow_labels, move_labels, teacher_positions_many
 from sb3_mun.policies.symmetry import ELEMENTS, symmetry_tables, transform_observations
-from sb3_mun.uds import sample_stream_ud, stream_rng
+from sb3_mun.uds import stream_rng
 
 
 # ----------------------------------------------------------------------------- episodes
@@ -148,16 +149,13 @@ class DAgger:
         self.budget_s = 60.0 * icfg.max_minutes
         self.rng = np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(0xDA6,)))
         torch.manual_seed(seed)
-        self.val = val if val is not None else ValidationSet.make(cfg, icfg.n_val_uds, icfg.n_uavs, seed=0,
-                                                                  cache=cache, n_jobs=icfg.n_jobs)
+        self.scenarios = training_scenarios(cfg, icfg)
+        self.val = val if val is not None else ValidationSet.make(
+            cfg, icfg.n_val_uds, icfg.n_uavs, seed=0, cache=cache, n_jobs=icfg.n_jobs,
+            scenarios=self.scenarios if icfg.radio_maps else None)
         self.optimizer = torch.optim.Adam(model.q_net.parameters(), lr=icfg.learning_rate,
                                           weight_decay=icfg.weight_decay)
-        if len(icfg.grid_cells) > 1 or icfg.grid_cells[0] != cfg.grid_cells:
-            if cfg.observation != "local":
-                raise ValueError(f"ImitationConfig.grid_cells={icfg.grid_cells}: training on grids other than the "
-                                 f"model's ({cfg.grid_cells} cells) needs MUNConfig.observation='local' (a state "
-                                 "of one shape on every grid)")
-        self.max_uavs = icfg.max_fleet(cfg.cell_m)
+        self.max_uavs = max(max(icfg.fleet_sizes(s.grid_cells, s.cell_m)) for s in self.scenarios)
         self.gather, self.perm = symmetry_tables(observation_shape(cfg)[1], model.device)
         self.data = LabelledStates(cfg, icfg.max_samples, self.max_uavs)
         self.log = ValidationLog(self.run_dir, logger, verbose)
@@ -237,25 +235,24 @@ class DAgger:
         return self.on_eval is None or self.on_eval(row) is not False
 
     def collect(self) -> None:
-        """One round's data: fresh stream UDs (each on a grid of ``grid_cells`` with a fleet of
-        :meth:`ImitationConfig.fleet_sizes`), their teacher placements, labelled states. After
+        """One round's data: fresh stream UDs (each on a scenario of
+        :func:`~sb3_mun.imitation.scenarios.training_scenarios`, a grid of ``grid_cells`` or a
+        scene of ``radio_maps``, with a fleet of :meth:`ImitationConfig.fleet_sizes`), their
+        teacher placements, labelled states. After
         round 0, the round's episodes of the current policy are flown first, all at once
         (:func:`sb3_mun.imitation.collect.policy_positions`), then labelled in chunks."""
-        cfg, icfg = self.cfg, self.icfg
+        icfg = self.icfg
         t_lab = time.time()
         n_new = icfg.first_round_uds if self.round_no == 0 else icfg.uds_per_round
         groups: Dict[int, Tuple[MUNConfig, List[np.ndarray], List[int], List[np.ndarray], List[int]]] = {}
         for _ in range(n_new):
-            r = stream_rng(self.seed, "train", self.ud_counter)
-            g = int(icfg.grid_cells[int(r.integers(len(icfg.grid_cells)))]) if len(icfg.grid_cells) > 1 else icfg.grid_cells[0]
-            if g not in groups:
-                groups[g] = (cfg if g == cfg.grid_cells else dataclasses.replace(cfg, grid_cells=g), [], [], [], [])
-            cfg_g, uds, counts, starts, indices = groups[g]
-            fleets = icfg.fleet_sizes(g, cfg.cell_m)
-            users, _ = sample_stream_ud(r, cfg_g, min_users=max(fleets))
-            uds.append(users)
-            counts.append(int(fleets[int(r.integers(len(fleets)))]))
-            starts.append(random_start_positions(r, counts[-1], cfg_g.grid_m))
+            ud = draw_training_ud(stream_rng(self.seed, "train", self.ud_counter), self.scenarios, icfg)
+            if ud.scenario not in groups:
+                groups[ud.scenario] = (self.scenarios[ud.scenario], [], [], [], [])
+            _, uds, counts, starts, indices = groups[ud.scenario]
+            uds.append(ud.users)
+            counts.append(ud.n_uavs)
+            starts.append(ud.start)
             indices.append(self.ud_counter)
             self.ud_counter += 1
         engine = Engine(icfg.n_jobs)  # (a Ray cluster when sb3_mun.common.runner.use_ray set one)
@@ -284,7 +281,7 @@ class DAgger:
 
     def _label(self, cfg_g: MUNConfig, uds: List[np.ndarray], counts: List[int], starts: List[np.ndarray],
                flown: Optional[List[np.ndarray]]) -> None:
-        """Teacher placements and labelled states of some UDs of one grid: the roll-in's
+        """Teacher placements and labelled states of some UDs of one scenario: the roll-in's
         episodes toward the targets in round 0, the policy's episodes (``flown``: their
         positions) after."""
         icfg = self.icfg
