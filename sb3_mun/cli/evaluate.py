@@ -141,6 +141,9 @@ def build_parser(prog: Optional[str] = None) -> argparse.ArgumentParser:
                         "families in streets, baselines placed under them (default model: the shipped general "
                         "policy; sb3_mun.evaluation.benchmarks.cities); writes <out>/cities/")
     p.add_argument("--city-scenes", default=None, help="city scenes, comma separated (default: all)")
+    p.add_argument("--city-altitudes", default=None,
+                   help="UAV altitudes of the city benchmark (m), comma separated (default: 350,120, the "
+                        "committed tables')")
     p.add_argument("--city-n-uds", type=int, default=None, help="UDs per city cell (default 15)")
     p.add_argument("--city-users", default="streets", choices=("streets", "anywhere"),
                    help="where the city UDs' users stand (MUNConfig.radio_map_users)")
@@ -351,9 +354,20 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     return 0
 
 
+def _altitudes(text: str) -> List[float]:
+    """``--city-altitudes``' values (m)."""
+    try:
+        values = [float(a) for a in csv_list(text)]
+    except ValueError:
+        values = []
+    if not values:
+        raise ValueError(f"--city-altitudes={text!r}: expected UAV altitudes in m, comma separated, e.g. 120 or 350,120")
+    return values
+
+
 def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
     """``--cities``: the city benchmark only, into ``<out>/cities/`` (results.json, a figure per scene)."""
-    from sb3_mun.evaluation.benchmarks.cities import CITY_N_UDS, city_cells, run_cities
+    from sb3_mun.evaluation.benchmarks.cities import CITY_ALTITUDES_M, CITY_N_UDS, city_cells, run_cities
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
@@ -365,7 +379,8 @@ def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optio
         return _fail(prog, f"{flat or 'no shipped general model'}: the city benchmark flies models trained with "
                            "MUNConfig(observation='local') (default: the shipped general policy); pass --model PATH")
     try:
-        cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None,
+        altitudes = _altitudes(args.city_altitudes) if args.city_altitudes else CITY_ALTITUDES_M
+        cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None, altitudes_m=altitudes,
                            n_uds=args.city_n_uds or CITY_N_UDS, rb_model=args.rb_model or models[0].cfg.rb_model,
                            users=args.city_users)
     except ValueError as exc:

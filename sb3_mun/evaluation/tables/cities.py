@@ -146,3 +146,53 @@ def city_brief_table(path: Path) -> str:
             row += [f"{sum(c['pct_greedy'][n] for c in at) / len(at):.1f} %" for n in shown]
         body.append(row)
     return md_table(head, body)
+
+
+def _training_scenes(row: Dict[str, Any], root: Path) -> list:
+    """The city scenes a model row was trained on (its run's ``hyperparams.radio_maps``; none:
+    trained on formula channels), read from its run folder's ``config.yaml``.
+
+    :param row: a model's row of the results
+    :param root: the repository root (a relative run folder lies under it)
+    """
+    import yaml
+
+    path = Path(row.get("run_dir") or "")
+    path = (path if path.is_absolute() else root / path) / "config.yaml"
+    if not path.is_file():
+        return []
+    return list((yaml.safe_load(path.read_text()).get("hyperparams") or {}).get("radio_maps") or [])
+
+
+@register("city_heldout", "results/city_heldout_120m.json", optional=True)
+def city_heldout_table(path: Path) -> str:
+    """Training on some cities, tested on a held-out one: per city cell, each model's network
+    alone and its controller as % of greedy, K-means beside them, and the paired difference of
+    the last model's network to the first's (served users)."""
+    from sb3_mun.common.statistics import paired_difference
+
+    data = _data(path)
+    s, rows = data["summary"], {r["name"]: r for r in data["results"]["rows"]}
+    bases = [m for m in s["models"] if f"{m} (network)" in rows]
+    first, last = f"{bases[0]} (network)", f"{bases[-1]} (network)"
+    trained = _training_scenes(rows[bases[-1]], path.resolve().parent.parent)  # results/<file> of the root
+    head = ["scene", f"in `{bases[-1]}`'s training", "UAV altitude", "family", "UAVs", "greedy", "K-means",
+            *[f"`{n}`" for b in bases for n in (f"{b} (network)", b)], f"`{last}` − `{first}`"]
+    body = []
+    for column, c in s["cells"].items():
+        per_ud = {n: rows[n]["cells"][column]["per_ud"] for n in (first, last)}
+        d = paired_difference(per_ud[last], per_ud[first])
+        body.append([c["scene"].replace("_", " "), "yes" if c["scene"] in trained else "**held out**",
+                     f"{c['altitude_m']:g} m", c["family"], c["n_uavs"], f"{c['served']['greedy']['mean']:.1f}",
+                     f"{c['pct_greedy']['K-means']:.1f} %",
+                     *[f"{c['pct_greedy'][n]:.1f} %" for b in bases for n in (f"{b} (network)", b)],
+                     mean_ci(d["mean"], d["ci95"], signed=True)])
+    proto = data.get("protocol", {})
+    note = (f"Served users as % of greedy's (greedy: mean served users) over {proto.get('n_uds_per_cell', '?')} "
+            f"UDs per cell, the city benchmark's fixed test UDs and fleets, every user in a street, every "
+            f"baseline placed under the ray-traced channel. `{bases[-1]}` was trained on "
+            f"{', '.join(t.replace('_', ' ') for t in trained) or 'no city'}; `(network)`: the network's greedy "
+            f"episode alone; without it, the controller (the network, then the best-response refinement of "
+            f"`controller.yaml`). Last column: the paired difference of the two networks' served users, with "
+            "its 95 % interval.")
+    return f"{md_table(head, body)}\n\n{note}{created_note(data)}"
