@@ -129,3 +129,11 @@ def test_scenarios_keep_the_models_observation_fields():
     for scene in training_scenarios(cfg, ImitationConfig(radio_maps=TRAINING_SCENES)):
         assert scene.local_radius == 6 and scene.observation == "local"
         assert np.isclose(scene.altitude_m, 120.0)
+
+
+@pytest.mark.parametrize("value, match", [("x", "--city-altitudes='x'"), ("200", "200")])
+def test_city_altitudes_refuse_a_bad_value_or_one_without_tables(value, match, capsys):
+    from sb3_mun.cli.evaluate import main
+
+    assert main(["--cities", "--city-scenes", "etoile", "--city-altitudes", value, "--city-n-uds", "2"]) == 2
+    assert match in capsys.readouterr().err
