@@ -151,7 +151,7 @@ def test_mun_option_runs_the_ud_benchmark_under_the_channel(tmp_path, monkeypatc
     (["--benchmark-only", "--mun", "channel=3gpp_uma_av"], "MUNConfig.altitude_m="),
     (["--benchmark-only", "--mun", "n_uavs=3"], "'n_uavs': not a physics field"),
     (["--benchmark-only", "--mun", "channel"], "expected KEY=VALUE"),
-    (["--channels", "moon"], "channels ['moon']"),
+    (["--channels", "moon"], "--channels=['moon']"),
 ])
 def test_bad_channel_exits_2_naming_the_field(argv, named, capsys):
     from sb3_mun.cli.evaluate import main

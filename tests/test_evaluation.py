@@ -483,8 +483,8 @@ def test_default_out_names_and_gitignore(loaded):
     assert "evaluations/" in (ROOT / ".gitignore").read_text().splitlines()
 
 
-@pytest.mark.parametrize("n_uavs,message", [(200, "n_uavs=200: more UAVs than the 121 intersections"),
-                                            (101, "n_uavs=101: more UAVs than the 100 users of setting1")])
+@pytest.mark.parametrize("n_uavs,message", [(200, "--n-uavs=200: more UAVs than the 121 intersections"),
+                                            (101, "--n-uavs=101: more UAVs than the 100 users of setting1")])
 def test_cli_too_many_uavs_exit_2_with_one_line(n_uavs, message, run_dir, tmp_path, capsys):
     rc = evaluate_cli.main(["--model", str(run_dir / "final_model.zip"), "--setting", "setting1", "--pool",
                           "test", "--n-uds", "1", "--n-uavs", str(n_uavs), "--out", str(tmp_path / "o")])

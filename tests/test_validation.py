@@ -33,7 +33,7 @@ TRAIN_INTS = {"--total-timesteps": (1, MAX_COUNT), "--seed": (0, MAX_SEED), "--n
 EVALUATE_INTS = {"--n-uds": (1, 10_000), "--n-uavs": (1, None), "--seed": (0, MAX_SEED),
                  "--threads": (1, machine_bound()), "--n-jobs": (1, machine_bound()),
                  "--benchmark-n-uds": (1, 10_000), "--scale-n-uds": (1, 10_000), "--dynamic-missions": (1, 10_000),
-                 "--dynamic-moves": (1, 10_000)}
+                 "--dynamic-moves": (1, 10_000), "--city-n-uds": (1, 10_000)}
 
 
 def out_of(low: int, high):
@@ -195,6 +195,20 @@ def test_evaluate_numeric_flags(data, tmp_path, capsys):
     assert "--budget-s=" in line, line
 
 
+@pytest.mark.parametrize("argv", [
+    ["--benchmark-only", "--benchmark-families", "nope"], ["--benchmark-only", "--benchmark-n-uavs", "200"],
+    ["--n-uavs", "1000"], ["--setting", "setting9"], ["--pool", "nope"], ["--scale", "--scale-families", "nope"],
+    ["--scale", "--scale-grids", "10:2", "--scale-families", "nope"], ["--cities", "--city-scenes", "nowhere"],
+    ["--dynamic", "--dynamic-mobility", "nope"], ["--channels", "moon"],
+    ["--channels", "paper", "--benchmark-families", "nope"], ["--channels", "paper", "--benchmark-n-uavs", "99"]])
+def test_evaluate_list_flags_name_themselves(argv, tmp_path, capsys):
+    """A name or count a benchmark refuses is reported under the flag that gave it, before any
+    compute (the cross-channel benchmark's cells are checked before its first channel runs)."""
+    flag = [a for a in argv if a.startswith("--")][-1]
+    line = evaluate_fails_with_one_line(argv, tmp_path, capsys)
+    assert line.startswith(f"evaluate.py: error: {flag}="), line
+
+
 #: a value of each kind, for MUNConfig fields
 ANY_VALUE = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True),
                       st.text(max_size=6), st.lists(st.integers(-5, 50), max_size=3), st.tuples(st.integers(-5, 5)))
@@ -219,8 +233,8 @@ def test_mun_config_fields(data):
 @pytest.mark.parametrize("mode,held", [([], "results.json"), ([], "heatmap_teS1.png"),
                                        (["--benchmark-only"], "benchmark/results.json"),
                                        (["--scale"], "scale/results.csv"), (["--channels"], "channels/results.json"),
-                                       (["--dynamic"], "dynamic/results.json"), (["--dynamic", "--gif"],
-                                                                                 "dynamic/mission.gif")])
+                                       (["--dynamic"], "dynamic/results.json"), (["--cities"], "cities/munich.png"),
+                                       (["--dynamic", "--gif"], "dynamic/mission.gif")])
 def test_evaluate_overwrites_nothing_without_overwrite(tmp_path, capsys, mode, held):
     """Every file an evaluation writes is refused without --overwrite, before any compute; a
     results folder of another mode is no obstacle."""
@@ -286,8 +300,20 @@ def test_positions_and_users_are_checked(x, y):
                 call()
 
 
-def test_rollout_says_how_to_pass_users():
-    from sb3_mun.evaluation.rollout import rollout
+def test_rollout_says_how_to_pass_users_and_the_model():
+    import numpy as np
 
+    from sb3_mun.evaluation.loading import load_model
+    from sb3_mun.evaluation.rollout import rollout, rollout_many
+
+    pair = load_model("models/setting1_hm")
+    model, cfg = pair
+    users = np.array([[10.0, 20.0], [30.0, 40.0]])
     with pytest.raises(ValueError, match=r"pass one UD as an array, np.asarray\(users_xy\)"):
-        rollout(None, MUNConfig.preset("setting1"), [[10.0, 20.0], [30.0, 40.0]])
+        rollout(model, cfg, users.tolist())
+    with pytest.raises(ValueError, match=r"^model: a tuple of 2 item\(s\); load_model returns \(model, cfg\)"):
+        rollout(pair, cfg, users)
+    with pytest.raises(ValueError, match=r"^model: a NoneType, expected an SB3 model"):
+        rollout_many(None, cfg, [users])
+    with pytest.raises(ValueError, match=r"^cfg='setting1': expected a MUNConfig"):
+        rollout(model, "setting1", users)

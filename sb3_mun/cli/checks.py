@@ -11,7 +11,8 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from typing import Dict, Iterable, Optional, Tuple
+from contextlib import contextmanager
+from typing import Dict, Iterable, Iterator, Optional, Tuple
 
 from sb3_mun.common.files import ensure_writable_dir
 
@@ -65,3 +66,22 @@ def check_folders(folders: Iterable[Tuple[str, Optional[str]]]) -> None:
     for name, path in folders:
         if path is not None:
             ensure_writable_dir(path, name)
+
+
+@contextmanager
+def flags_of(fields: Dict[str, str]) -> Iterator[None]:
+    """Name the flag in a ``ValueError`` that a library function raised about its parameter:
+    ``families=['x']: ...`` from :func:`~sb3_mun.evaluation.benchmarks.ud.benchmark_cells`
+    becomes ``--benchmark-families=['x']: ...``.
+
+    :param fields: parameter name -> the flag that gave it
+    :raises ValueError: the same message, its leading ``field=`` replaced by the flag's name
+    """
+    try:
+        yield
+    except ValueError as exc:
+        message = str(exc)
+        for field, flag in fields.items():
+            if message.startswith(f"{field}="):
+                raise ValueError(flag + message[len(field):]) from None
+        raise

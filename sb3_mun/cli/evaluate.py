@@ -28,7 +28,8 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sb3_mun.cli import HelpFormatter, csv_list, parse_params
-from sb3_mun.cli.evaluate_cells import benchmark_cells_of, benchmark_options, scale_cells_of
+from sb3_mun.cli.checks import flags_of
+from sb3_mun.cli.evaluate_cells import BENCHMARK_FLAGS, benchmark_cells_of, benchmark_options, scale_cells_of
 from sb3_mun.cli.evaluate_checks import check_args, held_results
 from sb3_mun.common.runner import connect_ray
 
@@ -320,7 +321,8 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     import json
 
     from sb3_mun.common.files import atomic_write_text
-    from sb3_mun.evaluation.benchmarks.channels import CHANNEL_N_UDS, channel_evaluate, cross_channels, format_channels
+    from sb3_mun.evaluation.benchmarks.channels import CHANNEL_N_UDS, channel_cells, channel_evaluate, cross_channels, \
+        format_channels
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
@@ -332,6 +334,8 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     try:
         channels = cross_channels(args.channels)
         families, counts, n_uds = benchmark_options(args, CHANNEL_N_UDS)
+        with flags_of(BENCHMARK_FLAGS):  # every channel's cells are these: refused here, before any compute
+            channel_cells(channels[0], families, counts, n_uds, args.rb_model or models[0].cfg.rb_model)
     except ValueError as exc:
         return _fail(prog, str(exc))
     cache = BaselineCache(enabled=not args.no_cache)
@@ -380,9 +384,10 @@ def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optio
                            "MUNConfig(observation='local') (default: the shipped general policy); pass --model PATH")
     try:
         altitudes = _altitudes(args.city_altitudes) if args.city_altitudes else CITY_ALTITUDES_M
-        cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None, altitudes_m=altitudes,
-                           n_uds=args.city_n_uds or CITY_N_UDS, rb_model=args.rb_model or models[0].cfg.rb_model,
-                           users=args.city_users)
+        with flags_of({"scenes": "--city-scenes"}):
+            cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None, altitudes_m=altitudes,
+                               n_uds=CITY_N_UDS if args.city_n_uds is None else args.city_n_uds,
+                               rb_model=args.rb_model or models[0].cfg.rb_model, users=args.city_users)
     except ValueError as exc:
         return _fail(prog, str(exc))
     cache, t0 = BaselineCache(enabled=not args.no_cache), time.perf_counter()
@@ -412,9 +417,10 @@ def _dynamic_main(args: argparse.Namespace, prog: str, models, groups, out: Opti
         return _fail(prog, f"{flat}: the dynamic benchmark's fleets change size; pass models trained with "
                            "MUNConfig(observation='local')")
     try:
-        cells = dynamic_cells(n_missions=N_MISSIONS if args.dynamic_missions is None else args.dynamic_missions,
-                              n_moves=N_MOVES if args.dynamic_moves is None else args.dynamic_moves,
-                              mobility=csv_list(args.dynamic_mobility) if args.dynamic_mobility else None)
+        with flags_of({"mobility": "--dynamic-mobility"}):
+            cells = dynamic_cells(n_missions=N_MISSIONS if args.dynamic_missions is None else args.dynamic_missions,
+                                  n_moves=N_MOVES if args.dynamic_moves is None else args.dynamic_moves,
+                                  mobility=csv_list(args.dynamic_mobility) if args.dynamic_mobility else None)
     except ValueError as exc:
         return _fail(prog, str(exc))
     t0 = time.perf_counter()
@@ -532,9 +538,10 @@ def main(argv: Optional[List[str]] = None, prog: Optional[str] = None,
     run_benchmark = not args.no_benchmark and (args.benchmark or args.benchmark_only or not args.model)
     try:
         rb_model = args.rb_model or models[0].cfg.rb_model
-        cells = [] if args.benchmark_only else make_cells(
-            csv_list(args.setting), csv_list(args.pool), args.n_uds, ud_family=args.ud,
-            n_uavs=args.n_uavs, rb_model=rb_model, physics=physics)
+        with flags_of({"n_uavs": "--n-uavs", "setting": "--setting", "pool": "--pool"}):
+            cells = [] if args.benchmark_only else make_cells(
+                csv_list(args.setting), csv_list(args.pool), args.n_uds, ud_family=args.ud,
+                n_uavs=args.n_uavs, rb_model=rb_model, physics=physics)
         bench_cells = benchmark_cells_of(args, rb_model, physics) if run_benchmark else []
     except ValueError as exc:
         return _fail(prog, str(exc))

@@ -6,6 +6,10 @@ import argparse
 from typing import Any, Dict, List, Tuple
 
 from sb3_mun.cli import csv_list
+from sb3_mun.cli.checks import flags_of
+
+#: the UD benchmark's parameters and the flags that give them
+BENCHMARK_FLAGS = {"families": "--benchmark-families", "n_uavs": "--benchmark-n-uavs"}
 
 
 def benchmark_options(args: argparse.Namespace, default_n_uds: int) -> Tuple[List[str], List[int], int]:
@@ -30,7 +34,8 @@ def benchmark_cells_of(args: argparse.Namespace, rb_model: str, physics: Dict[st
     from sb3_mun.uds import PAPER_POOL_SIZE
 
     families, counts, n_uds = benchmark_options(args, PAPER_POOL_SIZE)
-    return benchmark_cells(families, counts, n_uds, rb_model=rb_model, physics=physics)
+    with flags_of(BENCHMARK_FLAGS):
+        return benchmark_cells(families, counts, n_uds, rb_model=rb_model, physics=physics)
 
 
 def scale_cells_of(args: argparse.Namespace, rb_model: str, physics: Dict[str, Any]):
@@ -50,8 +55,9 @@ def scale_cells_of(args: argparse.Namespace, rb_model: str, physics: Dict[str, A
             raise ValueError(f"--scale-grids={args.scale_grids!r}: cells and UAV counts must be >= 1")
     n_uds = None if args.scale_n_uds is None else {g: args.scale_n_uds for g, _ in grids}
     try:
-        return scale_cells(families, grids, n_uds, rb_model=rb_model, physics=physics)
+        with flags_of({"families": "--scale-families"}):
+            return scale_cells(families, grids, n_uds, rb_model=rb_model, physics=physics)
     except ValueError as exc:
-        if not args.scale_grids:
+        if not args.scale_grids or str(exc).startswith("--"):
             raise
         raise ValueError(f"--scale-grids={args.scale_grids!r}: {exc}") from None

@@ -28,6 +28,7 @@ def check_args(args: argparse.Namespace) -> None:
         "seed": (0, MAX_SEED, "numpy's and torch's seeds"), "budget_s": (0.0, 3600.0, "s per UD"),
         "threads": (1, machine_bound(), machine), "n_jobs": (1, machine_bound(), machine),
         "benchmark_n_uds": (1, MAX_UDS, "UDs per family"), "scale_n_uds": (1, MAX_UDS, "UDs per cell"),
+        "city_n_uds": (1, MAX_UDS, "UDs per cell"),
         "dynamic_missions": (1, MAX_MISSIONS, "missions per cell"),
         "dynamic_moves": (1, MAX_MISSIONS, "moves per mission")})
     check_folders([("--out", args.out)])
@@ -36,7 +37,8 @@ def check_args(args: argparse.Namespace) -> None:
 def held_results(args: argparse.Namespace, out: Path) -> List[Path]:
     """The files of an earlier evaluation in ``out`` that this command would replace: the
     results, figures and GIFs of Table II (files directly in ``out``), and everything in the
-    folder of each benchmark it runs (``benchmark/``, ``scale/``, ``channels/``, ``dynamic/``).
+    folder of each benchmark it runs (``benchmark/``, ``scale/``, ``channels/``, ``dynamic/``,
+    ``cities/``).
 
     :param args: the parsed options
     :param out: the ``--out`` folder
@@ -45,6 +47,8 @@ def held_results(args: argparse.Namespace, out: Path) -> List[Path]:
         folders, top = ["channels"], False
     elif args.dynamic:
         folders, top = ["dynamic"], False
+    elif args.cities:
+        folders, top = ["cities"], False
     elif args.scale:
         folders, top = ["scale"], False
     else:

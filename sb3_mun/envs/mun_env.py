@@ -59,16 +59,15 @@ def action_array(actions: Dict[str, int], agents: Sequence[str]) -> np.ndarray:
     if len(actions) != len(values):
         unknown = [a for a in actions if a not in agents]
         raise ValueError(f"actions for {unknown}: not agents of this env (its agents: {list(agents)})")
+    for v in values:  # Python ints (not bools: type(True) is bool) or NumPy integers
+        if type(v) is not int and not isinstance(v, np.integer):
+            bad = {a: v for a, v in zip(agents, values) if type(v) is not int and not isinstance(v, np.integer)}
+            raise ValueError(f"actions {bad}: expected integers in 0..4")
     try:
-        act = np.array(values)
-    except ValueError:  # sequences among them
-        act = None
-    types = set(map(type, values))
-    if act is None or act.dtype.kind not in "iu" or bool in types or np.bool_ in types:
-        bad = {a: v for a, v in zip(agents, values) if isinstance(v, (bool, np.bool_))
-               or not isinstance(v, (int, np.integer))}
-        raise ValueError(f"actions {bad}: expected integers in 0..4")
-    return act.astype(np.int64, copy=False)
+        return np.fromiter(values, np.int64, len(values))
+    except OverflowError:  # beyond int64: out of 0..4 all the same (raise_bad_actions' message)
+        bad = {a: v for a, v in zip(agents, values) if not 0 <= v < 5}
+        raise ValueError(f"actions {bad}: expected 0..4") from None
 
 
 def raise_bad_actions(actions: Dict[str, int], agents: Sequence[str]) -> None:

@@ -99,6 +99,24 @@ def channels_last(model) -> Iterator[None]:
         module.to(memory_format=torch.contiguous_format)
 
 
+def check_model_and_scenario(model: Any, cfg: Any) -> None:
+    """The ``model`` and ``cfg`` arguments of :func:`rollout` and :func:`rollout_many`: a model
+    with an observation space (not :func:`~sb3_mun.evaluation.loading.load_model`'s pair) and a
+    :class:`~sb3_mun.config.MUNConfig`.
+
+    :param model: the model given
+    :param cfg: the scenario given
+    :raises ValueError: naming the argument, what it is, and how to pass it
+    """
+    if isinstance(model, tuple):
+        raise ValueError(f"model: a tuple of {len(model)} item(s); load_model returns (model, cfg): "
+                         "model, cfg = load_model(path), then rollout(model, cfg, users_xy)")
+    if not hasattr(model, "observation_space") or not hasattr(model, "predict"):
+        raise ValueError(f"model: a {type(model).__name__}, expected an SB3 model (load_model(path)[0])")
+    if not isinstance(cfg, MUNConfig):
+        raise ValueError(f"cfg={cfg!r}: expected a MUNConfig (load_model(path)[1], or MUNConfig.preset(name))")
+
+
 def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
                  start_positions: Optional[Sequence[np.ndarray]] = None,
                  seed: int = 0, fast_layout: bool = True, stop_on_cycle: bool = True,
@@ -128,6 +146,7 @@ def rollout_many(model, cfg: MUNConfig, uds: Sequence[np.ndarray],
         ``deployed_start`` occasion decides whether the network flies first
         (:data:`sb3_mun.evaluation.controller.NETWORK_OCCASIONS`; else its ``start``)
     """
+    check_model_and_scenario(model, cfg)
     check_deployed(deployed, start_positions)
     refinement = refinement_of(model) if refine else None
     if refinement is None:
@@ -297,6 +316,7 @@ def rollout(model, cfg: MUNConfig, users_xy, start_positions: Optional[np.ndarra
         :class:`~sb3_mun.evaluation.missions.DynamicEpisode`: the positions, UAV numbers,
         served users and serving UAVs per move
     """
+    check_model_and_scenario(model, cfg)
     users = users_xy if isinstance(users_xy, (list, tuple)) else np.asarray(users_xy)
     if isinstance(users, (list, tuple)) and (not users or np.ndim(users[0]) != 2):
         raise ValueError(f"users_xy: a {type(users).__name__} of {len(users)} item(s) is read as users per move, "

@@ -81,7 +81,7 @@ def cross_channels(names: Optional[Sequence[str]] = None) -> List[CrossChannel]:
         return list(CROSS_CHANNELS)
     unknown = [n for n in names if n not in CHANNEL_NAMES]
     if unknown:
-        raise ValueError(f"channels {unknown}: expected names from {CHANNEL_NAMES}")
+        raise ValueError(f"--channels={unknown}: expected names from {CHANNEL_NAMES}")
     return [c for c in CROSS_CHANNELS if c.name in names]
 
 
