@@ -121,7 +121,7 @@ def test_a_tiny_city_fine_tuning_runs_and_records_its_start(train_in_process, tm
 def test_init_model_is_a_teacher_guided_runs_option(train_in_process, tmp_path):
     code, _, err = train_in_process("--setting", "setting1", "--init-model", str(GENERAL),
                                     "--total-timesteps", "10", "--tensorboard-log", str(tmp_path))
-    assert code == 2 and "init_model" in err and "--method teacher" in err
+    assert code == 2 and "--init-model=" in err and "--method teacher" in err
 
 
 def test_scenarios_keep_the_models_observation_fields():

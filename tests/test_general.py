@@ -183,8 +183,8 @@ def test_evaluate_cli_scores_the_benchmark(tmp_path, monkeypatch):
 @pytest.mark.parametrize("extra, message", [
     (["--benchmark-only", "--no-benchmark"], "contradict"),
     (["--benchmark", "--benchmark-n-uavs", "2,x"], "--benchmark-n-uavs"),
-    (["--benchmark", "--benchmark-n-uavs", "7"], "n_uavs"),
-    (["--benchmark", "--benchmark-families", "moon"], "families"),
+    (["--benchmark", "--benchmark-n-uavs", "7"], "--benchmark-n-uavs=[7]"),
+    (["--benchmark", "--benchmark-families", "moon"], "--benchmark-families=['moon']"),
     (["--benchmark", "--benchmark-n-uds", "0"], "--benchmark-n-uds=0"),
 ])
 def test_evaluate_cli_refuses_bad_benchmark_options(tmp_path, capsys, extra, message):

@@ -174,6 +174,20 @@ def test_study_storage_and_options(tmp_path, capsys, no_training):
         assert line.startswith(f"train.py: error: {flag}=") and "only with --optimize" in line, line
 
 
+@pytest.mark.parametrize("argv, match", [
+    (["--params", "radio_maps=[nowhere]"], "hyperparameter radio_maps=['nowhere']: MUNConfig.radio_map='nowhere'"),
+    (["--params", "radio_maps=[munich]", "--mun", "altitude_m=200"], "no committed table for altitude_m=200"),
+    (["--params", "radio_maps=munich"], "radio_maps='munich'"),
+    (["--init-model", "models/setting1_hm"], "was trained on observations of shape (3, 11, 11)")])
+def test_city_training_options_before_any_file(argv, match, tmp_path, capsys, no_training):
+    """A city scene without a table at the run's altitude, or a model to start from that does
+    not fit, is one line before the run folder is made."""
+    line = train_fails_with_one_line(["--setting", "general", "--threads", "1", *argv], tmp_path, capsys)
+    assert match in line, line
+    line = train_fails_with_one_line(["--setting", "setting1", "--init-model", "models/general"], tmp_path, capsys)
+    assert "--init-model='models/general': a teacher-guided run's option" in line, line
+
+
 def evaluate_fails_with_one_line(argv, tmp_path, capsys) -> str:
     out = tmp_path / "out"
     code = evaluate_cli.main([*argv, "--out", str(out)], prog="evaluate.py")

@@ -221,13 +221,23 @@ class ExperimentManager:
             hp["max_minutes"] = float(c.max_minutes)
         hp["n_jobs"] = c.n_jobs
         self.icfg = ImitationConfig(**{k: v for k, v in hp.items() if k in fields})
+        try:  # the scenes' tables at the run's altitude, before the run folder
+            training_scenarios(self.cfgs[0], self.icfg)
+        except ValueError as exc:
+            if not self.icfg.radio_maps or str(exc).startswith("ImitationConfig."):
+                raise
+            raise ValueError(f"hyperparameter radio_maps={list(self.icfg.radio_maps)}: {exc}") from None
         self.max_minutes = self.icfg.max_minutes
         self.total = 0
+        self.initial: Optional[tuple] = None  # (the new model, the file its weights came from)
+        if c.init_model is not None and self.resume_entry is None:  # a model that does not fit: before any file
+            model = build_dqn(self.cfgs[0], self.extractor_kwargs, c.seed, self.device)
+            self.initial = (model, copy_q_network(model, c.init_model, self.device))
 
     def _setup_dqn(self) -> None:
         c, hp = self.config, self.hp
         if c.init_model is not None:
-            raise ValueError(f"init_model={str(c.init_model)!r}: a teacher-guided run's option (--method teacher)")
+            raise ValueError(f"--init-model={str(c.init_model)!r}: a teacher-guided run's option (--method teacher)")
         self.dqn_kwargs = dqn_arguments(hp)  # checks learning_rate and symmetry_augment first
         self.n_envs = int(c.n_envs if c.n_envs is not None else hp["n_envs"])
         self.total = int(c.total_timesteps if c.total_timesteps is not None else hp["n_timesteps"])
@@ -275,10 +285,12 @@ class ExperimentManager:
         resuming = self.resume_entry is not None
         init = None
         if self.method == "teacher":
-            model = (load_dqn(self.resume_entry["model"], device=self.device) if resuming
-                     else build_dqn(self.cfgs[0], self.extractor_kwargs, c.seed, self.device))
-            if c.init_model is not None and not resuming:
-                init = copy_q_network(model, c.init_model, self.device)
+            if resuming:
+                model = load_dqn(self.resume_entry["model"], device=self.device)
+            elif self.initial is not None:  # built and started from --init-model in setup
+                model, init = self.initial
+            else:
+                model = build_dqn(self.cfgs[0], self.extractor_kwargs, c.seed, self.device)
         else:
             model = self._create_dqn(venv)
         self.logger = run_logger(self.run_dir, resume=resuming)
