@@ -214,7 +214,9 @@ def test_evaluate_numeric_flags(data, tmp_path, capsys):
     ["--n-uavs", "1000"], ["--setting", "setting9"], ["--pool", "nope"], ["--scale", "--scale-families", "nope"],
     ["--scale", "--scale-grids", "10:2", "--scale-families", "nope"], ["--cities", "--city-scenes", "nowhere"],
     ["--dynamic", "--dynamic-mobility", "nope"], ["--channels", "moon"],
-    ["--channels", "paper", "--benchmark-families", "nope"], ["--channels", "paper", "--benchmark-n-uavs", "99"]])
+    ["--channels", "paper", "--benchmark-families", "nope"], ["--channels", "paper", "--benchmark-n-uavs", "99"],
+    ["--cities", "--city-altitudes", "200"], ["--cities", "--city-altitudes", "-120"],
+    ["--cities", "--city-altitudes", "nan"], ["--cities", "--city-altitudes", "350,350"]])
 def test_evaluate_list_flags_name_themselves(argv, tmp_path, capsys):
     """A name or count a benchmark refuses is reported under the flag that gave it, before any
     compute (the cross-channel benchmark's cells are checked before its first channel runs)."""

@@ -29,7 +29,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from sb3_mun.cli import HelpFormatter, csv_list, parse_params
 from sb3_mun.cli.checks import flags_of
-from sb3_mun.cli.evaluate_cells import BENCHMARK_FLAGS, benchmark_cells_of, benchmark_options, scale_cells_of
+from sb3_mun.cli.evaluate_cells import BENCHMARK_FLAGS, benchmark_cells_of, benchmark_options, city_cells_of, \
+    scale_cells_of
 from sb3_mun.cli.evaluate_checks import check_args, held_results
 from sb3_mun.common.runner import connect_ray
 
@@ -358,20 +359,9 @@ def _channels_main(args: argparse.Namespace, prog: str, models, groups, out: Opt
     return 0
 
 
-def _altitudes(text: str) -> List[float]:
-    """``--city-altitudes``' values (m)."""
-    try:
-        values = [float(a) for a in csv_list(text)]
-    except ValueError:
-        values = []
-    if not values:
-        raise ValueError(f"--city-altitudes={text!r}: expected UAV altitudes in m, comma separated, e.g. 120 or 350,120")
-    return values
-
-
 def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optional[Path]) -> int:
     """``--cities``: the city benchmark only, into ``<out>/cities/`` (results.json, a figure per scene)."""
-    from sb3_mun.evaluation.benchmarks.cities import CITY_ALTITUDES_M, CITY_N_UDS, city_cells, run_cities
+    from sb3_mun.evaluation.benchmarks.cities import run_cities
     from sb3_mun.placements.cache import BaselineCache
 
     if args.benchmark or args.benchmark_only or args.scale or args.dynamic or args.mun:
@@ -383,11 +373,7 @@ def _cities_main(args: argparse.Namespace, prog: str, models, groups, out: Optio
         return _fail(prog, f"{flat or 'no shipped general model'}: the city benchmark flies models trained with "
                            "MUNConfig(observation='local') (default: the shipped general policy); pass --model PATH")
     try:
-        altitudes = _altitudes(args.city_altitudes) if args.city_altitudes else CITY_ALTITUDES_M
-        with flags_of({"scenes": "--city-scenes"}):
-            cells = city_cells(csv_list(args.city_scenes) if args.city_scenes else None, altitudes_m=altitudes,
-                               n_uds=CITY_N_UDS if args.city_n_uds is None else args.city_n_uds,
-                               rb_model=args.rb_model or models[0].cfg.rb_model, users=args.city_users)
+        cells = city_cells_of(args, args.rb_model or models[0].cfg.rb_model)
     except ValueError as exc:
         return _fail(prog, str(exc))
     cache, t0 = BaselineCache(enabled=not args.no_cache), time.perf_counter()

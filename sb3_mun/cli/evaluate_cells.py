@@ -1,8 +1,10 @@
-"""The cells ``sb3-mun-evaluate`` builds from its ``--benchmark-*`` and ``--scale-*`` options."""
+"""The cells ``sb3-mun-evaluate`` builds from its ``--benchmark-*``, ``--scale-*`` and ``--city-*``
+options."""
 
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any, Dict, List, Tuple
 
 from sb3_mun.cli import csv_list
@@ -61,3 +63,34 @@ def scale_cells_of(args: argparse.Namespace, rb_model: str, physics: Dict[str, A
         if not args.scale_grids or str(exc).startswith("--"):
             raise
         raise ValueError(f"--scale-grids={args.scale_grids!r}: {exc}") from None
+
+
+def city_altitudes(text: str) -> List[float]:
+    """``--city-altitudes``' values (m): positive, finite, distinct."""
+    try:
+        values = [float(a) for a in csv_list(text)]
+    except ValueError:
+        values = []
+    if not values or not all(math.isfinite(a) and a > 0 for a in values):
+        raise ValueError(f"--city-altitudes={text!r}: expected UAV altitudes in m (> 0), comma separated, "
+                         "e.g. 120 or 350,120")
+    if len(set(values)) != len(values):
+        raise ValueError(f"--city-altitudes={text!r}: an altitude given twice")
+    return values
+
+
+def city_cells_of(args: argparse.Namespace, rb_model: str):
+    """The city benchmark's cells from the ``--city-*`` options; an altitude without committed
+    tables is reported under ``--city-altitudes``."""
+    from sb3_mun.evaluation.benchmarks.cities import CITY_ALTITUDES_M, CITY_N_UDS, city_cells
+
+    altitudes = city_altitudes(args.city_altitudes) if args.city_altitudes else CITY_ALTITUDES_M
+    try:
+        with flags_of({"scenes": "--city-scenes"}):
+            return city_cells(csv_list(args.city_scenes) if args.city_scenes else None, altitudes_m=altitudes,
+                              n_uds=CITY_N_UDS if args.city_n_uds is None else args.city_n_uds,
+                              rb_model=rb_model, users=args.city_users)
+    except ValueError as exc:
+        if "no committed table for altitude_m=" not in str(exc) or not args.city_altitudes:
+            raise
+        raise ValueError(f"--city-altitudes={args.city_altitudes!r}: {exc}") from None
