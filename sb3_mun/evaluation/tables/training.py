@@ -46,7 +46,12 @@ def shipped_models(models: Path) -> str:
             best = max(evals, key=lambda r: r["frac_best_known"]) if evals else None
             steps = (f"{best['wall_s'] / 60:.0f} min of {evals[-1]['wall_s'] / 60:.0f} min ({cfg.get('method')})"
                      if best else "-")
-            body.append([f"`{d.name}`", mode, "broad UD stream", ", ".join(map(str, cfg.get("n_uavs", []))),
+            scenes = (cfg.get("hyperparams") or {}).get("radio_maps") or []
+            stream = (f"stream on {', '.join(x.replace('_', ' ') for x in scenes)} (ray-traced, "
+                      f"{mun.get('altitude_m', '-'):g} m)" if scenes else "broad UD stream")
+            if cfg.get("init_model"):
+                stream += f", from `{Path(cfg['init_model']).parent.name}`"
+            body.append([f"`{d.name}`", mode, stream, ", ".join(map(str, cfg.get("n_uavs", []))),
                          f"{mun.get('d_p', '-'):g}", cfg.get("arch", "-"), shipped, steps,
                          "stream validation UDs"])
             continue
