@@ -11,7 +11,9 @@ UAVs, a local search for more). Its labels for a state (the UAV positions of one
 3. moves onto an intersection another UAV stands on are dropped: two UAVs on one
    intersection see the same state, so a shared deterministic policy could never separate
    them. When that leaves none, every move one step longer onto a free intersection is correct
-   (a detour: sideways or back), and when there are none either, hovering.
+   (a detour: sideways or back), and when there are none either, hovering. The rule is local:
+   a UAV whose target lies behind UAVs hovering at theirs can go back and forth between two
+   intersections (rare: about 2 random states in 10,000 on 11 x 11 with 1-6 UAVs).
 
 Teacher placements are computed in parallel over processes (joblib) or a Ray cluster
 (:class:`sb3_mun.common.runner.Engine`) and cached on disk, by the caller's process only, in
