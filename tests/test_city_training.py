@@ -105,7 +105,7 @@ def test_copy_q_network_starts_from_the_models_weights_and_refuses_another_netwo
 def test_a_tiny_city_fine_tuning_runs_and_records_its_start(train_in_process, tmp_path):
     run_dir = tmp_path / "run"
     code, out, err = train_in_process(
-        "--setting", "general", "--method", "teacher", "--n-jobs", "1", "--max-minutes", "0.2",
+        "--setting", "general", "--method", "teacher", "--n-jobs", "1", "--max-minutes", "0.05",
         "--mun", "altitude_m=120", "--init-model", str(GENERAL), "--run-dir", str(run_dir),
         "--params", "radio_maps=[etoile,florence]", "first_round_uds=2", "uds_per_round=2", "gradient_steps=1",
         "batch_size=8", "n_val_uds=2", "n_uavs=[5]", "eval_every_s=1")
