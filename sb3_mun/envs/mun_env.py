@@ -8,7 +8,7 @@ episode (UD, positions, time) and speaks PettingZoo's API.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, NoReturn, Optional, Sequence, Tuple
 
 import gymnasium
 import numpy as np
@@ -65,12 +65,12 @@ def action_array(actions: Dict[str, int], agents: Sequence[str]) -> np.ndarray:
             raise ValueError(f"actions {bad}: expected integers in 0..4")
     try:
         return np.fromiter(values, np.int64, len(values))
-    except OverflowError:  # beyond int64: out of 0..4 all the same (raise_bad_actions' message)
-        bad = {a: v for a, v in zip(agents, values) if not 0 <= v < 5}
-        raise ValueError(f"actions {bad}: expected 0..4") from None
+    except OverflowError:  # beyond int64: out of 0..4 all the same
+        pass
+    raise_bad_actions(actions, agents)
 
 
-def raise_bad_actions(actions: Dict[str, int], agents: Sequence[str]) -> None:
+def raise_bad_actions(actions: Dict[str, int], agents: Sequence[str]) -> NoReturn:
     """The ``ValueError`` of actions out of 0..4, naming the agents and their values."""
     bad = {a: actions[a] for a in agents if not 0 <= actions[a] < 5}
     raise ValueError(f"actions {bad}: expected 0..4")

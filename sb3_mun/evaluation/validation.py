@@ -19,6 +19,15 @@ from sb3_mun.placements.teacher import BEST_KNOWN_RESTARTS, teacher_positions_ma
 from sb3_mun.uds import sample_stream_ud, stream_rng
 
 
+def scenario_members(where: Sequence[int], n_scenarios: int) -> List[List[int]]:
+    """The UD indices on each scenario, in order.
+
+    :param where: each UD's scenario index
+    :param n_scenarios: how many scenarios
+    """
+    return [[j for j, s in enumerate(where) if s == i] for i in range(n_scenarios)]
+
+
 @dataclass
 class ValidationSet:
     """Fixed stream UDs (``"val"`` split) with their UAV counts and best-known served users.
@@ -66,8 +75,7 @@ class ValidationSet:
             starts.append(random_start_positions(rng, ns[-1], c.grid_m))
             where.append(s)
         served = [0] * n_uds
-        for s, c in enumerate(spread):
-            idx = [j for j in range(n_uds) if where[j] == s]
+        for c, idx in zip(spread, scenario_members(where, len(spread))):
             if not idx:
                 continue
             part: List[int] = []
@@ -91,7 +99,7 @@ class ValidationSet:
         out: Dict[str, float] = {}
         served_all, best_all = [], []
         per_count: Dict[int, List[int]] = {}
-        groups = ([(c, [j for j, s in enumerate(self.scenario) if s == i]) for i, c in enumerate(self.scenarios)]
+        groups = (list(zip(self.scenarios, scenario_members(self.scenario, len(self.scenarios))))
                   if self.scenarios else [(cfg, list(range(len(self.uds))))])
         for c, members in groups:
             if not members:

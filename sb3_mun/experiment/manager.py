@@ -222,7 +222,7 @@ class ExperimentManager:
         hp["n_jobs"] = c.n_jobs
         self.icfg = ImitationConfig(**{k: v for k, v in hp.items() if k in fields})
         try:  # the scenes' tables at the run's altitude, before the run folder
-            training_scenarios(self.cfgs[0], self.icfg)
+            self.scenarios = training_scenarios(self.cfgs[0], self.icfg)
         except ValueError as exc:
             if not self.icfg.radio_maps or str(exc).startswith("ImitationConfig."):
                 raise
@@ -341,7 +341,7 @@ class ExperimentManager:
         cities = self.method == "teacher" and self.icfg.radio_maps
         return ValidationSet.make(self.cfgs[0], int(hp["n_val_uds"]), self.n_uavs, seed=0,
                                   cache=self.cache, n_jobs=self.config.n_jobs,
-                                  scenarios=training_scenarios(self.cfgs[0], self.icfg) if cities else None)
+                                  scenarios=self.scenarios if cities else None)
 
     def create_callbacks(self) -> List[BaseCallback]:
         """A DQN run's callbacks: connectivity logging (the paper's pools), the evaluations
